@@ -1,0 +1,282 @@
+"""A closed-loop mechanism: a Pinocchio tree (from URDF) plus loop-closure constraints.
+
+The :class:`Mechanism` owns the ``pin.Model``/``pin.Data`` pair, the closure declarations read from
+the side file, and the tree-level closed-loop kinematics: closure residual, closure Jacobian,
+projection onto the constraint manifold, completion of actuated velocities/accelerations to the
+whole tree, and closed-loop inverse dynamics (the tree's RNEA projected onto the null space of the
+closure Jacobian; Pinocchio has no inverse dynamics for loop closures).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ClosureFileError, KinematicsError
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+CLOSURE_TYPES = ("point",)
+
+
+@dataclass(frozen=True)
+class ClosureSpec:
+    """One loop closure: the origins of two frames of the tree coincide (a ball joint).
+
+    Attributes:
+        name: closure name.
+        frame1: frame on one side of the loop (e.g. a rod end).
+        frame2: frame on the other side (e.g. a plate attachment).
+        type: "point" (3 constraint rows).
+    """
+
+    name: str
+    frame1: str
+    frame2: str
+    type: str = "point"
+
+
+@dataclass(frozen=True)
+class SideFile:
+    """Content of a closure side file: closures, actuated joints, end-effector frame."""
+
+    closures: tuple[ClosureSpec, ...]
+    actuated: tuple[str, ...]
+    end_effector: str | None
+    urdf: str | None
+
+
+def read_side_file(path: str | Path) -> SideFile:
+    """Parse a closure side file (TOML).
+
+    Raises:
+        ClosureFileError: unreadable file, missing or malformed entries (names the file).
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ClosureFileError(f"closure file {path}: cannot be read ({exc.strerror})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ClosureFileError(f"closure file {path}: not valid TOML ({exc})") from exc
+    closures = []
+    for k, entry in enumerate(data.get("closure", [])):
+        for key in ("name", "type", "frame1", "frame2"):
+            if not isinstance(entry.get(key), str):
+                raise ClosureFileError(f"closure file {path}: closure #{k} needs a string "
+                                       f"'{key}', got {entry.get(key)!r}")
+        if entry["type"] not in CLOSURE_TYPES:
+            raise ClosureFileError(f"closure file {path}: closure '{entry['name']}' has type "
+                                   f"{entry['type']!r}; allowed: {list(CLOSURE_TYPES)}")
+        closures.append(ClosureSpec(entry["name"], entry["frame1"], entry["frame2"],
+                                    entry["type"]))
+    actuated = data.get("actuated")
+    if not isinstance(actuated, list) or not all(isinstance(a, str) for a in actuated):
+        raise ClosureFileError(f"closure file {path}: 'actuated' must be a list of joint names, "
+                               f"got {actuated!r}")
+    return SideFile(tuple(closures), tuple(actuated), data.get("end_effector"), data.get("urdf"))
+
+
+class Mechanism:
+    """Pinocchio tree + loop closures.
+
+    Args:
+        model: the tree model (its ``armature`` and inertias already set).
+        closures: loop closures (frame names of ``model``).
+        actuated: names of the actuated joints (1-DOF joints of ``model``).
+        end_effector: optional name of the end-effector frame.
+        source: where the closures came from, for error messages.
+
+    Raises:
+        ClosureFileError: a closure or actuated joint names a frame/joint the model lacks.
+    """
+
+    def __init__(self, model: pin.Model, closures: tuple[ClosureSpec, ...] | list[ClosureSpec],
+                 actuated: tuple[str, ...] | list[str], end_effector: str | None = None,
+                 source: str = "<closures>"):
+        self.model = model
+        self.data = model.createData()
+        self.closures = tuple(closures)
+        self.source = source
+        self.frame_pairs: list[tuple[int, int]] = []
+        for c in self.closures:
+            ids = []
+            for fname in (c.frame1, c.frame2):
+                if not model.existFrame(fname):
+                    raise ClosureFileError(f"closure file {source}: closure '{c.name}' names "
+                                           f"frame '{fname}', which the model does not have")
+                ids.append(model.getFrameId(fname))
+            self.frame_pairs.append((ids[0], ids[1]))
+        self.actuated_names = tuple(actuated)
+        self.idx_v_act = []
+        self.idx_q_act = []
+        for name in self.actuated_names:
+            if not model.existJointName(name):
+                raise ClosureFileError(f"closure file {source}: actuated joint '{name}' is not a "
+                                       "joint of the model")
+            jid = model.getJointId(name)
+            if model.joints[jid].nv != 1:
+                raise ClosureFileError(f"closure file {source}: actuated joint '{name}' has "
+                                       f"{model.joints[jid].nv} DOF; only 1-DOF joints can be "
+                                       "actuated")
+            self.idx_v_act.append(model.joints[jid].idx_v)
+            self.idx_q_act.append(model.joints[jid].idx_q)
+        self.idx_v_act = np.array(self.idx_v_act, dtype=int)
+        self.idx_q_act = np.array(self.idx_q_act, dtype=int)
+        self.end_effector = end_effector
+        if end_effector is not None and not model.existFrame(end_effector):
+            raise ClosureFileError(f"closure file {source}: end_effector '{end_effector}' is not "
+                                   "a frame of the model")
+        self.ee_frame = model.getFrameId(end_effector) if end_effector else None
+        self.n_act = len(self.idx_v_act)
+        self.n_rows = 3 * len(self.closures)
+        S = np.zeros((model.nv, self.n_act))
+        S[self.idx_v_act, np.arange(self.n_act)] = 1.0
+        self.S = S  #: actuation selection (nv x n_act): tree torque = S τ
+
+    # -- constraint models for Pinocchio's constrained dynamics --------------------------------
+    def rigid_constraint_models(self) -> list[pin.RigidConstraintModel]:
+        """One CONTACT_3D ``RigidConstraintModel`` per closure (LOCAL frame of frame1)."""
+        out = []
+        for c, (f1, f2) in zip(self.closures, self.frame_pairs, strict=True):
+            F1, F2 = self.model.frames[f1], self.model.frames[f2]
+            cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, self.model,
+                                          F1.parentJoint, F1.placement, F2.parentJoint,
+                                          F2.placement, pin.ReferenceFrame.LOCAL)
+            cm.name = c.name
+            out.append(cm)
+        return out
+
+    # -- closed-loop kinematics ------------------------------------------------------------------
+    def _fk(self, q: np.ndarray) -> None:
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def closure_residual(self, q: np.ndarray) -> np.ndarray:
+        """Stacked p1 - p2 of every closure in the world frame [m], shape (3k,)."""
+        self._fk(q)
+        of = self.data.oMf
+        return np.concatenate([of[a].translation - of[b].translation
+                               for a, b in self.frame_pairs]) if self.frame_pairs else np.zeros(0)
+
+    def residual_norm(self, q: np.ndarray) -> float:
+        """Largest closure position error [m] (max over closures of |p1 - p2|)."""
+        r = self.closure_residual(q)
+        return float(np.max(np.linalg.norm(r.reshape(-1, 3), axis=1))) if r.size else 0.0
+
+    def closure_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """d(p1 - p2)/dv in the world frame, shape (3k, nv) (translation rows)."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        rows = []
+        for a, b in self.frame_pairs:
+            Ja = pin.getFrameJacobian(self.model, self.data, a, LWA)[:3]
+            Jb = pin.getFrameJacobian(self.model, self.data, b, LWA)[:3]
+            rows.append(Ja - Jb)
+        return np.vstack(rows) if rows else np.zeros((0, self.model.nv))
+
+    def closure_bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Classical acceleration of p1 - p2 at zero joint acceleration [m/s²], shape (3k,)."""
+        pin.forwardKinematics(self.model, self.data, q, v, np.zeros(self.model.nv))
+        out = []
+        for a, b in self.frame_pairs:
+            aa = pin.getFrameClassicalAcceleration(self.model, self.data, a, LWA).linear
+            ab = pin.getFrameClassicalAcceleration(self.model, self.data, b, LWA).linear
+            out.append(aa - ab)
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def mobility_basis(self, q: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
+        """Orthonormal basis W (nv x m) of the null space of the closure Jacobian at q."""
+        Jc = self.closure_jacobian(q)
+        if Jc.shape[0] == 0:
+            return np.eye(self.model.nv)
+        _, sv, Vt = np.linalg.svd(Jc)
+        rank = int(np.sum(sv > rcond * sv[0]))
+        return Vt[rank:].T
+
+    def project_position(self, q: np.ndarray, tol: float = 1e-13, max_iter: int = 20,
+                         fixed: np.ndarray | None = None) -> np.ndarray:
+        """Closest (minimum-norm Gauss-Newton) configuration that closes every loop.
+
+        Args:
+            q: tree configuration.
+            tol: target residual [m].
+            max_iter: Newton iterations at most.
+            fixed: indices of v that must not move (e.g. the actuated joints), or None.
+
+        Raises:
+            KinematicsError: no convergence (names the residual reached).
+        """
+        q = np.array(q, dtype=float)
+        free = np.ones(self.model.nv, dtype=bool)
+        if fixed is not None:
+            free[np.asarray(fixed, dtype=int)] = False
+        for _ in range(max_iter):
+            r = self.closure_residual(q)
+            if r.size == 0 or np.max(np.abs(r)) < tol:
+                return q
+            Jc = self.closure_jacobian(q)
+            dv = np.zeros(self.model.nv)
+            dv[free] = -np.linalg.lstsq(Jc[:, free], r, rcond=1e-12)[0]
+            q = pin.integrate(self.model, q, dv)
+        res = self.residual_norm(q)
+        if res > 10 * tol:
+            raise KinematicsError(f"loop closure does not converge: residual {res:.3e} m after "
+                                  f"{max_iter} iterations")
+        return q
+
+    def complete_velocity(self, q: np.ndarray, qd_act: np.ndarray) -> np.ndarray:
+        """Tree velocity v with v[actuated] = qd_act and J_c v = 0 (least squares on the rest)."""
+        Jc = self.closure_jacobian(q)
+        v = np.zeros(self.model.nv)
+        v[self.idx_v_act] = qd_act
+        pas = np.setdiff1d(np.arange(self.model.nv), self.idx_v_act)
+        v[pas] = -np.linalg.lstsq(Jc[:, pas], Jc[:, self.idx_v_act] @ qd_act, rcond=1e-12)[0]
+        return v
+
+    def complete_acceleration(self, q: np.ndarray, v: np.ndarray, qdd_act: np.ndarray
+                              ) -> np.ndarray:
+        """Tree acceleration a with a[actuated] = qdd_act and J_c a + J̇_c v = 0."""
+        Jc = self.closure_jacobian(q)
+        gamma = self.closure_bias(q, v)
+        a = np.zeros(self.model.nv)
+        a[self.idx_v_act] = qdd_act
+        pas = np.setdiff1d(np.arange(self.model.nv), self.idx_v_act)
+        a[pas] = -np.linalg.lstsq(Jc[:, pas], Jc[:, self.idx_v_act] @ qdd_act + gamma,
+                                  rcond=1e-12)[0]
+        return a
+
+    def inverse_dynamics_tree(self, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+                              f_ext_joint: np.ndarray | None = None) -> np.ndarray:
+        """Actuator torques [N m] that produce the closed-loop motion (q, v, a) of the tree.
+
+        τ solves Wᵀ S τ = Wᵀ RNEA(q, v, a) with W the null space of the closure Jacobian: the
+        part of the tree's RNEA torque that the closures cannot absorb. With more actuators than
+        DOF (actuation redundancy) the minimum-norm solution is returned.
+
+        Args:
+            q, v, a: tree configuration, velocity, acceleration (closed-loop consistent).
+            f_ext_joint: extra joint-space torque the actuators must also balance (friction), nv.
+        """
+        tau_tree = pin.rnea(self.model, self.data, q, v, a)
+        if f_ext_joint is not None:
+            tau_tree = tau_tree + f_ext_joint
+        W = self.mobility_basis(q)
+        return np.linalg.lstsq(W.T @ self.S, W.T @ tau_tree, rcond=1e-12)[0]
+
+    # -- energy -----------------------------------------------------------------------------------
+    def energy(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+        """Kinetic (with armature) and potential energy [J] of the tree."""
+        M = pin.crba(self.model, self.data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        kin = 0.5 * float(v @ M @ v)
+        pot = float(pin.computePotentialEnergy(self.model, self.data, q))
+        return kin, pot
+
+
+def load_tree(urdf_path: str | Path) -> pin.Model:
+    """Build the Pinocchio tree model of a URDF file (fixed base, no mesh loading)."""
+    return pin.buildModelFromUrdf(str(urdf_path))

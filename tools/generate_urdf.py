@@ -1,0 +1,29 @@
+#!/usr/bin/env python3
+"""Regenerate urdf/<robot>.urdf and urdf/<robot>.closures.toml from urdf/<robot>.toml.
+
+Usage: python tools/generate_urdf.py [ROBOT ...]   (default: every robot with a parameter file)
+The files are committed; tests/test_urdf.py checks that they do not drift from this generator.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from pkm_pin.io import atomic_write_text
+from pkm_pin.params import load_params
+from pkm_pin.resources import available_robots, robots_dir
+from pkm_pin.urdfgen import generate_closures, generate_urdf
+
+
+def main(argv: list[str] | None = None) -> int:
+    names = (argv if argv is not None else sys.argv[1:]) or available_robots()
+    for name in names:
+        p = load_params(robots_dir() / f"{name}.toml")
+        atomic_write_text(robots_dir() / f"{name}.urdf", generate_urdf(p))
+        atomic_write_text(robots_dir() / f"{name}.closures.toml", generate_closures(p))
+        print(f"wrote {name}.urdf and {name}.closures.toml in {robots_dir()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
