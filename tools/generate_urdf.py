@@ -9,19 +9,24 @@ from __future__ import annotations
 
 import sys
 
+from pathlib import Path
+
 from pkm_pin.io import atomic_write_text
 from pkm_pin.params import load_params
-from pkm_pin.resources import available_robots, robots_dir
 from pkm_pin.urdfgen import generate_closures, generate_urdf
+
+# Always the checkout's urdf/ (never an installed copy of the package).
+URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 
 
 def main(argv: list[str] | None = None) -> int:
-    names = (argv if argv is not None else sys.argv[1:]) or available_robots()
+    names = (argv if argv is not None else sys.argv[1:]) or sorted(
+        p.stem for p in URDF_DIR.glob("*.toml") if ".closures" not in p.name)
     for name in names:
-        p = load_params(robots_dir() / f"{name}.toml")
-        atomic_write_text(robots_dir() / f"{name}.urdf", generate_urdf(p))
-        atomic_write_text(robots_dir() / f"{name}.closures.toml", generate_closures(p))
-        print(f"wrote {name}.urdf and {name}.closures.toml in {robots_dir()}")
+        p = load_params(URDF_DIR / f"{name}.toml")
+        atomic_write_text(URDF_DIR / f"{name}.urdf", generate_urdf(p))
+        atomic_write_text(URDF_DIR / f"{name}.closures.toml", generate_closures(p))
+        print(f"wrote {name}.urdf and {name}.closures.toml in {URDF_DIR}")
     return 0
 
 

@@ -64,7 +64,7 @@ class SingularityError(KinematicsError):
         )
 
 
-class SimulationDiverged(PkmError, RuntimeError):
+class DivergenceError(PkmError, RuntimeError):
     """The plant left its validity domain (non-finite state or closure residual above its bound).
 
     Attributes:

@@ -114,11 +114,14 @@ class DeltaKinematics:
                 raise UnreachableError(i, dmin - self.l, X, f"attachment {dmin:.6f} m from "
                                        f"the nearest elbow point, forearm {self.l} m")
             q[i] = np.arctan2(B, A) + np.arccos(K / rho)
-        q = (q + np.pi) % (2.0 * np.pi) - np.pi
-        meas = self.singularity_measures(q, X)
-        if meas.serial < SINGULAR_TOL:
-            raise SingularityError("inverse kinematics (serial, arm and forearm aligned)",
-                                   meas.serial, SINGULAR_TOL, f"X = {X.tolist()} m")
+            q[i] = (q[i] + np.pi) % (2.0 * np.pi) - np.pi
+            c, sn = np.cos(q[i]), np.sin(q[i])
+            Ei = (self.R + self.L * c) * self.u[i] - self.L * sn * self.ez
+            dEi = -self.L * sn * self.u[i] - self.L * c * self.ez
+            serial = abs((X + self.r * self.u[i] - Ei) @ dEi) / (self.L * self.l)
+            if serial < SINGULAR_TOL:
+                raise SingularityError(f"inverse kinematics of leg {i} (serial: arm and forearm "
+                                       "aligned)", serial, SINGULAR_TOL, f"X = {X.tolist()} m")
         return q
 
     # -- forward kinematics -------------------------------------------------------------------

@@ -193,9 +193,7 @@ class Mechanism:
         Jc = self.closure_jacobian(q)
         if Jc.shape[0] == 0:
             return np.eye(self.model.nv)
-        _, sv, Vt = np.linalg.svd(Jc)
-        rank = int(np.sum(sv > rcond * sv[0]))
-        return Vt[rank:].T
+        return self.null_space(Jc, rcond)
 
     def project_position(self, q: np.ndarray, tol: float = 1e-13, max_iter: int = 20,
                          fixed: np.ndarray | None = None) -> np.ndarray:
@@ -228,29 +226,34 @@ class Mechanism:
                                   f"{max_iter} iterations")
         return q
 
-    def complete_velocity(self, q: np.ndarray, qd_act: np.ndarray) -> np.ndarray:
+    def _passive(self) -> np.ndarray:
+        return np.setdiff1d(np.arange(self.model.nv), self.idx_v_act)
+
+    def complete_velocity(self, q: np.ndarray, qd_act: np.ndarray,
+                          Jc: np.ndarray | None = None) -> np.ndarray:
         """Tree velocity v with v[actuated] = qd_act and J_c v = 0 (least squares on the rest)."""
-        Jc = self.closure_jacobian(q)
+        Jc = self.closure_jacobian(q) if Jc is None else Jc
         v = np.zeros(self.model.nv)
         v[self.idx_v_act] = qd_act
-        pas = np.setdiff1d(np.arange(self.model.nv), self.idx_v_act)
+        pas = self._passive()
         v[pas] = -np.linalg.lstsq(Jc[:, pas], Jc[:, self.idx_v_act] @ qd_act, rcond=1e-12)[0]
         return v
 
-    def complete_acceleration(self, q: np.ndarray, v: np.ndarray, qdd_act: np.ndarray
-                              ) -> np.ndarray:
+    def complete_acceleration(self, q: np.ndarray, v: np.ndarray, qdd_act: np.ndarray,
+                              Jc: np.ndarray | None = None) -> np.ndarray:
         """Tree acceleration a with a[actuated] = qdd_act and J_c a + J̇_c v = 0."""
-        Jc = self.closure_jacobian(q)
+        Jc = self.closure_jacobian(q) if Jc is None else Jc
         gamma = self.closure_bias(q, v)
         a = np.zeros(self.model.nv)
         a[self.idx_v_act] = qdd_act
-        pas = np.setdiff1d(np.arange(self.model.nv), self.idx_v_act)
+        pas = self._passive()
         a[pas] = -np.linalg.lstsq(Jc[:, pas], Jc[:, self.idx_v_act] @ qdd_act + gamma,
                                   rcond=1e-12)[0]
         return a
 
     def inverse_dynamics_tree(self, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                              f_ext_joint: np.ndarray | None = None) -> np.ndarray:
+                              f_ext_joint: np.ndarray | None = None,
+                              W: np.ndarray | None = None) -> np.ndarray:
         """Actuator torques [N m] that produce the closed-loop motion (q, v, a) of the tree.
 
         τ solves Wᵀ S τ = Wᵀ RNEA(q, v, a) with W the null space of the closure Jacobian: the
@@ -260,12 +263,30 @@ class Mechanism:
         Args:
             q, v, a: tree configuration, velocity, acceleration (closed-loop consistent).
             f_ext_joint: extra joint-space torque the actuators must also balance (friction), nv.
+            W: the null-space basis at q if already known.
         """
         tau_tree = pin.rnea(self.model, self.data, q, v, a)
         if f_ext_joint is not None:
             tau_tree = tau_tree + f_ext_joint
-        W = self.mobility_basis(q)
+        W = self.mobility_basis(q) if W is None else W
         return np.linalg.lstsq(W.T @ self.S, W.T @ tau_tree, rcond=1e-12)[0]
+
+    def inverse_dynamics(self, q: np.ndarray, qd_act: np.ndarray, qdd_act: np.ndarray,
+                         f_ext_joint: np.ndarray | None = None) -> np.ndarray:
+        """Actuator torques [N m] for an actuated motion at the closed tree configuration q."""
+        Jc = self.closure_jacobian(q)
+        v = self.complete_velocity(q, qd_act, Jc)
+        a = self.complete_acceleration(q, v, qdd_act, Jc)
+        return self.inverse_dynamics_tree(q, v, a, f_ext_joint, self.null_space(Jc))
+
+    @staticmethod
+    def null_space(Jc: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
+        """Orthonormal basis of the null space of Jc (columns)."""
+        if Jc.shape[0] == 0:
+            return np.eye(Jc.shape[1])
+        _, sv, Vt = np.linalg.svd(Jc)
+        rank = int(np.sum(sv > rcond * sv[0]))
+        return Vt[rank:].T
 
     # -- energy -----------------------------------------------------------------------------------
     def energy(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:

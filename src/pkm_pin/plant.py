@@ -7,9 +7,9 @@ Forward dynamics: ``pin.constraintDynamics`` (proximal KKT solver, mu > 0 so tha
 closure rows, e.g. with 4 legs, stay well posed) with Baumgarte stabilisation.
 
 Time integration (drift control): classic RK4 on (q, v) with the torque held constant over the
-step (zero-order hold), ``substeps`` per call of :meth:`Plant.step`. At the end of each step the
-raw closure residual (the integrator's drift) is measured; it must stay below
-``residual_bound`` [m] or :class:`~pkm_pin.exceptions.SimulationDiverged` is raised with the time
+step (zero-order hold), in equal substeps no longer than ``max_step``. At the end of each step
+the raw closure residual (the integrator's drift) is measured; it must stay below
+``residual_bound`` [m] or :class:`~pkm_pin.exceptions.DivergenceError` is raised with the time
 and state. When the drift exceeds ``projection_threshold`` the state is projected back onto the
 constraint manifold (Gauss-Newton on positions, least-squares on velocities), so errors never
 accumulate.
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ParameterError, SimulationDiverged
+from .exceptions import DivergenceError, ParameterError
 from .mechanism import Mechanism
 
 
@@ -84,24 +84,25 @@ class Plant:
             current configuration with the actuated joints held.
         friction: optional friction at the actuated joints.
         residual_bound: largest accepted closure drift per step [m].
-        substeps: RK4 substeps per :meth:`step` call.
+        max_step: largest RK4 step [s]; :meth:`step` splits its dt into equal substeps. 1 ms
+            (the Delta's control period) changes a 30 G cycle by ~3e-8 rad against 0.5 ms.
         baumgarte: (Kp [1/s²], Kd [1/s]) of the constraint stabilisation.
         projection_threshold: drift above which the state is projected back [m].
         prox_mu: proximal regularisation of the KKT solver (> 0 for redundant closures).
-        prox_iter: proximal iterations.
+        prox_iter: proximal iterations at most (they stop at 1e-14 accuracy, ~3.5 on average).
     """
 
     def __init__(self, mechanism: Mechanism, *,
                  assemble: Callable[[np.ndarray], np.ndarray] | None = None,
                  friction: Friction | None = None,
-                 residual_bound: float = 1e-6, substeps: int = 1,
+                 residual_bound: float = 1e-6, max_step: float = 1e-3,
                  baumgarte: tuple[float, float] = (400.0, 40.0),
-                 projection_threshold: float = 1e-10,
-                 prox_mu: float = 1e-8, prox_iter: int = 3):
+                 projection_threshold: float = 1e-8,
+                 prox_mu: float = 1e-8, prox_iter: int = 10):
         if not residual_bound > 0:
             raise ParameterError("residual_bound", residual_bound, "must be > 0 [m]")
-        if not (isinstance(substeps, int) and substeps >= 1):
-            raise ParameterError("substeps", substeps, "must be an integer >= 1")
+        if not max_step > 0:
+            raise ParameterError("max_step", max_step, "must be > 0 [s]")
         if not prox_mu > 0:
             raise ParameterError("prox_mu", prox_mu,
                                  "must be > 0 (mu = 0 gives NaN with redundant closure rows)")
@@ -111,7 +112,7 @@ class Plant:
         self._assemble = assemble
         self.friction = friction
         self.residual_bound = float(residual_bound)
-        self.substeps = substeps
+        self.max_step = float(max_step)
         self.projection_threshold = float(projection_threshold)
         self.cmodels = pin.StdVec_RigidConstraintModel()
         for cm in mechanism.rigid_constraint_models():
@@ -150,7 +151,7 @@ class Plant:
         if check:
             res = self.mech.residual_norm(q)
             if not res <= self.residual_bound:
-                raise SimulationDiverged(t, q, v, res, "initial state does not close the loops")
+                raise DivergenceError(t, q, v, res, "initial state does not close the loops")
 
     def reset_actuated(self, q_act: np.ndarray, qd_act: np.ndarray | None = None,
                        t: float = 0.0) -> None:
@@ -217,23 +218,24 @@ class Plant:
         """Advance by dt [s] with the actuator torques τ_act [N m] held constant (ZOH).
 
         Raises:
-            SimulationDiverged: non-finite state or closure drift above ``residual_bound``.
+            DivergenceError: non-finite state or closure drift above ``residual_bound``.
         """
         tau = np.asarray(tau_act, dtype=float)
         if tau.shape != (len(self._iv),):
             raise ParameterError("tau_act", tau.tolist(), f"needs {len(self._iv)} torques [N m]")
         if not dt > 0:
             raise ParameterError("dt", dt, "must be > 0 [s]")
-        h = dt / self.substeps
+        n_sub = max(1, int(np.ceil(dt / self.max_step - 1e-9)))
+        h = dt / n_sub
         q, v = self.q, self.v
-        for _ in range(self.substeps):
+        for _ in range(n_sub):
             q, v = self._rk4(q, v, tau, h)
         t_end = self.t + dt
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            raise SimulationDiverged(t_end, q, v, float("nan"), "non-finite state")
+            raise DivergenceError(t_end, q, v, float("nan"), "non-finite state")
         res = drift = self.mech.residual_norm(q)
         if not res <= self.residual_bound:
-            raise SimulationDiverged(t_end, q, v, res,
+            raise DivergenceError(t_end, q, v, res,
                                      f"closure drift above its bound {self.residual_bound} m")
         projected = res > self.projection_threshold
         if projected:
@@ -258,13 +260,12 @@ class Plant:
         included (the actuators must overcome it).
         """
         qt = self.assemble(q)
-        vt = self.mech.complete_velocity(qt, np.asarray(qd, dtype=float))
-        at = self.mech.complete_acceleration(qt, vt, np.asarray(qdd, dtype=float))
+        qd = np.asarray(qd, dtype=float)
         extra = None
         if self.friction is not None:
             extra = np.zeros(self.model.nv)
-            extra[self._iv] = -self.friction.torque(vt[self._iv])
-        return self.mech.inverse_dynamics_tree(qt, vt, at, extra)
+            extra[self._iv] = -self.friction.torque(qd)
+        return self.mech.inverse_dynamics(qt, qd, np.asarray(qdd, dtype=float), extra)
 
     def energy(self) -> float:
         """Total mechanical energy of the current state [J]."""

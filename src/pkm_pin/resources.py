@@ -33,3 +33,17 @@ def robot_file(name: str, kind: str) -> Path:
         raise ParameterError("robot", name, f"unknown robot; available: {robots}")
     suffix = {"toml": ".toml", "urdf": ".urdf", "closures": ".closures.toml"}[kind]
     return robots_dir() / f"{name}{suffix}"
+
+
+def example_robot_data_dir() -> Path:
+    """The ``robots/`` directory of the example-robot-data package (third-party URDFs)."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    try:
+        dist = distribution("example-robot-data")
+    except PackageNotFoundError as exc:  # pragma: no cover - it is a hard dependency
+        raise FileNotFoundError("example-robot-data is not installed") from exc
+    path = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+    if not path.is_dir():  # pragma: no cover
+        raise FileNotFoundError(f"example-robot-data robots not found at {path}")
+    return path

@@ -159,7 +159,7 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         forearm: "distributed" plant or "lumped" degenerate plant (see :func:`build_tree`).
         friction: actuated-joint friction of the plant.
         simplified_payload: payload the simplified model assumes (default: ``payload``).
-        **plant_options: passed to :class:`~pkm_pin.plant.Plant` (substeps, residual_bound, ...).
+        **plant_options: passed to :class:`~pkm_pin.plant.Plant` (max_step, residual_bound, ...).
     """
     if params is None:
         params = load_params(robot_file(name, "toml"))

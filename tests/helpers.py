@@ -1,0 +1,34 @@
+"""Test helpers: a computed-torque tracking loop around the plant (the controllers of the paper
+come later; this only keeps the plant on a reference so that its accuracy can be measured)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def track(robot, cycle, t_end, dt=1e-3, kp=4e4, kd=4e2, plant=None):
+    """Follow ``cycle`` with τ = ID_plant(q_d) + I (kp e + kd ė); returns per-step records.
+
+    Returns:
+        dict of arrays: t, q, q_d, drift (closure drift before projection) [m].
+    """
+    plant = robot.plant if plant is None else plant
+    X0, Xd0, _ = cycle.sample(0.0)
+    q0, qd0, _ = robot.kin.joint_motion(X0, Xd0, np.zeros(3))
+    plant.reset_actuated(q0, qd0)
+    n = int(round(t_end / dt))
+    out = {"t": [], "q": [], "q_d": [], "drift": []}
+    inertia = robot.simplified.I_arm
+    for k in range(n):
+        t = k * dt
+        # Feedforward at mid-period: the ZOH torque then errs by O(dt^2), not O(dt).
+        q_m, qd_m, qdd_m = robot.kin.joint_motion(*cycle.sample(t + 0.5 * dt))
+        q_ref, qd_ref, _ = robot.kin.joint_motion(*cycle.sample(t))
+        e, ed = q_ref - plant.q_act, qd_ref - plant.qd_act
+        tau = robot.plant.inverse_dynamics(q_m, qd_m, qdd_m) + inertia * (kp * e + kd * ed)
+        rep = plant.step(tau, dt)
+        out["t"].append(rep.t)
+        out["q"].append(plant.q_act)
+        out["q_d"].append(robot.kin.ik(cycle.sample(rep.t)[0]))
+        out["drift"].append(rep.drift)
+    return {k: np.array(v) for k, v in out.items()}

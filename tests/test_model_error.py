@@ -1,0 +1,62 @@
+"""The cross-check report and the CLI around it."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pkm_pin.cli import main
+from pkm_pin.model_error import model_error, workspace_grid
+
+
+@pytest.fixture(scope="module")
+def report():
+    return model_error(accels_g=(2.5, 30.0), grid=workspace_grid(n_xy=2, z_levels=(-0.45,)))
+
+
+def test_report_structure_and_physics(report):
+    rows = report.rows
+    assert {r.case for r in rows} == {"cycle", "grid"}
+    assert sorted({round(r.split, 12) for r in rows}) == [0.5, round(2 / 3, 12)]
+    for r in rows:
+        assert np.all(np.isfinite(r.rms_err)) and len(r.rms_err) == 3
+        assert all(m >= s for m, s in zip(r.max_err, r.rms_err, strict=True))
+    cyc = {(r.accel_g, r.payload, round(r.split, 3)): r for r in rows if r.case == "cycle"}
+    # Inertial errors grow with acceleration: 12x the acceleration, > 5x the absolute error.
+    assert max(cyc[(30.0, 0.0, 0.5)].rms_err) > 5 * max(cyc[(2.5, 0.0, 0.5)].rms_err)
+    # The rod-inertia error does not depend on the payload (same rods), the relative one drops.
+    np.testing.assert_allclose(cyc[(30.0, 0.21, 0.5)].rms_err, cyc[(30.0, 0.0, 0.5)].rms_err,
+                               rtol=1e-9)
+    assert max(cyc[(30.0, 0.21, 0.5)].rel_rms) < max(cyc[(30.0, 0.0, 0.5)].rel_rms)
+
+
+def test_table_and_json(report, tmp_path):
+    text = report.table()
+    assert "cycle" in text and "grid" in text and "30.0G" in text
+    path = report.write_json(tmp_path / "me.json")
+    data = json.loads(path.read_text())
+    assert data["units"]["torque"] == "N m" and len(data["rows"]) == len(report.rows)
+
+
+def test_cli_model_error_writes_json_and_plot(tmp_path, capsys):
+    out_json, out_png = tmp_path / "me.json", tmp_path / "me.png"
+    rc = main(["model-error", "delta", "--accel", "10", "--quick", "--json", str(out_json),
+               "--plot", str(out_png)])
+    assert rc == 0
+    assert "rel RMS" in capsys.readouterr().out
+    assert json.loads(out_json.read_text())["rows"]
+    assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_user_error_is_one_line_exit_2(capsys):
+    assert main(["model-error", "nosuchrobot"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nosuchrobot" in err[0] and "available" in err[0]
+
+
+def test_cli_info(capsys):
+    assert main(["info"]) == 0
+    out = capsys.readouterr().out
+    assert "pinocchio" in out and "delta.urdf" in out

@@ -1,0 +1,188 @@
+"""The constrained plant: loop closure, integrator convergence, energy, inverse dynamics replay,
+divergence detection, friction, the 4-leg variant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from helpers import track
+
+import pkm_pin
+from pkm_pin.exceptions import DivergenceError, ParameterError
+from pkm_pin.motion import DELTA_P2P_POINTS, G0, PointToPointCycle
+from pkm_pin.plant import Friction
+
+CYCLE_30G = PointToPointCycle(DELTA_P2P_POINTS, 30 * G0)
+
+
+def test_closure_residual_below_1um_on_a_30g_cycle(delta):
+    rec = track(delta, CYCLE_30G, t_end=CYCLE_30G.period)
+    assert rec["drift"].max() <= 1e-6  # the brief's bound, at every step
+    # The plate stays parallel to the base: an outcome of the closures, not an assumption.
+    M = delta.plate_pose(delta.plant.q)
+    assert np.abs(M.rotation - np.eye(3)).max() < 1e-9
+    # And the plant is really driven along the cycle: the 1 kHz ZOH computed-torque loop
+    # tracks 30 G to ~1e-4 rad (measured); 1e-3 rad would already be a broken loop.
+    assert np.abs(rec["q"] - rec["q_d"]).max() < 1e-3
+    assert np.ptp(rec["q"][:, 0]) > 0.1  # the arms moved through > 0.1 rad
+
+
+def _open_loop(robot, taus, dt, max_step):
+    plant = pkm_pin.load_robot("delta", max_step=max_step).plant
+    X0, Xd0, _ = CYCLE_30G.sample(0.0)
+    q0, qd0, _ = robot.kin.joint_motion(X0, Xd0, np.zeros(3))
+    plant.reset_actuated(q0, qd0)
+    qs = []
+    for tau in taus:
+        plant.step(tau, dt)
+        qs.append(plant.q_act)
+    return np.array(qs)
+
+
+def test_halving_the_step_changes_1s_of_30g_motion_by_less_than_1urad(delta):
+    dt = 1e-3
+    taus = [delta.plant.inverse_dynamics(*delta.kin.joint_motion(*CYCLE_30G.sample((k + .5) * dt)))
+            for k in range(1000)]
+    q_1 = _open_loop(delta, taus, dt, max_step=1e-3)
+    q_half = _open_loop(delta, taus, dt, max_step=0.5e-3)
+    # RK4 is O(h^4): measured ~3e-8 rad; the brief's bound is 1e-6 rad.
+    assert np.abs(q_1 - q_half).max() < 1e-6
+
+
+def test_energy_is_conserved_without_torque_or_friction():
+    robot = pkm_pin.load_robot("delta", max_step=0.25e-3)
+    plant = robot.plant
+    plant.reset_actuated(robot.ik(np.array([0.05, 0.02, -0.42])), np.array([2.0, -1.0, 0.5]))
+    e0 = plant.energy()
+    kin_max, errs = 0.0, []
+    for _ in range(1000):  # 1 s: the arms swing through large angles under gravity
+        plant.step(np.zeros(3), 1e-3)
+        errs.append(plant.energy() - e0)
+        kin_max = max(kin_max, robot.mechanism.energy(plant.q, plant.v)[0])
+    # RK4 at h = 0.25 ms: measured |dE| ~ 6e-7 J against ~1 J of kinetic energy. The bound
+    # 1e-5 of the peak kinetic energy leaves 15x margin and still catches a sign error in the
+    # Baumgarte terms or an unconverged KKT solve (1.4e-4 measured without stabilisation).
+    assert np.abs(errs).max() < 1e-5 * kin_max
+
+
+def test_viscous_friction_dissipates_energy():
+    fr = Friction(viscous=np.full(3, 0.05), coulomb=np.full(3, 0.02))
+    robot = pkm_pin.load_robot("delta", friction=fr)
+    plant = robot.plant
+    plant.reset_actuated(robot.ik(np.array([0.05, 0.02, -0.42])))
+    energies = [plant.energy()]
+    for _ in range(300):
+        plant.step(np.zeros(3), 1e-3)
+        energies.append(plant.energy())
+    # Passive friction only removes energy (tolerance: the integrator's 1e-7 J per 0.1 s).
+    assert np.all(np.diff(energies) < 1e-7)
+    assert energies[-1] < energies[0] - 1e-3
+
+
+def test_inverse_dynamics_replayed_open_loop_follows_the_motion():
+    """Plant ID torques, replayed without feedback, reproduce the motion to <= 10 µm (0.5 s)."""
+    robot = pkm_pin.load_robot("delta")
+    cyc = PointToPointCycle(DELTA_P2P_POINTS, 10 * G0)
+    plant = robot.plant
+    X0, _, _ = cyc.sample(0.0)
+    plant.reset_actuated(robot.ik(X0))
+    dt = 2e-4  # torque replayed at 5 kHz, sampled mid-period: ZOH error O(dt^2)
+    err = 0.0
+    ids = pkm_pin.load_robot("delta").plant  # a second plant only computes the torques
+    for k in range(int(0.5 / dt)):
+        tau = ids.inverse_dynamics(*robot.kin.joint_motion(*cyc.sample((k + 0.5) * dt)))
+        plant.step(tau, dt)
+        err = max(err, np.linalg.norm(robot.fk(plant.q_act) - cyc.sample((k + 1) * dt)[0]))
+    assert err <= 10e-6
+
+
+def test_inverse_dynamics_matches_forward_dynamics(delta, rng):
+    """ID then constrained FD returns the same actuated acceleration (KKT round trip, 1e-9)."""
+    for _ in range(5):
+        X = np.array([*rng.uniform(-0.08, 0.08, 2), rng.uniform(-0.49, -0.41)])
+        q, qd, qdd = delta.kin.joint_motion(X, rng.normal(size=3), rng.normal(size=3) * 100)
+        tau = delta.plant.inverse_dynamics(q, qd, qdd)
+        qt = delta.assemble(X)
+        vt = delta.mechanism.complete_velocity(qt, qd)
+        a = delta.plant.acceleration(qt, vt, tau)
+        np.testing.assert_allclose(a[delta.mechanism.idx_v_act], qdd, atol=1e-9 * 100)
+
+
+def test_our_closure_jacobian_spans_pinocchios(delta, rng):
+    """Cross-check: the rows of our frame-based closure Jacobian span the same space as
+    Pinocchio's getConstraintsJacobian (identity up to a rotation of each 3-row block)."""
+    qt = delta.assemble(np.array([0.03, -0.04, -0.45]))
+    m, d = delta.mechanism.model, delta.mechanism.model.createData()
+    cms, cds = delta.plant.cmodels, [cm.createData() for cm in delta.plant.cmodels]
+    pin.computeJointJacobians(m, d, qt)
+    pin.framesForwardKinematics(m, d, qt)
+    for cm, cd in zip(cms, cds, strict=True):
+        cm.calc(m, d, cd)
+    cds_vec = pin.StdVec_RigidConstraintData()
+    for cd in cds:
+        cds_vec.append(cd)
+    Jpin = pin.getConstraintsJacobian(m, d, cms, cds_vec)
+    Jour = delta.mechanism.closure_jacobian(qt)
+    for k in range(len(cms)):
+        A, B = Jpin[3 * k:3 * k + 3], Jour[3 * k:3 * k + 3]
+        R = A @ np.linalg.pinv(B)
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-10)
+        np.testing.assert_allclose(R @ B, A, atol=1e-10)
+
+
+def test_divergence_raises_with_time_and_state(delta):
+    robot = pkm_pin.load_robot("delta", residual_bound=1e-14)
+    robot.plant.reset_actuated(robot.ik(np.array([0.0, 0.0, -0.45])))
+    with pytest.raises(DivergenceError) as err:
+        for _ in range(200):
+            robot.plant.step(np.full(3, 5.0), 1e-3)
+    e = err.value
+    assert e.t > 0 and e.residual > 1e-14 and e.q.shape == (robot.mechanism.model.nq,)
+    assert "t = " in str(e) and "q = " in str(e)
+    plant = delta.plant
+    plant.reset_actuated(delta.ik(np.array([0.0, 0.0, -0.45])))
+    with pytest.raises(DivergenceError, match="non-finite"):
+        plant.step(np.array([np.nan, 0.0, 0.0]), 1e-3)
+
+
+def test_bad_plant_inputs(delta):
+    with pytest.raises(ParameterError, match="tau_act"):
+        delta.plant.step(np.zeros(2), 1e-3)
+    with pytest.raises(ParameterError, match="dt"):
+        delta.plant.step(np.zeros(3), 0.0)
+    with pytest.raises(ParameterError, match="prox_mu"):
+        pkm_pin.load_robot("delta", prox_mu=0.0)
+    with pytest.raises(ParameterError, match=r"friction\.viscous"):
+        Friction(viscous=np.array([-1.0, 0, 0]), coulomb=np.zeros(3))
+
+
+def test_payload_changes_the_plant(delta):
+    heavy = pkm_pin.load_robot("delta", payload=0.21)
+    q = delta.ik(np.array([0.0, 0.0, -0.45]))
+    tau0 = delta.plant.inverse_dynamics(q, np.zeros(3), np.zeros(3))
+    tau1 = heavy.plant.inverse_dynamics(q, np.zeros(3), np.zeros(3))
+    # Static: the payload's weight m g maps through J^T (virtual work), to round-off.
+    J = delta.jacobian(q)
+    np.testing.assert_allclose(tau1 - tau0, -J.T @ (0.21 * delta.params.gravity), atol=1e-12)
+
+
+def test_four_leg_variant_closes_and_simulates(delta4_params):
+    robot = pkm_pin.load_robot(params=delta4_params)
+    mech = robot.mechanism
+    qt = robot.assemble(np.array([0.01, -0.02, -0.45]))
+    Jc = mech.closure_jacobian(qt)
+    # 26 tree DOF, 24 closure rows of rank 23: 3 DOF and one redundant row (actuation redundancy).
+    assert mech.model.nv == 26 and Jc.shape[0] == 24
+    assert np.linalg.matrix_rank(Jc, tol=1e-10) == 23
+    assert mech.mobility_basis(qt).shape[1] == 3
+    rec = track(robot, PointToPointCycle(DELTA_P2P_POINTS, 5 * G0), t_end=0.2)
+    assert np.all(rec["drift"] <= 1e-6)
+    assert np.abs(rec["q"] - rec["q_d"]).max() < 1e-4
+    # Redundant actuation: ID returns the minimum-norm torque, orthogonal to the internal
+    # (antagonistic) direction, the null space of J^-T.
+    q = robot.ik(np.array([0.0, 0.0, -0.45]))
+    tau = robot.plant.inverse_dynamics(q, np.zeros(4), np.zeros(4))
+    Jinv = robot.kin.inverse_jacobian(q)
+    internal = np.linalg.svd(Jinv.T)[2][-1]
+    assert abs(internal @ tau) < 1e-10 * np.linalg.norm(tau)

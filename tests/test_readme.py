@@ -1,0 +1,39 @@
+"""The README's promises: the CI script runs its test command, and its model-error table is
+what the code computes (generated files do not drift from their generator)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+README = (REPO / "README.md").read_text(encoding="utf-8")
+
+
+def _bash_blocks(text):
+    return re.findall(r"```bash\n(.*?)```", text, flags=re.S)
+
+
+def test_ci_runs_the_readme_test_command():
+    blocks = _bash_blocks(README)
+    test_cmd = next(b.strip() for b in blocks if "pytest" in b)
+    ci = (REPO / ".ci" / "run").read_text(encoding="utf-8")
+    assert test_cmd in ci.splitlines()
+
+
+def _numeric_cells(table):
+    lines = [line for line in table.strip().splitlines() if line.startswith("|")]
+    rows = [line.split("|")[1:-2] for line in lines[2:]]
+    return [[c.strip() for c in r] for r in rows]  # drop "worst at": ± directions can tie
+
+
+@pytest.mark.slow
+def test_readme_model_error_table_is_current():
+    from pkm_pin.model_error import model_error
+
+    m = re.search(r"<!-- model-error table:.*?-->\n(.*?)\n<!-- end model-error table -->", README,
+                  flags=re.S)
+    assert m, "README lost its model-error table markers"
+    assert _numeric_cells(m.group(1)) == _numeric_cells(model_error().markdown())

@@ -1,0 +1,83 @@
+"""The simplified model (eqs. 42–51): structure, gravity as a gradient, and the identity that
+proves plant and model alike: a degenerate plant with lumped forearms gives the same torques."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import random_workspace_points
+
+import pkm_pin
+from pkm_pin.exceptions import ParameterError
+from pkm_pin.motion import DELTA_P2P_POINTS, G0, PointToPointCycle
+from pkm_pin.simplified import SimplifiedModel
+
+
+def test_mass_matrix_symmetric_positive_definite(delta, rng):
+    for X in random_workspace_points(rng, 20):
+        M = delta.simplified.M(delta.ik(X))
+        np.testing.assert_allclose(M, M.T, atol=1e-15)  # J^T J is symmetric by construction
+        assert np.linalg.eigvalsh(M).min() >= delta.simplified.I_arm * (1 - 1e-12)
+
+
+def test_gravity_is_the_gradient_of_the_potential(delta, rng):
+    sm, h = delta.simplified, 1e-6
+    for X in random_workspace_points(rng, 10):
+        q = delta.ik(X)
+        g_fd = np.array([(sm.potential(q + h * e) - sm.potential(q - h * e)) / (2 * h)
+                         for e in np.eye(3)])
+        # Central difference of a smooth V ~ 1 J: truncation ~1e-12, round-off ~1e-10.
+        np.testing.assert_allclose(sm.G(q), g_fd, atol=1e-8)
+
+
+def test_mdot_minus_2c_is_skew_symmetric(delta, rng):
+    sm, h = delta.simplified, 1e-6
+    for X in random_workspace_points(rng, 10):
+        q, qd = delta.ik(X), rng.normal(size=3) * 2
+        Mdot = (sm.M(q + h * qd) - sm.M(q - h * qd)) / (2 * h)
+        N = Mdot - 2 * sm.C(q, qd)
+        np.testing.assert_allclose(N, -N.T, atol=1e-7)  # finite-difference accuracy of Mdot
+
+
+def test_static_gravity_exact_for_half_split(delta, rng):
+    """A uniform rod's potential is exactly that of half its mass at each end: with split ½ the
+    simplified gravity equals the plant's (no approximation at rest)."""
+    for X in random_workspace_points(rng, 10):
+        q = delta.ik(X)
+        z = np.zeros(3)
+        tau_p = delta.plant.inverse_dynamics(q, z, z)
+        np.testing.assert_allclose(delta.simplified.G(q), tau_p, atol=1e-12)
+
+
+@pytest.mark.parametrize("split", [0.5, 2.0 / 3.0])
+@pytest.mark.parametrize("payload", [0.0, 0.21])
+def test_lumped_plant_equals_simplified_model(split, payload):
+    """Massless rods with point masses at their ends, on the full constrained tree, must give
+    the simplified model's torques along a whole 20 G cycle: 1e-9 relative (an identity,
+    limited by the least-squares completions of the tree velocity and acceleration)."""
+    lumped = pkm_pin.load_robot("delta", payload=payload, forearm="lumped", split=split)
+    sm = SimplifiedModel(lumped.params, lumped.kin, split=split, payload=payload)
+    cyc = PointToPointCycle(DELTA_P2P_POINTS, 20 * G0)
+    worst = 0.0
+    for t in np.arange(0.0, cyc.period, 2e-3):
+        q, qd, qdd = lumped.kin.joint_motion(*cyc.sample(t))
+        tau_p = lumped.plant.inverse_dynamics(q, qd, qdd)
+        tau_s = sm.inverse_dynamics(q, qd, qdd)
+        worst = max(worst, np.linalg.norm(tau_p - tau_s) / max(np.linalg.norm(tau_s), 1.0))
+    assert worst < 1e-9
+
+
+def test_distributed_rods_differ_from_the_model(delta):
+    """The real plant (rods with inertia) is not the simplified model: the cross-check is not
+    trivially zero."""
+    q, qd, qdd = delta.kin.joint_motion(np.array([0.0, 0.0, -0.45]), np.zeros(3),
+                                        np.array([100.0, 0.0, 0.0]))
+    diff = delta.plant.inverse_dynamics(q, qd, qdd) - delta.simplified.inverse_dynamics(q, qd, qdd)
+    assert np.abs(diff).max() > 1e-3
+
+
+def test_bad_split_and_payload(delta):
+    with pytest.raises(ParameterError, match="split"):
+        SimplifiedModel(delta.params, delta.kin, split=1.5)
+    with pytest.raises(ParameterError, match="payload"):
+        SimplifiedModel(delta.params, delta.kin, payload=-1.0)

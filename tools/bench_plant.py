@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""Benchmark of the plant alone (run on demand; figures go in the README, never in a test).
+
+Drives the Delta plant open-loop with its own inverse-dynamics torques of the 30 G C³ cycle,
+held per 1 ms period (ZOH), for 1 s of simulated time, and reports for each RK4 step size:
+the real-time factor, the closure drift, and the deviation of the actuated joints from a
+reference integration at h = 0.125 ms. It also reports the floor: the bare cost of one
+``pin.aba`` and one ``pin.constraintDynamics`` call on the same tree.
+
+Usage: python tools/bench_plant.py [--repeat 3] [--json OUT]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+import pkm_pin  # noqa: E402
+from pkm_pin.motion import DELTA_P2P_POINTS, G0, PointToPointCycle  # noqa: E402
+
+
+def run(max_step, taus, q0, qd0, dt):
+    robot = pkm_pin.load_robot("delta", max_step=max_step)
+    plant = robot.plant
+    plant.reset_actuated(q0, qd0)
+    qs, drift = [], 0.0
+    t0 = time.perf_counter()
+    for tau in taus:
+        rep = plant.step(tau, dt)
+        drift = max(drift, rep.drift)
+        qs.append(plant.q_act)
+    return time.perf_counter() - t0, np.array(qs), drift
+
+
+def per_call(f, n=20000):
+    f()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        f()
+    return (time.perf_counter() - t0) / n
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--json")
+    args = ap.parse_args(argv)
+    robot = pkm_pin.load_robot("delta")
+    cyc = PointToPointCycle(DELTA_P2P_POINTS, 30 * G0)
+    dt, n = 1e-3, 1000
+    taus = [robot.plant.inverse_dynamics(*robot.kin.joint_motion(*cyc.sample((k + 0.5) * dt)))
+            for k in range(n)]
+    X0, Xd0, _ = cyc.sample(0.0)
+    q0, qd0, _ = robot.kin.joint_motion(X0, Xd0, np.zeros(3))
+    _, q_ref, _ = run(0.125e-3, taus, q0, qd0, dt)
+    results = {"sim_time_s": n * dt, "rows": []}
+    for h in (1e-3, 0.5e-3, 0.25e-3):
+        wall = min(run(h, taus, q0, qd0, dt)[0] for _ in range(args.repeat))
+        _, q, drift = run(h, taus, q0, qd0, dt)
+        row = {"max_step_ms": h * 1e3, "wall_s": wall, "realtime_factor": n * dt / wall,
+               "max_drift_m": drift, "err_vs_ref_rad": float(np.abs(q - q_ref).max())}
+        results["rows"].append(row)
+    plant = robot.plant
+    qt = robot.assemble(np.array([0.02, -0.03, -0.45]))
+    vt = robot.mechanism.complete_velocity(qt, np.array([1.0, -2.0, 0.5]))
+    tau = np.zeros(robot.mechanism.model.nv)
+    m, d = plant.model, plant.data
+    results["floor_us"] = {
+        "pin.aba": 1e6 * per_call(lambda: pin.aba(m, d, qt, vt, tau)),
+        "pin.constraintDynamics": 1e6 * per_call(lambda: pin.constraintDynamics(
+            m, d, qt, vt, tau, plant.cmodels, plant.cdatas, plant.prox)),
+        "Plant.acceleration": 1e6 * per_call(lambda: plant.acceleration(qt, vt, np.zeros(3))),
+        "Mechanism.residual_norm": 1e6 * per_call(lambda: robot.mechanism.residual_norm(qt)),
+    }
+    print(f"Delta plant alone, 30 G cycle, 1 s simulated, ZOH 1 ms, best of {args.repeat}:")
+    print(f"{'RK4 step':>9} {'wall [s]':>9} {'x real time':>12} {'max drift [m]':>14} "
+          f"{'err vs h=0.125ms [rad]':>23}")
+    for r in results["rows"]:
+        print(f"{r['max_step_ms']:7.3f}ms {r['wall_s']:9.3f} {r['realtime_factor']:12.1f} "
+              f"{r['max_drift_m']:14.2e} {r['err_vs_ref_rad']:23.2e}")
+    print("floor (one call, µs): " + ", ".join(f"{k} {v:.1f}"
+                                              for k, v in results["floor_us"].items()))
+    if args.json:
+        from pkm_pin.io import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
