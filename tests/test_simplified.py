@@ -81,3 +81,15 @@ def test_bad_split_and_payload(delta):
         SimplifiedModel(delta.params, delta.kin, split=1.5)
     with pytest.raises(ParameterError, match="payload"):
         SimplifiedModel(delta.params, delta.kin, payload=-1.0)
+
+
+def test_gravity_direction_is_a_parameter(delta, delta_params, rng):
+    """SPIDER4 has gravity along +y: plant and model must agree at rest for any direction."""
+    params = delta_params.with_(gravity=np.array([0.0, 9.81, 0.0]))
+    robot = pkm_pin.load_robot(params=params)
+    for X in random_workspace_points(rng, 5):
+        q = robot.ik(X)
+        tau_p = robot.plant.inverse_dynamics(q, np.zeros(3), np.zeros(3))
+        np.testing.assert_allclose(robot.simplified.G(q), tau_p, atol=1e-12)
+        # And it is not the -z answer: the direction really enters both models.
+        assert np.abs(tau_p - delta.simplified.G(q)).max() > 1e-3

@@ -20,11 +20,11 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
+import numpy as np
+import pinocchio as pin
 
-import pkm_pin  # noqa: E402
-from pkm_pin.motion import DELTA_P2P_POINTS, G0, PointToPointCycle  # noqa: E402
+import pkm_pin
+from pkm_pin.motion import DELTA_P2P_POINTS, G0, PointToPointCycle
 
 
 def run(max_step, taus, q0, qd0, dt):

@@ -8,7 +8,6 @@ The files are committed; tests/test_urdf.py checks that they do not drift from t
 from __future__ import annotations
 
 import sys
-
 from pathlib import Path
 
 from pkm_pin.io import atomic_write_text

@@ -60,6 +60,14 @@ class ModelErrorRow:
     worst: dict = field(default_factory=dict)
     peak_speed: float | None = None
 
+    def worst_text(self) -> str:
+        """Where the largest error occurs, for reports (mm, s)."""
+        if self.case == "cycle":
+            return f"t = {self.worst['t']:.3f} s, q{self.worst['joint']}"
+        X = np.array(self.worst["X"]) * 1e3
+        return (f"({X[0]:.0f}, {X[1]:.0f}, {X[2]:.0f}) mm, Ẍ {self.worst['direction']}, "
+                f"q{self.worst['joint']}")
+
 
 @dataclass
 class ModelErrorReport:
@@ -82,12 +90,7 @@ class ModelErrorReport:
         lines = [f"Simplified model (eqs. 42-51) vs constrained plant, {self.robot}: "
                  "tau_plant - tau_simp, worst joint", head, "-" * len(head)]
         for r in self.rows:
-            if r.case == "cycle":
-                worst = f"t = {r.worst['t']:.3f} s, joint {r.worst['joint']}"
-            else:
-                X = np.array(r.worst["X"]) * 1e3
-                worst = (f"X = ({X[0]:.0f}, {X[1]:.0f}, {X[2]:.0f}) mm, "
-                         f"accel {r.worst['direction']}, joint {r.worst['joint']}")
+            worst = r.worst_text()
             lines.append(
                 f"{r.case:6} {r.accel_g:5.1f}G {r.payload * 1e3:6.0f} g {r.split:6.3f} "
                 f"{max(r.rms_err):7.4f}Nm {max(r.max_err):7.4f}Nm {max(r.rms_plant):7.3f}Nm "
@@ -100,12 +103,7 @@ class ModelErrorReport:
                  "| RMS τ_plant [N m] | rel RMS | rel max | worst at |",
                  "|---|---|---|---|---|---|---|---|---|---|"]
         for r in self.rows:
-            if r.case == "cycle":
-                worst = f"t = {r.worst['t']:.3f} s, q{r.worst['joint']}"
-            else:
-                X = np.array(r.worst["X"]) * 1e3
-                worst = (f"({X[0]:.0f}, {X[1]:.0f}, {X[2]:.0f}) mm, Ẍ {r.worst['direction']}, "
-                         f"q{r.worst['joint']}")
+            worst = r.worst_text()
             lines.append(
                 f"| {r.case} | {r.accel_g:g} G | {r.payload * 1e3:.0f} g | {r.split:.3g} "
                 f"| {max(r.rms_err):.3f} | {max(r.max_err):.3f} | {max(r.rms_plant):.2f} "
@@ -188,6 +186,17 @@ def workspace_grid(n_xy: int = 5, z_levels=(-0.50, -0.45, -0.40), half_width: fl
     return np.array([[x, y, z] for z in z_levels for x in xs for y in xs])
 
 
+def _torques(rob: Robot, simp: list[SimplifiedModel], motions) -> tuple[np.ndarray, list]:
+    """τ_plant (N, n) and, per simplified model, τ_simp (N, n) for Cartesian (X, Ẋ, Ẍ) samples."""
+    tp, ts = [], [[] for _ in simp]
+    for X, Xd, Xdd in motions:
+        q, qd, qdd = rob.kin.joint_motion(X, Xd, Xdd)
+        tp.append(rob.plant.inverse_dynamics(q, qd, qdd))
+        for k, sm in enumerate(simp):
+            ts[k].append(sm.inverse_dynamics(q, qd, qdd))
+    return np.array(tp), [np.array(x) for x in ts]
+
+
 _DIRECTIONS = {"rest": np.zeros(3), "+x": np.array([1.0, 0, 0]), "-x": np.array([-1.0, 0, 0]),
                "+y": np.array([0, 1.0, 0]), "-y": np.array([0, -1.0, 0]),
                "+z": np.array([0, 0, 1.0]), "-z": np.array([0, 0, -1.0])}
@@ -220,32 +229,20 @@ def model_error(robot: str = "delta", accels_g=DEFAULT_ACCELS_G, payloads=None,
         for a_g in accels_g:
             cyc = PointToPointCycle(DELTA_P2P_POINTS, a_g * G0)
             t = np.arange(0.0, cyc.period, dt)
-            tp, ts = [], [[] for _ in splits]
-            for tk in t:
-                q, qd, qdd = rob.kin.joint_motion(*cyc.sample(tk))
-                tp.append(rob.plant.inverse_dynamics(q, qd, qdd))
-                for k, sm in enumerate(simp):
-                    ts[k].append(sm.inverse_dynamics(q, qd, qdd))
-            tp = np.array(tp)
+            tp, ts = _torques(rob, simp, [cyc.sample(tk) for tk in t])
             for k, s in enumerate(splits):
-                rows.append(_stats("cycle", a_g, payload, s, tp, np.array(ts[k]),
+                rows.append(_stats("cycle", a_g, payload, s, tp, ts[k],
                                    lambda i, t=t: {"t": float(t[i])}, cyc.peak_speed))
             if a_g == max(accels_g):
                 series[f"{a_g:g} G, payload {payload * 1e3:.0f} g"] = {
-                    "t": t.tolist(), "tau_plant": tp.tolist(), "tau_simp": np.array(ts[0]).tolist()}
+                    "t": t.tolist(), "tau_plant": tp.tolist(), "tau_simp": ts[0].tolist()}
             done += 1
             if progress:
                 progress(done, total, f"cycle {a_g:g} G, payload {payload:g} kg")
             samples = [(X, name, a_g * G0 * d) for X in grid for name, d in _DIRECTIONS.items()]
-            tp, ts = [], [[] for _ in splits]
-            for X, _, Xdd in samples:
-                q, qd, qdd = rob.kin.joint_motion(X, np.zeros(3), Xdd)
-                tp.append(rob.plant.inverse_dynamics(q, qd, qdd))
-                for k, sm in enumerate(simp):
-                    ts[k].append(sm.inverse_dynamics(q, qd, qdd))
-            tp = np.array(tp)
+            tp, ts = _torques(rob, simp, [(X, np.zeros(3), Xdd) for X, _, Xdd in samples])
             for k, s in enumerate(splits):
-                rows.append(_stats("grid", a_g, payload, s, tp, np.array(ts[k]),
+                rows.append(_stats("grid", a_g, payload, s, tp, ts[k],
                                    lambda i, smp=samples: {"X": smp[i][0].tolist(),
                                                            "direction": smp[i][1]}))
             done += 1
