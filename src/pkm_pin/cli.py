@@ -15,6 +15,18 @@ from .exceptions import PkmError
 EPILOG_MAIN = """examples:
   pkm-pin info
   pkm-pin model-error delta --json model_error.json --plot model_error.png
+  pkm-pin trajectory --robot delta --cycle pick-place --accel-g 30 --speed 2.65 --json t.json
+  pkm-pin trajectory --robot delta --gcode delta_demo.ngc --plot path.png
+"""
+
+EPILOG_TRAJ = """examples:
+  pkm-pin trajectory --robot delta --cycle pick-place --accel-g 30 --speed 2.65 --json t.json
+  pkm-pin trajectory --robot delta --cycle adept --accel-g 10 --speed 2 --plot adept.png
+  pkm-pin trajectory --robot delta --gcode delta_demo.ngc --json g.json --plot g.png
+
+--gcode takes a path, or the name of a program shipped with pkm_pin (delta_demo.ngc,
+spider4_fig7.ngc). Exit status: 0 feasible, 1 infeasible (the verdict says where and why),
+2 bad input.
 """
 
 
@@ -61,6 +73,52 @@ def _cmd_model_error(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_trajectory(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import numpy as np
+
+    from . import load_robot
+    from .gcode import MachineLimits, load_gcode, program_path
+    from .motion import G0
+    from .trajectory import TrajectoryInfeasible, adept_cycle, pick_and_place
+
+    robot = load_robot(args.robot)
+    if (args.cycle is None) == (args.gcode is None):
+        raise _UserError("give exactly one of --cycle (pick-place, adept) or --gcode FILE")
+    if args.gcode is not None:
+        path = Path(args.gcode)
+        if not path.exists() and program_path(args.gcode).exists():
+            path = program_path(args.gcode)
+        origin = None if args.origin is None else np.array(args.origin) * 1e-3
+        limits = MachineLimits(speed=args.speed, accel=args.accel_g * G0, jerk=args.jerk)
+        plan = load_gcode(path, limits, robot=robot, origin=origin,
+                          feed_override=args.feed_override)
+    elif args.cycle == "pick-place":
+        plan = pick_and_place(args.accel_g, args.speed)
+    else:
+        plan = adept_cycle(args.accel_g, args.speed)
+    traj = plan.discretize(args.period, n_cycles=args.cycles)
+    try:
+        margins = traj.check(robot)
+        verdict = {"feasible": True, **margins}
+    except TrajectoryInfeasible as exc:
+        verdict = {"feasible": False, "t_s": exc.t, "quantity": exc.quantity,
+                   "value": exc.value, "limit": exc.limit, "message": str(exc)}
+    summ = traj.summary()
+    if not args.quiet:
+        print(f"{summ['spec'].get('name')}: duration {summ['duration_s']:.4f} s, "
+              f"peak acceleration {summ['peak_accel_m_s2']:.3f} m/s^2 "
+              f"({summ['peak_accel_g']:.3f} G), peak speed {summ['peak_speed_m_s'] * 1e3:.1f} "
+              f"mm/s, path {summ['spec']['path_length_m'] * 1e3:.1f} mm per cycle")
+        print("feasible" if verdict["feasible"] else f"INFEASIBLE: {verdict['message']}")
+    if args.json:
+        traj.write_json(args.json, verdict)
+    if args.plot:
+        traj.plot(args.plot)
+    return 0 if verdict["feasible"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     parser = argparse.ArgumentParser(
@@ -89,6 +147,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="coarse workspace grid (for tests)")
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     p.set_defaults(func=_cmd_model_error)
+
+    p = sub.add_parser(
+        "trajectory", help="plan a reference (pick-and-place cycle or G-code) and check it",
+        description="Plan a reference trajectory, sample it, check it against the robot "
+        "(reach, singularity, joint speed, motor torque) and report its peaks.",
+        epilog=EPILOG_TRAJ, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--robot", default="delta", help="robot name (default delta)")
+    p.add_argument("--cycle", choices=["pick-place", "adept"], help="a Delta cycle")
+    p.add_argument("--gcode", metavar="FILE", help="a G-code program (.ngc)")
+    p.add_argument("--accel-g", type=float, default=2.0,
+                   help="peak acceleration [G] (cycles), acceleration limit (G-code)")
+    p.add_argument("--speed", type=float, default=2.0,
+                   help="peak speed [m/s] (cycles), top/rapid speed (G-code)")
+    p.add_argument("--jerk", type=float, default=2000.0, help="jerk limit [m/s^3] (G-code)")
+    p.add_argument("--feed-override", type=float, default=1.0,
+                   help="factor on programmed feeds (G-code)")
+    p.add_argument("--origin", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="program zero in the base frame [mm] (G-code)")
+    p.add_argument("--period", type=float, default=1e-3, help="sampling period [s]")
+    p.add_argument("--cycles", type=int, default=1, help="number of cycles")
+    p.add_argument("--json", metavar="PATH", help="write duration, peaks and verdict as JSON")
+    p.add_argument("--plot", metavar="PATH", help="3D path + speed/acceleration PNG")
+    p.set_defaults(func=_cmd_trajectory)
     return parser
 
 

@@ -70,21 +70,23 @@ class SimplifiedModel:
         masses = p.arm_mass * com.sum(axis=0) + self.split * p.forearm_mass * E.sum(axis=0)
         return float(-self.g @ (self.m_tp * X + masses))
 
-    def G(self, q: np.ndarray) -> np.ndarray:
-        """Gravity torques ∂V/∂q [N m] (the torque that holds the robot still)."""
+    def G(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """Gravity torques ∂V/∂q [N m] (the torque that holds the robot still); X = fk(q) if
+        already known."""
         p, k = self.params, self.kin
         q = np.asarray(q, dtype=float)
-        J = k.jacobian(q)
+        J = k.jacobian(q, X)
         dE, _ = k.elbow_derivatives(q)
         dcom = p.arm_com * (-np.sin(q)[:, None] * k.u - np.cos(q)[:, None] * k.ez)
         arm = -(p.arm_mass * dcom + self.split * p.forearm_mass * dE) @ self.g
         return arm - self.m_tp * J.T @ self.g
 
-    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Γ = M(q) q̈ + C(q, q̇) q̇ + G(q) [N m]."""
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                         X: np.ndarray | None = None) -> np.ndarray:
+        """Γ = M(q) q̈ + C(q, q̇) q̇ + G(q) [N m]; X = fk(q) [m] if already known."""
         q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
-        X = self.kin.fk(q)
+        X = self.kin.fk(q) if X is None else np.asarray(X, dtype=float)
         J = self.kin.jacobian(q, X)
         Jd = self.kin.jdot(q, qd, X)
         Xdd = J @ qdd + Jd @ qd
-        return self.I_arm * qdd + self.m_tp * J.T @ Xdd + self.G(q)
+        return self.I_arm * qdd + self.m_tp * J.T @ Xdd + self.G(q, X)
