@@ -17,6 +17,8 @@ EPILOG_MAIN = """examples:
   pkm-pin model-error delta --json model_error.json --plot model_error.png
   pkm-pin trajectory --robot delta --cycle pick-place --accel-g 30 --speed 2.65 --json t.json
   pkm-pin trajectory --robot delta --gcode delta_demo.ngc --plot path.png
+  pkm-pin simulate delta --controller ff-st-smc --scenario 1 --out run.npz
+  pkm-pin reproduce delta --json reproduce.json
 """
 
 EPILOG_TRAJ = """examples:
@@ -119,6 +121,56 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     return 0 if verdict["feasible"] else 1
 
 
+def _robot_is_delta(robot: str) -> None:
+    if robot != "delta":
+        raise _UserError(f"robot '{robot}': the paper's scenarios exist for: delta")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .runs import Run  # noqa: F401 (documents the output type)
+    from .scenarios import DELTA_SCENARIOS, run_delta
+    from .sensors import SensorModel
+
+    _robot_is_delta(args.robot)
+    if args.scenario not in DELTA_SCENARIOS:
+        raise _UserError(f"--scenario {args.scenario}: allowed {sorted(DELTA_SCENARIOS)} "
+                         "(the sweep, 4, runs with 'pkm-pin reproduce')")
+    sc = DELTA_SCENARIOS[args.scenario]
+    sensors = SensorModel(noise_std=args.noise, seed=args.seed)
+    from dataclasses import asdict
+
+    run = run_delta(args.controller, sc.accel_g, sc.speed, sc.payload,
+                    args.cycles or sc.cycles, sensors, progress=not args.quiet,
+                    meta={"scenario": asdict(sc)})
+    run.save(args.out)
+    m = run.metrics()
+    if not args.quiet:
+        print(f"scenario {sc.id} ({sc.label}), {args.controller}: RMSE_T {m.rmse_T_mm:.4f} mm, "
+              f"RMSE_J {m.rmse_J_deg:.4f} deg, E_tau {m.E_tau:.5g} N m, peak |tau| "
+              f"{m.tau_max:.2f} N m, wall {run.wall_time_s:.1f} s")
+        print(f"wrote {args.out}")
+    if not run.complete:
+        print(f"pkm-pin simulate: run incomplete (written, marked so): {run.meta['error']}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .scenarios import reproduce_delta, results_table, write_results_json
+
+    _robot_is_delta(args.robot)
+    kw = {"sweep_accels": (2.5, 30.0), "cycles_override": 1} if args.quick else {}
+    results = reproduce_delta(scenarios=tuple(args.scenarios), progress=not args.quiet, **kw)
+    if not args.quiet:
+        print(results_table(results, markdown=args.markdown))
+    if args.json:
+        write_results_json(results, args.json)
+        if not args.quiet:
+            print(f"wrote {args.json}")
+    return 0 if all(r.complete for r in results) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     parser = argparse.ArgumentParser(
@@ -170,6 +222,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write duration, peaks and verdict as JSON")
     p.add_argument("--plot", metavar="PATH", help="3D path + speed/acceleration PNG")
     p.set_defaults(func=_cmd_trajectory)
+
+    p = sub.add_parser(
+        "simulate", help="one closed-loop run of a paper scenario, written as a run file",
+        description="Closed loop on the constrained plant: controller at 1 kHz, ZOH torque, "
+        "encoder model, 23 N m saturation, friction and payload the controller does not know.",
+        epilog="example:\n  pkm-pin simulate delta --controller ff-st-smc --scenario 1 "
+        "--out run.npz\n\nExit status: 0 complete, 1 plant diverged (the file is written, "
+        "marked incomplete), 2 bad input.",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("robot", help="robot name (delta)")
+    p.add_argument("--controller", default="ff-st-smc",
+                   choices=["pidff", "ct-st-smc", "ff-st-smc"])
+    p.add_argument("--scenario", type=int, default=1, help="1, 2 or 3 (paper Tables VII-IX)")
+    p.add_argument("--cycles", type=int, help="override the scenario's number of cycles")
+    p.add_argument("--noise", type=float, default=0.0, help="encoder noise std [rad]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    p.add_argument("--out", required=True, metavar="RUN.npz", help="the run file to write")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "reproduce", help="all the paper's Delta scenarios, simulated beside its tables",
+        epilog="example:\n  pkm-pin reproduce delta --json reproduce.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("robot", help="robot name (delta)")
+    p.add_argument("--scenarios", type=int, nargs="+", default=[1, 2, 3, 4])
+    p.add_argument("--json", metavar="PATH", help="write the figures as JSON")
+    p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    p.add_argument("--quick", action="store_true", help="1 cycle each, 2-point sweep (tests)")
+    p.set_defaults(func=_cmd_reproduce)
     return parser
 
 

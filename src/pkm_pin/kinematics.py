@@ -191,15 +191,21 @@ class DeltaKinematics:
         return SingularityMeasures(parallel=float(sv[-1] / sv[0]),
                                    serial=float(np.min(np.abs(B)) / (self.L * self.l)))
 
-    def _check_singular(self, q, X, s, B):
-        sv = np.linalg.svd(s, compute_uv=False)
+    def _context(self, q: np.ndarray, X: np.ndarray | None):
+        """s, B, dE, d²E and A⁺ at (q, X), with the singularity checks (one SVD of A)."""
+        q = self._check_q(q)
+        X = self.fk(q) if X is None else X
+        s, B, d1, d2 = self._AB(q, X)
+        U, sv, Vt = np.linalg.svd(s, full_matrices=False)
         if sv[-1] / sv[0] < SINGULAR_TOL:
             raise SingularityError("Jacobian (parallel singularity)", sv[-1] / sv[0],
                                    SINGULAR_TOL, f"q = {q.tolist()} rad")
-        if np.min(np.abs(B)) / (self.L * self.l) < SINGULAR_TOL:
-            raise SingularityError("Jacobian (serial singularity)",
-                                   np.min(np.abs(B)) / (self.L * self.l), SINGULAR_TOL,
+        serial = np.min(np.abs(B)) / (self.L * self.l)
+        if serial < SINGULAR_TOL:
+            raise SingularityError("Jacobian (serial singularity)", serial, SINGULAR_TOL,
                                    f"q = {q.tolist()} rad")
+        Ainv = (Vt.T / sv) @ U.T
+        return q, X, s, B, d1, d2, Ainv
 
     def jacobian(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
         """J (3 x n) with Ẋ = J q̇ [m/rad] (for n > 3, valid on consistent q̇).
@@ -207,33 +213,28 @@ class DeltaKinematics:
         Raises:
             SingularityError: at a parallel or serial singularity.
         """
-        q = self._check_q(q)
-        X = self.fk(q) if X is None else X
-        s, B, _, _ = self._AB(q, X)
-        self._check_singular(q, X, s, B)
-        return np.linalg.pinv(s) @ np.diag(B)
+        _, _, _, B, _, _, Ainv = self._context(q, X)
+        return Ainv * B[None, :]
 
     def inverse_jacobian(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
         """J⁻¹ (n x 3) with q̇ = J⁻¹ Ẋ [rad/m], defined for any n."""
-        q = self._check_q(q)
-        X = self.fk(q) if X is None else X
-        s, B, _, _ = self._AB(q, X)
-        self._check_singular(q, X, s, B)
+        _, _, s, B, _, _, _ = self._context(q, X)
         return s / B[:, None]
 
-    def jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
-        """dJ/dt (3 x n) along the joint velocity qd [rad/s]."""
-        q = self._check_q(q)
+    def jacobian_and_jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """(J, dJ/dt) at q along q̇ [rad/s], from one factorisation."""
+        _, _, s, B, d1, d2, Ainv = self._context(q, X)
         qd = np.asarray(qd, dtype=float)
-        X = self.fk(q) if X is None else X
-        s, B, d1, d2 = self._AB(q, X)
-        self._check_singular(q, X, s, B)
-        Ainv = np.linalg.pinv(s)
-        J = Ainv @ np.diag(B)
+        J = Ainv * B[None, :]
         Xd = J @ qd
         sdot = Xd[None, :] - d1 * qd[:, None]
         Bdot = np.einsum("ij,ij->i", sdot, d1) + np.einsum("ij,ij->i", s, d2) * qd
-        return Ainv @ (np.diag(Bdot) - sdot @ J)
+        return J, Ainv @ (np.diag(Bdot) - sdot @ J)
+
+    def jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """dJ/dt (3 x n) along the joint velocity qd [rad/s]."""
+        return self.jacobian_and_jdot(q, qd, X)[1]
 
     def jdot_qdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
         """J̇ q̇ [m/s²]: the Cartesian acceleration at zero joint acceleration."""
@@ -243,9 +244,13 @@ class DeltaKinematics:
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, q̇ = J⁻¹Ẋ, q̈ = J⁻¹(Ẍ - J̇q̇) for a Cartesian motion (X [m], Ẋ [m/s], Ẍ [m/s²])."""
         q = self.ik(X)
-        Jinv = self.inverse_jacobian(q, X)
-        qd = Jinv @ np.asarray(Xd, dtype=float)
-        qdd = Jinv @ (np.asarray(Xdd, dtype=float) - self.jdot_qdot(q, qd, X))
+        _, _, s, B, d1, d2, _ = self._context(q, X)
+        Xd = np.asarray(Xd, dtype=float)
+        qd = (s @ Xd) / B
+        # Differentiate A Ẋ = B q̇: A Ẍ + Ȧ Ẋ = B q̈ + Ḃ q̇, the rows of Ȧ being ṡ_i = Ẋ - E_i' q̇_i.
+        sdot = Xd[None, :] - d1 * qd[:, None]
+        Bdot = np.einsum("ij,ij->i", sdot, d1) + np.einsum("ij,ij->i", s, d2) * qd
+        qdd = (s @ np.asarray(Xdd, dtype=float) + np.einsum("ij,j->i", sdot, Xd) - Bdot * qd) / B
         return q, qd, qdd
 
     # -- tree assembly --------------------------------------------------------------------------

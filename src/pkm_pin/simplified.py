@@ -73,9 +73,11 @@ class SimplifiedModel:
     def G(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
         """Gravity torques ∂V/∂q [N m] (the torque that holds the robot still); X = fk(q) if
         already known."""
-        p, k = self.params, self.kin
         q = np.asarray(q, dtype=float)
-        J = k.jacobian(q, X)
+        return self._gravity(q, self.kin.jacobian(q, X))
+
+    def _gravity(self, q: np.ndarray, J: np.ndarray) -> np.ndarray:
+        p, k = self.params, self.kin
         dE, _ = k.elbow_derivatives(q)
         dcom = p.arm_com * (-np.sin(q)[:, None] * k.u - np.cos(q)[:, None] * k.ez)
         arm = -(p.arm_mass * dcom + self.split * p.forearm_mass * dE) @ self.g
@@ -86,7 +88,6 @@ class SimplifiedModel:
         """Γ = M(q) q̈ + C(q, q̇) q̇ + G(q) [N m]; X = fk(q) [m] if already known."""
         q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
         X = self.kin.fk(q) if X is None else np.asarray(X, dtype=float)
-        J = self.kin.jacobian(q, X)
-        Jd = self.kin.jdot(q, qd, X)
+        J, Jd = self.kin.jacobian_and_jdot(q, qd, X)
         Xdd = J @ qdd + Jd @ qd
-        return self.I_arm * qdd + self.m_tp * J.T @ Xdd + self.G(q, X)
+        return self.I_arm * qdd + self.m_tp * J.T @ Xdd + self._gravity(q, J)

@@ -221,15 +221,19 @@ class Trajectory:
             if vmax > joint_speed_limit:
                 raise TrajectoryInfeasible(self.t[k], "joint speed [rad/s]", vmax,
                                            joint_speed_limit)
-            tau = robot.simplified.inverse_dynamics(q, qd, qdd, X=self.X[k])
-            tmax = float(np.max(np.abs(tau)))
+            if not np.isfinite(tau_lim):  # torque not checked
+                tmax = float("nan")
+            else:
+                tau = robot.simplified.inverse_dynamics(q, qd, qdd, X=self.X[k])
+                tmax = float(np.max(np.abs(tau)))
             if tmax > tau_lim:
                 raise TrajectoryInfeasible(self.t[k], "torque [N m]", tmax, tau_lim,
                                            f"joint {int(np.argmax(np.abs(tau))) + 1}, simplified "
                                            "model")
             worst["parallel_measure_min"] = min(worst["parallel_measure_min"], meas.parallel)
             worst["joint_speed_max"] = max(worst["joint_speed_max"], vmax)
-            worst["torque_max"] = max(worst["torque_max"], tmax)
+            worst["torque_max"] = max(worst["torque_max"], tmax) if np.isfinite(tmax) \
+                else tmax
         return {k: float(v) for k, v in worst.items()}
 
     def summary(self) -> dict:

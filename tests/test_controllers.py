@@ -1,0 +1,162 @@
+"""Controllers, sensors, the closed loop, run files and the scenarios (short runs)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pkm_pin
+from pkm_pin.cli import main
+from pkm_pin.controllers import (
+    DELTA_FFSTSMC_GAINS,
+    FFSTSMC,
+    PIDFF,
+    JointReference,
+    PIDGains,
+    STSMCGains,
+    check_super_twisting,
+    make_controller,
+)
+from pkm_pin.exceptions import ParameterError
+from pkm_pin.runs import FORMAT_VERSION, Run, RunFileError
+from pkm_pin.scenarios import DELTA_FRICTION, reproduce_delta, results_table, run_delta
+from pkm_pin.sensors import SensorModel, Sensors
+from pkm_pin.simplified import SimplifiedModel
+from pkm_pin.simulation import simulate
+from pkm_pin.trajectory import pick_and_place
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    """FF-ST-SMC, one 20 G cycle with the unknown 210 g payload: a realistic short run."""
+    return run_delta("ff-st-smc", 10.0, 1.9, 0.21, 1)
+
+
+def test_gains_are_validated():
+    with pytest.raises(ParameterError, match=r"PIDGains\.Kp.*> 0"):
+        PIDGains(Kp=-1.0, Kd=1.0, Ki=0.0)
+    with pytest.raises(ParameterError, match=r"STSMCGains\.K2.*finite"):
+        STSMCGains(Lambda=1.0, K1=0.0, K2=np.nan, K3=1.0)
+    with pytest.raises(ParameterError, match=r"needs 1 or 3 values"):
+        PIDGains(Kp=[1.0, 2.0], Kd=1.0, Ki=0.0).for_joints(3)
+    with pytest.raises(ParameterError, match=r"controller.*'lqr'.*allowed"):
+        make_controller("lqr", None)
+    g = PIDGains(Kp=720.0, Kd=2.0, Ki=3600.0)
+    with pytest.raises(AttributeError):
+        g.Kp = 1.0  # immutable
+
+
+def test_super_twisting_conditions():
+    ok = check_super_twisting(1.5, 2.0, eps=0.1)
+    assert ok.ok and not ok.failures()
+    bad = check_super_twisting(0.1, 2.0, eps=0.1)
+    assert not bad.ok and any("2 eps" in f for f in bad.failures())
+    bad2 = check_super_twisting(1.5, 0.01, eps=0.5)
+    assert any("k2 =" in f for f in bad2.failures())
+
+
+def test_feedforward_is_precomputed_from_the_reference(delta):
+    model = SimplifiedModel(delta.params, delta.kin)
+    tr = pick_and_place(5.0, 1.5).discretize(1e-3, delta)
+    ref = JointReference(tr.q[:50], tr.qd[:50], tr.qdd[:50])
+    ctl = PIDFF(model, PIDGains(Kp=720.0, Kd=2.0, Ki=3600.0))
+    ctl.reset(ref, 1e-3)
+    k = 30
+    # At zero error the PIDFF torque is exactly the model's inverse dynamics on q_d (identity).
+    tau = ctl.torque(k, tr.q[k], tr.qd[k])
+    np.testing.assert_allclose(tau, model.inverse_dynamics(tr.q[k], tr.qd[k], tr.qdd[k]),
+                               atol=1e-12)
+    st = FFSTSMC(model, DELTA_FFSTSMC_GAINS)
+    st.reset(ref, 1e-3)
+    np.testing.assert_allclose(st.torque(k, tr.q[k], tr.qd[k]), tau, atol=1e-12)
+
+
+def test_sensors_quantise_and_filter():
+    sm = SensorModel(counts_per_rev=1000, velocity_cutoff_hz=50.0)
+    s = Sensors(sm, 1e-3)
+    s.reset(np.zeros(3))
+    for k in range(1, 400):
+        q, qd = s.measure(np.full(3, 2.0 * k * 1e-3))  # constant 2 rad/s
+    assert np.all(np.abs(q / sm.resolution - np.round(q / sm.resolution)) < 1e-9)
+    assert qd == pytest.approx(np.full(3, 2.0), abs=0.2)  # the encoder step limits it
+    noisy = SensorModel(noise_std=1e-4, seed=3)
+    a = Sensors(noisy, 1e-3)
+    b = Sensors(noisy, 1e-3)
+    a.reset(np.zeros(3))
+    b.reset(np.zeros(3))
+    np.testing.assert_array_equal(a.measure(np.ones(3))[0], b.measure(np.ones(3))[0])
+    with pytest.raises(ParameterError, match="counts_per_rev"):
+        SensorModel(counts_per_rev=0)
+
+
+@pytest.mark.parametrize("name", ["pidff", "ct-st-smc", "ff-st-smc"])
+def test_closed_loop_tracks_with_bounded_error(name):
+    robot = pkm_pin.load_robot("delta", friction=DELTA_FRICTION)
+    model = SimplifiedModel(robot.params, robot.kin)
+    tr = pick_and_place(2.5, 1.5).discretize(1e-3, robot)
+    tr.t, tr.X, tr.q, tr.qd, tr.qdd = tr.t[:400], tr.X[:400], tr.q[:400], tr.qd[:400], \
+        tr.qdd[:400]
+    run = simulate(robot, make_controller(name, model), tr)
+    m = run.metrics()
+    assert run.complete and np.all(np.isfinite(run.tau))
+    assert np.abs(run.tau).max() <= robot.params.torque_limit
+    # 2.5 G: the paper measures 0.10-0.14 mm; a broken loop would be far above 0.5 mm.
+    assert m.rmse_T_mm < 0.5 and m.max_T_mm < 1.0
+    assert np.max(run.residual) <= 1e-6
+
+
+def test_run_file_round_trip_and_determinism(short_run, tmp_path):
+    p1 = short_run.save(tmp_path / "a.npz")
+    loaded = Run.load(p1)
+    assert loaded.metrics() == short_run.metrics()  # identical figures, exactly
+    assert loaded.meta["format_version"] == FORMAT_VERSION and loaded.complete
+    assert loaded.meta["gains"]["Lambda"] == [360.0]
+    assert not list(tmp_path.glob(".*tmp"))  # the temporary file was renamed away
+    again = run_delta("ff-st-smc", 10.0, 1.9, 0.21, 1)
+    assert again.to_bytes() == short_run.to_bytes()  # same inputs and seed, same bytes
+    with np.load(p1) as data:  # numpy alone reads it
+        assert data["q"].shape == (len(data["t"]), 3)
+
+
+def test_run_file_errors(short_run, tmp_path, monkeypatch):
+    with pytest.raises(RunFileError, match="no such file"):
+        Run.load(tmp_path / "missing.npz")
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(RunFileError, match="corrupt"):
+        Run.load(bad)
+    import pkm_pin.runs as runs_mod
+
+    with monkeypatch.context() as mp:  # a file from a future pkm_pin
+        mp.setattr(runs_mod, "FORMAT_VERSION", FORMAT_VERSION + 1)
+        short_run.save(tmp_path / "newer.npz")
+    with pytest.raises(RunFileError, match="newer"):
+        Run.load(tmp_path / "newer.npz")
+
+
+def test_diverging_run_is_returned_incomplete(tmp_path):
+    robot = pkm_pin.load_robot("delta", residual_bound=1e-12)
+    model = SimplifiedModel(robot.params, robot.kin)
+    tr = pick_and_place(10.0, 1.9).discretize(1e-3, robot)
+    run = simulate(robot, make_controller("pidff", model), tr)
+    assert not run.complete and "diverged" in run.meta["error"]
+    assert 0 < len(run.t) < len(tr.t)
+    Run.load(run.save(tmp_path / "div.npz"))  # what it has is written, and readable
+
+
+def test_reproduce_prints_paper_beside_simulation(capsys):
+    res = reproduce_delta(scenarios=(3,), cycles_override=1)
+    assert {r.controller for r in res} == {"pidff", "ff-st-smc"}
+    assert all(r.paper is not None for r in res)
+    text = results_table(res)
+    assert "1.0732" in text and "improvement" in text
+
+
+def test_cli_simulate_writes_a_run(tmp_path, capsys):
+    out = tmp_path / "run.npz"
+    assert main(["-q", "simulate", "delta", "--controller", "pidff", "--scenario", "3",
+                 "--cycles", "1", "--out", str(out)]) == 0
+    run = Run.load(out)
+    assert run.meta["scenario"]["id"] == 3 and run.meta["controller"] == "pidff"
+    assert main(["simulate", "delta", "--scenario", "7", "--out", str(out)]) == 2
+    assert "allowed" in capsys.readouterr().err
