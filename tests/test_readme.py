@@ -37,3 +37,16 @@ def test_readme_model_error_table_is_current():
                   flags=re.S)
     assert m, "README lost its model-error table markers"
     assert _numeric_cells(m.group(1)) == _numeric_cells(model_error().markdown())
+
+
+@pytest.mark.slow
+def test_readme_scenario_3_rows_are_current():
+    """The reproduced table in the README is what the code computes (scenario 3, 2 cycles)."""
+    from pkm_pin.scenarios import reproduce_delta
+
+    results = reproduce_delta(scenarios=(3,))
+    for r in results:
+        row = next(line for line in README.splitlines()
+                   if line.startswith(f"| 3 | {r.controller} |"))
+        cells = [c.strip() for c in row.split("|")[1:-1]]
+        assert cells[2] == f"{r.rmse_T_mm:.4f}" and cells[3] == f"{r.rmse_J_deg:.4f}", cells

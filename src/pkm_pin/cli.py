@@ -171,6 +171,43 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0 if all(r.complete for r in results) else 1
 
 
+def _cmd_replay(args: argparse.Namespace) -> int:
+    import time
+
+    from .viz import export_html
+
+    t0 = time.perf_counter()
+    path = export_html(args.run, args.html, fps=args.fps)
+    if not args.quiet:
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) in "
+              f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .plots import plot_rmse_sweep, plot_runs
+    from .runs import Run
+
+    out = Path(args.out)
+    runs = [Run.load(p) for p in args.runs]
+    written = plot_runs(runs, out) if runs else []
+    if args.reproduce:
+        import matplotlib.pyplot as plt
+
+        p = out / "rmse_sweep.png"
+        out.mkdir(parents=True, exist_ok=True)
+        plt.close(plot_rmse_sweep(args.reproduce, p))
+        written.append(p)
+    if not written:
+        raise _UserError("nothing to plot: give run files and/or --reproduce JSON")
+    if not args.quiet:
+        for p in written:
+            print(f"wrote {p}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     parser = argparse.ArgumentParser(
@@ -179,6 +216,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-q", "--quiet", action="store_true", help="print only errors")
     parser.add_argument("-v", "--verbose", action="store_true", help="print progress")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    # -q/-v are accepted after the subcommand too (SUPPRESS keeps the global value otherwise).
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="print only errors")
+    common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="print progress")
+    _add = sub.add_parser
+
+    def add_parser(*a, **k):
+        return _add(*a, parents=[common], **k)
+
+    sub.add_parser = add_parser
 
     p = sub.add_parser("info", help="versions and where the robot files are",
                        epilog="example:\n  pkm-pin info",
@@ -251,6 +300,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     p.add_argument("--quick", action="store_true", help="1 cycle each, 2-point sweep (tests)")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser(
+        "replay", help="a run file as one self-contained offline HTML (meshcat)",
+        epilog="example:\n  pkm-pin simulate delta --scenario 3 --out run.npz && "
+        "pkm-pin replay run.npz --html r.html",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run", help="run file (.npz) written by 'pkm-pin simulate'")
+    p.add_argument("--html", required=True, metavar="OUT.html")
+    p.add_argument("--fps", type=float, default=30.0, help="display rate of the animation")
+    p.set_defaults(func=_cmd_replay)
+
+    p = sub.add_parser(
+        "plot", help="tracking errors and torques of runs; RMSE against acceleration",
+        epilog="examples:\n  pkm-pin plot pidff.npz ffstsmc.npz --out figs\n"
+        "  pkm-pin plot --reproduce reproduce.json --out figs",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("runs", nargs="*", help="run files, overlaid")
+    p.add_argument("--reproduce", metavar="JSON", help="'pkm-pin reproduce --json' output")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(func=_cmd_plot)
     return parser
 
 

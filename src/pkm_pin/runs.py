@@ -105,6 +105,18 @@ class Run:
             saturated_fraction=float(np.mean(np.any(np.abs(tau) >= lim * (1 - 1e-12), axis=1))),
         )
 
+    def plot(self, path: str | Path | None = None, others: list[Run] | None = None):
+        """Tracking errors and torques of this run (and ``others`` overlaid); returns the two
+        matplotlib figures, or writes ``<path>_tracking.png`` / ``<path>_torques.png``."""
+        from .plots import plot_torques, plot_tracking
+
+        runs = [self, *(others or [])]
+        if path is None:
+            return plot_tracking(runs), plot_torques(runs)
+        stem = Path(path)
+        return (plot_tracking(runs, stem.with_name(stem.name + "_tracking.png")),
+                plot_torques(runs, stem.with_name(stem.name + "_torques.png")))
+
     # -- file ---------------------------------------------------------------------------------
     def to_bytes(self) -> bytes:
         """The run file's bytes (deterministic)."""
