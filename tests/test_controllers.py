@@ -160,3 +160,57 @@ def test_cli_simulate_writes_a_run(tmp_path, capsys):
     assert run.meta["scenario"]["id"] == 3 and run.meta["controller"] == "pidff"
     assert main(["simulate", "delta", "--scenario", "7", "--out", str(out)]) == 2
     assert "allowed" in capsys.readouterr().err
+
+
+def test_redundancy_projection_removes_only_internal_torque(delta4_params, rng):
+    """Eq. 52 on a 4-leg robot: the projected torque moves the plant exactly as the raw one
+    (internal torques only prestress a rigid redundant PKM), and has no internal component."""
+    from pkm_pin.controllers import redundancy_projection
+
+    robot = pkm_pin.load_robot(params=delta4_params)
+    X = np.array([0.02, -0.01, -0.45])
+    q = robot.ik(X)
+    Jinv = robot.kin.inverse_jacobian(q)
+    R = redundancy_projection(Jinv)
+    np.testing.assert_allclose(R @ R, R, atol=1e-12)  # a projector (identity up to round-off)
+    internal = np.linalg.svd(Jinv.T)[2][-1]
+    np.testing.assert_allclose(R @ internal, 0.0, atol=1e-12)
+    tau = rng.normal(size=4)
+    qt = robot.assemble(X)
+    vt = robot.mechanism.complete_velocity(qt, Jinv @ np.array([0.3, -0.2, 0.1]))
+    a_raw = robot.plant.acceleration(qt, vt, tau)
+    a_proj = robot.plant.acceleration(qt, vt, R @ tau)
+    # Same motion; the KKT solve's regularisation (mu = 1e-8) bounds the difference.
+    np.testing.assert_allclose(a_proj, a_raw, atol=1e-6 * np.abs(a_raw).max())
+    # Non-redundant Delta: R is the identity.
+    d = pkm_pin.load_robot("delta")
+    np.testing.assert_allclose(redundancy_projection(d.kin.inverse_jacobian(d.ik(X))),
+                               np.eye(3), atol=1e-12)
+
+
+def test_core_does_not_import_visualisation():
+    """viz (meshcat) and matplotlib are imported only by the commands that need them."""
+    import subprocess
+    import sys
+
+    code = ("import sys, pkm_pin, pkm_pin.scenarios, pkm_pin.gcode, pkm_pin.model_error; "
+            "bad = [m for m in ('pkm_pin.viz', 'meshcat', 'matplotlib') if m in sys.modules]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_four_leg_closed_loop_with_projection(delta4_params):
+    robot = pkm_pin.load_robot(params=delta4_params)
+    model = SimplifiedModel(robot.params, robot.kin)
+    tr = pick_and_place(2.5, 1.5).discretize(1e-3, robot)
+    tr.t, tr.X, tr.q, tr.qd, tr.qdd = (a[:300] for a in (tr.t, tr.X, tr.q, tr.qd, tr.qdd))
+    run = simulate(robot, make_controller("ff-st-smc", model), tr)
+    assert run.meta["redundancy_projection"] and run.complete
+    assert run.metrics().rmse_T_mm < 0.5 and np.max(run.residual) <= 1e-6
+    # Every applied torque is free of the internal (antagonistic) direction, up to saturation.
+    from pkm_pin.controllers import redundancy_projection
+
+    for k in range(0, 300, 50):
+        R = redundancy_projection(robot.kin.inverse_jacobian(run.q_meas[k], run.X_meas[k]))
+        np.testing.assert_allclose(R @ run.tau[k], run.tau[k], atol=1e-9)

@@ -121,6 +121,15 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     return 0 if verdict["feasible"] else 1
 
 
+def _check_output(path) -> None:
+    """Fail before the work, not after it, when an output cannot be written."""
+    from pathlib import Path
+
+    parent = Path(path).parent
+    if not parent.is_dir():
+        raise _UserError(f"cannot write {path}: directory {parent} does not exist")
+
+
 def _robot_is_delta(robot: str) -> None:
     if robot != "delta":
         raise _UserError(f"robot '{robot}': the paper's scenarios exist for: delta")
@@ -132,6 +141,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .sensors import SensorModel
 
     _robot_is_delta(args.robot)
+    _check_output(args.out)
     if args.scenario not in DELTA_SCENARIOS:
         raise _UserError(f"--scenario {args.scenario}: allowed {sorted(DELTA_SCENARIOS)} "
                          "(the sweep, 4, runs with 'pkm-pin reproduce')")
@@ -176,6 +186,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
     from .viz import export_html
 
+    _check_output(args.html)
     t0 = time.perf_counter()
     path = export_html(args.run, args.html, fps=args.fps)
     if not args.quiet:

@@ -26,6 +26,7 @@ from typing import ClassVar
 import numpy as np
 
 from .exceptions import ParameterError
+from .kinematics import MEASURED_FK_TOL
 from .simplified import SimplifiedModel
 
 
@@ -215,9 +216,20 @@ class CTSTSMC(_SuperTwisting):
         u, ed = self._st(k, q, qd)
         rdd = self.ref.qdd[k] + self.g["Lambda"] * ed
         m = self.model
-        X = m.kin.fk(q)
+        X = m.kin.fk(q, tol=MEASURED_FK_TOL)
         M = m.I_arm * np.eye(m.kin.n) + m.m_tp * (J := m.kin.jacobian(q, X)).T @ J
         return M @ (rdd + u) + m.m_tp * J.T @ (m.kin.jdot(q, qd, X) @ qd) + m.G(q, X)
+
+
+def redundancy_projection(Jinv: np.ndarray) -> np.ndarray:
+    """Eq. 52: R = (J_mᵀ)⁺ J_mᵀ (n x n), with J_m = J⁻¹ (n x m, q̇ = J_m Ẋ).
+
+    Γ* = R Γ keeps the part of Γ that moves the platform and removes the antagonistic
+    (internal) part, which lies in the null space of J_mᵀ and only prestresses a redundantly
+    actuated PKM. For a non-redundant robot (n = m) R is the identity.
+    """
+    JT = np.asarray(Jinv, dtype=float).T
+    return np.linalg.pinv(JT) @ JT
 
 
 CONTROLLERS = {"pidff": PIDFF, "ct-st-smc": CTSTSMC, "ff-st-smc": FFSTSMC}

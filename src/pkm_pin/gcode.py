@@ -381,7 +381,7 @@ def load_gcode(path: str | Path, limits: MachineLimits, robot=None,
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise GCodeError(str(path), 0, 0, "", f"cannot read the file ({exc.strerror})") from exc
+        raise PkmError(f"G-code file {path}: cannot be read ({exc.strerror})") from exc
     blocks = parse_program(text, str(path), start=start, origin=origin,
                            feed_override=feed_override)
     if robot is not None:

@@ -16,7 +16,13 @@ def atomic_write(path: str | Path, writer: Callable[[Path], None], suffix: str =
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix + ".tmp", dir=directory)
+    if not directory.is_dir():
+        raise FileNotFoundError(f"cannot write {path}: directory {directory} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix + ".tmp",
+                                   dir=directory)
+    except OSError as exc:
+        raise OSError(f"cannot write {path}: {exc.strerror}") from exc
     os.close(fd)
     tmp_path = Path(tmp)
     try:

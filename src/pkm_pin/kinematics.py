@@ -22,6 +22,11 @@ from .exceptions import KinematicsError, SingularityError, UnreachableError
 from .params import RobotParams
 from .urdfgen import leg_frames
 
+#: Loop-consistency tolerance of the FK of *measured* angles of a redundant robot [m]: encoder
+#: quantisation (4.8e-5 rad on 0.24 m arms ~ 1e-5 m) makes 4 measured angles slightly
+#: inconsistent; the least-squares plate position is then the estimate.
+MEASURED_FK_TOL = 1e-4
+
 #: Smallest accepted ratio σ_min/σ_max of A (parallel singularity) and |B_ii|/(L l) (serial).
 SINGULAR_TOL = 1e-6
 
@@ -125,7 +130,7 @@ class DeltaKinematics:
         return q
 
     # -- forward kinematics -------------------------------------------------------------------
-    def fk(self, q: np.ndarray) -> np.ndarray:
+    def fk(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
         """Plate centre X [m] for joint angles q [rad] (the solution below the base, z < centres).
 
         Three legs give the closed-form intersection of three spheres; with more legs, the
@@ -133,7 +138,8 @@ class DeltaKinematics:
 
         Raises:
             KinematicsError: no assembly exists (spheres do not meet) or, with n > 3, the joint
-                angles are inconsistent (residual > 1e-9 m).
+                angles are inconsistent (loop residual > ``tol`` [m]; use
+                :data:`MEASURED_FK_TOL` for encoder readings).
             SingularityError: the three sphere centres are collinear.
         """
         q = self._check_q(q)
@@ -169,7 +175,7 @@ class DeltaKinematics:
                     break
             s = X + self.r * self.u - self.elbows(q)
             err = np.max(np.abs(np.linalg.norm(s, axis=1) - self.l))
-            if err > 1e-9:
+            if err > tol:
                 raise KinematicsError(f"q = {q.tolist()} rad is inconsistent for {self.n} legs: "
                                       f"loop error {err:.3e} m")
         return X

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .exceptions import ParameterError
 from .io import atomic_write_text
 from .motion import DELTA_P2P_POINTS, G0, PointToPointCycle
 from .robot import Robot, load_robot
@@ -216,6 +217,9 @@ def model_error(robot: str = "delta", accels_g=DEFAULT_ACCELS_G, payloads=None,
         dt: sampling period of the cycle [s].
         progress: optional callable(n_done, n_total, label).
     """
+    for a in accels_g:
+        if not (np.isfinite(a) and a > 0):
+            raise ParameterError("accels_g", list(accels_g), "every acceleration must be > 0 [G]")
     base = load_robot(robot)
     payloads = (0.0, base.params.payload_mass) if payloads is None else payloads
     grid = workspace_grid() if grid is None else np.asarray(grid, dtype=float)

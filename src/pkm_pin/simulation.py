@@ -9,8 +9,9 @@ from importlib.metadata import version
 
 import numpy as np
 
-from .controllers import Controller, JointReference
+from .controllers import Controller, JointReference, redundancy_projection
 from .exceptions import DivergenceError, ParameterError
+from .kinematics import MEASURED_FK_TOL
 from .robot import Robot
 from .runs import Run
 from .sensors import SensorModel, Sensors
@@ -29,13 +30,17 @@ def _versions() -> dict[str, str]:
 
 def simulate(robot: Robot, controller: Controller, traj: Trajectory,
              sensors: SensorModel | None = None, torque_limit: float | None = None,
-             progress: bool = False, meta: dict | None = None) -> Run:
+             progress: bool = False, meta: dict | None = None,
+             project_redundancy: bool | None = None) -> Run:
     """Run ``controller`` on ``robot``'s plant along ``traj`` (sampled at the control period).
 
     The plant starts at rest (q_d(0), q̇_d(0)) with its loops closed. At each period k the
     sensors measure the plant, the controller computes Γ_k, Γ_k is saturated at
     ``torque_limit`` (default: the robot's motor limit) and held while the plant integrates
     to t_k+1.
+
+    With more actuators than platform DOF (``project_redundancy`` None: automatic), Γ_k is first
+    projected by eq. 52 at the measured configuration, as the paper does on the SPIDER4.
 
     If the plant diverges (:class:`~pkm_pin.exceptions.DivergenceError`), the run stops there and
     is returned marked incomplete (``meta["complete"] = False`` with the error); nothing raises.
@@ -59,6 +64,8 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     plant.reset_actuated(traj.q[0], traj.qd[0])
     sens.reset(plant.q_act, plant.qd_act)
     n = robot.n
+    if project_redundancy is None:
+        project_redundancy = n > 3
     rec = {k: np.full((n_samples, n), np.nan) for k in ("q", "qd", "q_meas", "qd_meas", "tau")}
     rec["X"] = np.full((n_samples, 3), np.nan)
     rec["residual"] = np.full(n_samples, np.nan)
@@ -78,7 +85,11 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     for k in iterator:
         q_true, qd_true = plant.q_act, plant.qd_act
         q_m, qd_m = sens.measure(q_true)
-        tau = np.clip(controller.torque(k, q_m, qd_m), -lim, lim)
+        tau = controller.torque(k, q_m, qd_m)
+        if project_redundancy:
+            X_m = robot.kin.fk(q_m, tol=MEASURED_FK_TOL)
+            tau = redundancy_projection(robot.kin.inverse_jacobian(q_m, X_m)) @ tau
+        tau = np.clip(tau, -lim, lim)
         rec["q"][k], rec["qd"][k], rec["q_meas"][k], rec["qd_meas"][k] = q_true, qd_true, q_m, qd_m
         rec["tau"][k] = tau
         rec["q_tree"][k] = plant.q
@@ -99,7 +110,7 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     arrays = {key: val[sl] for key, val in rec.items()}
     arrays["t"] = traj.t[sl]
     arrays["q_d"], arrays["qd_d"], arrays["X_d"] = traj.q[sl], traj.qd[sl], traj.X[sl]
-    arrays["X_meas"] = np.array([robot.kin.fk(q) for q in arrays["q_meas"]])
+    arrays["X_meas"] = np.array([robot.kin.fk(q, tol=MEASURED_FK_TOL) for q in arrays["q_meas"]])
     p = robot.params
     run_meta = {
         "robot": p.name,
@@ -118,6 +129,7 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
             "smoothing": plant.friction.smoothing},
         "plant": {"max_step_s": plant.max_step, "residual_bound_m": plant.residual_bound},
         "torque_limit": lim,
+        "redundancy_projection": bool(project_redundancy),
         # The model torque the reference asks for (the feedforward), against the limit.
         "reference_peak_torque_nm": float(np.max(np.abs(controller.ff)))
         if hasattr(controller, "ff") else float("nan"),

@@ -373,6 +373,9 @@ def pick_and_place(accel_g: float, speed: float, dwell: float = 0.0,
                    height: float = ARC_HEIGHT_MM * 1e-3) -> Plan:
     """The Delta cycle of Fig. 8 with the peak acceleration ``accel_g`` [G] and peak speed
     ``speed`` [m/s] (the paper's scenarios: 2.5 G/1.5, 20 G/2.15, 30 G/2.65)."""
+    for name, val, unit in (("accel_g", accel_g, "G"), ("speed", speed, "m/s")):
+        if not (np.isfinite(val) and val > 0):
+            raise ParameterError(name, val, f"must be a finite number > 0 [{unit}]")
     pts = pick_and_place_waypoints()
     ends = np.roll(pts, -1, axis=0)
     chunks = [Chunk([SemiEllipse(a, b, height)]) for a, b in zip(pts, ends, strict=True)]
@@ -384,6 +387,9 @@ def pick_and_place(accel_g: float, speed: float, dwell: float = 0.0,
 def adept_cycle(accel_g: float, speed: float, z: float = -0.47, dwell: float = 0.0) -> Plan:
     """The industry's 25-305-25 mm cycle: up 25 mm, across 305 mm (along x, centred), down
     25 mm, and back the same way; a stop at each corner (rest-to-rest lines)."""
+    for name, val, unit in (("accel_g", accel_g, "G"), ("speed", speed, "m/s")):
+        if not (np.isfinite(val) and val > 0):
+            raise ParameterError(name, val, f"must be a finite number > 0 [{unit}]")
     a = np.array([-0.1525, 0.0, z])
     b = np.array([0.1525, 0.0, z])
     up = np.array([0.0, 0.0, 0.025])
