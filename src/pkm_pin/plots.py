@@ -35,44 +35,39 @@ def _label(run: Run) -> str:
     return f"{run.meta.get('controller', '?')}{tail}"
 
 
-def plot_tracking(runs: list[Run], path: str | Path | None = None):
-    """Cartesian tracking error X_d − FK(q_meas) per axis [mm], runs overlaid."""
+def _overlay(runs: list[Run], series, ylabels: list[str], title: str, path, hlines=()):
+    """One subplot per component of ``series(run)`` (N, k) against t, runs overlaid."""
     plt = _plt(path is not None)
-    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    fig, axes = plt.subplots(len(ylabels), 1, figsize=(10, 2.2 * len(ylabels) + 0.6),
+                             sharex=True)
     for run in runs:
-        e = (run.X_d - run.X_meas) * 1e3
+        y = series(run)
         for i, ax in enumerate(axes):
-            ax.plot(run.t, e[:, i], lw=0.8, label=_label(run))
-    for i, ax in enumerate(axes):
-        ax.set_ylabel(f"e_{'xyz'[i]} [mm]")
+            ax.plot(run.t, y[:, i], lw=0.8, label=_label(run))
+    for ax, lab in zip(axes, ylabels, strict=True):
+        for h in hlines:
+            ax.axhline(h, color="k", lw=0.6, ls=":")
+        ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    axes[0].set_title("Cartesian tracking errors")
+    axes[0].set_title(title)
     axes[-1].set_xlabel("t [s]")
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_tracking(runs: list[Run], path: str | Path | None = None):
+    """Cartesian tracking error X_d − FK(q_meas) per axis [mm], runs overlaid."""
+    return _overlay(runs, lambda r: (r.X_d - r.X_meas) * 1e3,
+                    [f"e_{a} [mm]" for a in "xyz"], "Cartesian tracking errors", path)
 
 
 def plot_torques(runs: list[Run], path: str | Path | None = None):
     """Applied joint torques Γ_j [N m], runs overlaid, with the saturation limit."""
-    plt = _plt(path is not None)
-    n = runs[0].tau.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(10, 2.2 * n + 0.6), sharex=True)
-    for run in runs:
-        for j, ax in enumerate(axes):
-            ax.plot(run.t, run.tau[:, j], lw=0.8, label=_label(run))
     lim = runs[0].meta.get("torque_limit")
-    for j, ax in enumerate(axes):
-        if lim is not None:
-            for sgn in (-1, 1):
-                ax.axhline(sgn * lim, color="k", lw=0.6, ls=":")
-        ax.set_ylabel(f"Γ{j + 1} [N m]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    axes[0].set_title("Control input torques")
-    axes[-1].set_xlabel("t [s]")
-    fig.tight_layout()
-    return _save(fig, path)
+    n = runs[0].tau.shape[1]
+    return _overlay(runs, lambda r: r.tau, [f"Γ{j + 1} [N m]" for j in range(n)],
+                    "Control input torques", path, () if lim is None else (-lim, lim))
 
 
 def plot_rmse_sweep(results, path: str | Path | None = None):
