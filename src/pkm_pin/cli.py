@@ -19,6 +19,8 @@ EPILOG_MAIN = """examples:
   pkm-pin trajectory --robot delta --gcode delta_demo.ngc --plot path.png
   pkm-pin simulate delta --controller ff-st-smc --scenario 1 --out run.npz
   pkm-pin reproduce delta --json reproduce.json
+  pkm-pin replay run.npz --html replay.html
+  pkm-pin plot run_a.npz run_b.npz --out figs
 """
 
 EPILOG_TRAJ = """examples:

@@ -57,9 +57,16 @@ def read_side_file(path: str | Path) -> SideFile:
     """
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ClosureFileError(f"closure file {path}: cannot be read ({exc.strerror})") from exc
+    return parse_side_file(text, str(path))
+
+
+def parse_side_file(text: str, path: str = "<closures>") -> SideFile:
+    """Parse the text of a closure side file; ``path`` names it in errors."""
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ClosureFileError(f"closure file {path}: not valid TOML ({exc})") from exc
     closures = []

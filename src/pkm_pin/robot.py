@@ -10,7 +10,7 @@ import pinocchio as pin
 
 from .exceptions import ParameterError
 from .kinematics import DeltaKinematics
-from .mechanism import Mechanism, read_side_file
+from .mechanism import Mechanism, parse_side_file, read_side_file
 from .params import RobotParams, load_params
 from .plant import Friction, Plant
 from .resources import robot_file
@@ -168,13 +168,8 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         source = str(robot_file(name, "closures"))
     else:
         urdf = None
-        import tempfile
-
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / f"{params.name}.closures.toml"
-            path.write_text(generate_closures(params), encoding="utf-8")
-            side = read_side_file(path)
         source = f"<generated closures of {params.name}>"
+        side = parse_side_file(generate_closures(params), source)
     model = build_tree(params, urdf, payload=payload, forearm=forearm, split=split)
     mech = Mechanism(model, side.closures, side.actuated, side.end_effector, source=source)
     if friction is not None:

@@ -81,28 +81,9 @@ class Plan:
         """Planned path length [m]."""
         return float(sum(p.chunk.length for p in self.pieces))
 
-    def _piece(self, t: float) -> Piece | None:
-        for p in self.pieces:
-            if t < p.t0:
-                return None  # in a dwell before p
-            if t <= p.t1:
-                return p
-        return None
-
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """X [m], Ẋ [m/s], Ẍ [m/s²], X⃛ [m/s³] at time t [s] (at rest in dwells and after)."""
-        t = float(t)
-        p = self._piece(t)
-        if p is None:  # dwell: at rest at the end of the previous piece (or start of the first)
-            prev = [q for q in self.pieces if q.t1 <= t]
-            X = prev[-1].chunk.eval(prev[-1].chunk.length)[0] if prev else \
-                self.pieces[0].chunk.eval(0.0)[0]
-            z = np.zeros(3)
-            return X, z, z.copy(), z.copy()
-        s, sd, sdd, sddd = (x[0] for x in p.law.sample(t - p.t0))
-        X, ps, pss, psss = p.chunk.eval(s)
-        return (X, ps * sd, pss * sd**2 + ps * sdd,
-                psss * sd**3 + 3.0 * pss * sd * sdd + ps * sddd)
+        return tuple(x[0] for x in self.sample_many(np.array([float(t)])))
 
     def sample_many(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
         """Vectorised :meth:`sample`: (X, Ẋ, Ẍ, X⃛), each (N, 3), at times t (N,) [s]."""
