@@ -214,3 +214,11 @@ def test_four_leg_closed_loop_with_projection(delta4_params):
     for k in range(0, 300, 50):
         R = redundancy_projection(robot.kin.inverse_jacobian(run.q_meas[k], run.X_meas[k]))
         np.testing.assert_allclose(R @ run.tau[k], run.tau[k], atol=1e-9)
+
+
+def test_closure_residual_below_1um_on_the_paper_30g_cycle():
+    """Scenario 3's reference (the Fig. 8 cycle at 30 G, 2.65 m/s) in closed loop: the plant's
+    loop-closure residual stays below 1 µm at every 1 ms step, saturation included."""
+    run = run_delta("pidff", 30.0, 2.65, 0.0, 1)
+    assert run.complete and np.nanmax(run.residual) <= 1e-6
+    assert run.metrics().saturated_fraction > 0  # the hard case: torques at the 23 N m limit
