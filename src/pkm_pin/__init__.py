@@ -2,11 +2,13 @@
 
 Quick start::
 
+    import numpy as np
     import pkm_pin
     robot = pkm_pin.load_robot("delta", payload=0.0)
-    q = robot.ik([0.0, 0.0, -0.45])
-    tau_plant = robot.plant.inverse_dynamics(q, qd, qdd)       # constrained tree, exact
-    tau_model = robot.simplified.inverse_dynamics(q, qd, qdd)  # paper eqs. 42-51
+    q = robot.ik([0.0, 0.0, -0.45])                              # [rad]
+    qd, qdd = np.zeros(3), np.array([50.0, 0.0, 0.0])            # [rad/s], [rad/s^2]
+    tau_plant = robot.plant.inverse_dynamics(q, qd, qdd)         # constrained tree [N m]
+    tau_model = robot.simplified.inverse_dynamics(q, qd, qdd)    # paper eqs. 42-51 [N m]
 """
 
 from importlib.metadata import PackageNotFoundError, version
