@@ -28,7 +28,7 @@ from .exceptions import KinematicsError, PkmError
 from .motion import G0
 from .paths import Arc, Chunk, Line, Segment, g2_continuous
 from .timelaw import DoubleS
-from .trajectory import Piece, Plan
+from .trajectory import Piece, Plan, peak_cartesian
 
 #: Endpoint radius mismatch accepted for arcs [m] (LinuxCNC accepts 0.002 mm... we state ours).
 ARC_RADIUS_TOL = 2e-6
@@ -314,15 +314,6 @@ class MachineLimits:
     jerk: float
 
 
-def _verify(chunk: Chunk, law: DoubleS, n: int = 1200) -> tuple[float, float]:
-    t = np.linspace(0.0, law.duration, n)
-    s, sd, sdd, sddd = law.sample(t)
-    _, ps, pss, psss = chunk.eval_many(s)
-    acc = pss * (sd**2)[:, None] + ps * sdd[:, None]
-    jerk = psss * (sd**3)[:, None] + 3.0 * pss * (sd * sdd)[:, None] + ps * sddd[:, None]
-    return float(np.linalg.norm(acc, axis=1).max()), float(np.linalg.norm(jerk, axis=1).max())
-
-
 def plan_chunk(chunk: Chunk, feed: float | None, limits: MachineLimits) -> DoubleS:
     """Rest-to-rest law along ``chunk`` within the feed and the machine's Cartesian limits."""
     v = limits.speed if feed is None else min(feed, limits.speed)
@@ -336,7 +327,7 @@ def plan_chunk(chunk: Chunk, feed: float | None, limits: MachineLimits) -> Doubl
         j_t = limits.jerk / 3.0
     for _ in range(30):
         law = DoubleS.plan(chunk.length, v, a_t, j_t)
-        acc, jerk = _verify(chunk, law)
+        _, acc, jerk = peak_cartesian(chunk, law, n=1200)
         if acc <= limits.accel * (1 + 1e-9) and jerk <= limits.jerk * (1 + 1e-9):
             return law
         v, a_t, j_t = 0.95 * v, 0.9 * a_t, 0.9 * j_t

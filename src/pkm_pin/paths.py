@@ -208,5 +208,15 @@ class Chunk:
         """(p, p_s, p_ss, p_sss) at arc length s [m] along the chunk."""
         return tuple(x[0] for x in self.eval_many(np.array([float(s)])))
 
+    def motion(self, law, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(X, Ẋ, Ẍ, X⃛), each (N, 3), when the arc length follows ``law`` (a time law with
+        ``sample(t) -> (s, ṡ, s̈, s⃛)``) at times t (N,) [s] from the start of the chunk: the
+        chain rule of the module docstring, in one place."""
+        s, sd, sdd, sddd = law.sample(t)
+        X, ps, pss, psss = self.eval_many(s)
+        sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
+        return (X, ps * sd, pss * sd**2 + ps * sdd,
+                psss * sd**3 + 3.0 * pss * sd * sdd + ps * sddd)
+
     def max_curvature(self) -> float:
         return max(seg.max_curvature() for seg in self.segments)

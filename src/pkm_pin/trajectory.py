@@ -97,13 +97,8 @@ class Plan:
             m = (t >= p.t0) & (t <= p.t1)
             if not np.any(m):
                 continue
-            s, sd, sdd, sddd = p.law.sample(t[m] - p.t0)
-            X, ps, pss, psss = p.chunk.eval_many(s)
-            sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
-            out[0][m] = X
-            out[1][m] = ps * sd
-            out[2][m] = pss * sd**2 + ps * sdd
-            out[3][m] = psss * sd**3 + 3.0 * pss * sd * sdd + ps * sddd
+            for o, val in zip(out, p.chunk.motion(p.law, t[m] - p.t0), strict=True):
+                o[m] = val
         return tuple(out)
 
     def discretize(self, period: float, robot=None, n_cycles: int = 1) -> Trajectory:
@@ -263,13 +258,17 @@ class Trajectory:
 
 # -- planning ----------------------------------------------------------------------------------
 
-def _peak_cartesian(chunk: Chunk, law: DoubleS, n: int = 1500) -> tuple[float, float]:
-    """Peak |Ẍ| and |Ẋ| of a planned piece, on a dense grid (with the law's own extrema)."""
-    t = np.linspace(0.0, law.duration, n)
-    s, sd, sdd, _ = law.sample(t)
-    _, ps, pss, _ = chunk.eval_many(s)
-    acc = np.linalg.norm(pss * (sd**2)[:, None] + ps * sdd[:, None], axis=1)
-    return float(acc.max()), float(sd.max())
+def peak_cartesian(chunk: Chunk, law: DoubleS, n: int = 1500) -> tuple[float, float, float]:
+    """Peak |Ẋ| [m/s], |Ẍ| [m/s²] and |X⃛| [m/s³] of a planned piece, on n samples."""
+    _, Xd, Xdd, Xddd = chunk.motion(law, np.linspace(0.0, law.duration, n))
+    return tuple(float(np.linalg.norm(a, axis=1).max()) for a in (Xd, Xdd, Xddd))
+
+
+def _positive(**values: tuple[float, str]) -> None:
+    """Raise ParameterError for the first value (name=(value, unit)) that is not finite > 0."""
+    for name, (val, unit) in values.items():
+        if not (np.isfinite(val) and val > 0):
+            raise ParameterError(name, val, f"must be a finite number > 0 [{unit}]")
 
 
 def time_piece(chunk: Chunk, speed: float, accel: float, jerk_ratio: float = JERK_RATIO,
@@ -289,14 +288,14 @@ def time_piece(chunk: Chunk, speed: float, accel: float, jerk_ratio: float = JER
 
     lo, hi = 0.0, accel
     law = law_for(hi)
-    peak, _ = _peak_cartesian(chunk, law)
+    peak = peak_cartesian(chunk, law)[1]
     if exact_peak:
         for _ in range(40):
             if abs(peak - accel) <= 1e-3 * accel:
                 break
             mid = 0.5 * (lo + hi)
             law = law_for(mid)
-            peak, _ = _peak_cartesian(chunk, law)
+            peak = peak_cartesian(chunk, law)[1]
             if peak > accel:
                 hi = mid
             else:
@@ -314,9 +313,7 @@ def time_piece(chunk: Chunk, speed: float, accel: float, jerk_ratio: float = JER
 def plan_moves(chunks: list[Chunk], speed: float, accel: float, dwell: float = 0.0,
                spec: dict | None = None, jerk_ratio: float = JERK_RATIO) -> Plan:
     """Rest-to-rest moves along each chunk, each at the peak speed/acceleration requested."""
-    for name, val in (("speed", speed), ("accel", accel)):
-        if not (np.isfinite(val) and val > 0):
-            raise ParameterError(name, val, "must be a finite number > 0")
+    _positive(speed=(speed, "m/s"), accel=(accel, "m/s²"))
     if not dwell >= 0:
         raise ParameterError("dwell", dwell, "must be >= 0 [s]")
     pieces, t0 = [], 0.0
@@ -354,9 +351,7 @@ def pick_and_place(accel_g: float, speed: float, dwell: float = 0.0,
                    height: float = ARC_HEIGHT_MM * 1e-3) -> Plan:
     """The Delta cycle of Fig. 8 with the peak acceleration ``accel_g`` [G] and peak speed
     ``speed`` [m/s] (the paper's scenarios: 2.5 G/1.5, 20 G/2.15, 30 G/2.65)."""
-    for name, val, unit in (("accel_g", accel_g, "G"), ("speed", speed, "m/s")):
-        if not (np.isfinite(val) and val > 0):
-            raise ParameterError(name, val, f"must be a finite number > 0 [{unit}]")
+    _positive(accel_g=(accel_g, "G"), speed=(speed, "m/s"))
     pts = pick_and_place_waypoints()
     ends = np.roll(pts, -1, axis=0)
     chunks = [Chunk([SemiEllipse(a, b, height)]) for a, b in zip(pts, ends, strict=True)]
@@ -368,9 +363,7 @@ def pick_and_place(accel_g: float, speed: float, dwell: float = 0.0,
 def adept_cycle(accel_g: float, speed: float, z: float = -0.47, dwell: float = 0.0) -> Plan:
     """The industry's 25-305-25 mm cycle: up 25 mm, across 305 mm (along x, centred), down
     25 mm, and back the same way; a stop at each corner (rest-to-rest lines)."""
-    for name, val, unit in (("accel_g", accel_g, "G"), ("speed", speed, "m/s")):
-        if not (np.isfinite(val) and val > 0):
-            raise ParameterError(name, val, f"must be a finite number > 0 [{unit}]")
+    _positive(accel_g=(accel_g, "G"), speed=(speed, "m/s"))
     a = np.array([-0.1525, 0.0, z])
     b = np.array([0.1525, 0.0, z])
     up = np.array([0.0, 0.0, 0.025])
