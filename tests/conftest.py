@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import pkm_pin
-from pkm_pin.params import load_params
-from pkm_pin.resources import robot_file
+from pkm_pin.description.params import load_params
+from pkm_pin.description.resources import robot_file
+from pkm_pin.robot import robot_setup
 
 
 @pytest.fixture(scope="session")
@@ -34,8 +35,7 @@ def rng():
     return np.random.default_rng(20261212)
 
 
-def random_workspace_points(rng, n, half_width=0.10, z=(-0.50, -0.40)):
-    """Random plate positions [m] inside the Delta's working volume."""
-    xy = rng.uniform(-half_width, half_width, size=(n, 2))
-    zz = rng.uniform(z[0], z[1], size=(n, 1))
-    return np.hstack([xy, zz])
+def random_workspace_points(rng, n, robot="delta"):
+    """Random plate positions [m] inside the robot's workspace box (its setup file)."""
+    setup = robot_setup(robot)
+    return rng.uniform(setup.workspace_low, setup.workspace_high, size=(n, 3))

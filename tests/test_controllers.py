@@ -2,34 +2,39 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 import pkm_pin
-from pkm_pin.cli import main
-from pkm_pin.controllers import (
-    DELTA_FFSTSMC_GAINS,
+from pkm_pin.control import (
+    CONTROLLERS,
     FFSTSMC,
     PIDFF,
     JointReference,
     PIDGains,
     STSMCGains,
     check_super_twisting,
+    controller_for,
     make_controller,
+    setup_gains,
 )
-from pkm_pin.exceptions import ParameterError
-from pkm_pin.runs import FORMAT_VERSION, Run, RunFileError
-from pkm_pin.scenarios import DELTA_FRICTION, reproduce_delta, results_table, run_delta
-from pkm_pin.sensors import SensorModel, Sensors
-from pkm_pin.simplified import SimplifiedModel
-from pkm_pin.simulation import simulate
-from pkm_pin.trajectory import pick_and_place
+from pkm_pin.control.sensors import SensorModel, Sensors
+from pkm_pin.exceptions import ParameterError, UnknownNameError
+from pkm_pin.models.simplified import SimplifiedModel
+from pkm_pin.reference.trajectory import pick_and_place
+from pkm_pin.robot import setup_friction
+from pkm_pin.sim.closed_loop import simulate
+from pkm_pin.sim.runs import FORMAT_VERSION, Run, RunFileError
+from pkm_pin.studies.scenarios import reproduce, results_table, run_case
+from pkm_pin.ui.cli import main
 
 
 @pytest.fixture(scope="module")
 def short_run():
     """FF-ST-SMC, one 20 G cycle with the unknown 210 g payload: a realistic short run."""
-    return run_delta("ff-st-smc", 10.0, 1.9, 0.21, 1)
+    return run_case("delta", "ff-st-smc", 10.0, 1.9, 0.21, 1)
 
 
 def test_gains_are_validated():
@@ -39,8 +44,13 @@ def test_gains_are_validated():
         STSMCGains(Lambda=1.0, K1=0.0, K2=np.nan, K3=1.0)
     with pytest.raises(ParameterError, match=r"needs 1 or 3 values"):
         PIDGains(Kp=[1.0, 2.0], Kd=1.0, Ki=0.0).for_joints(3)
-    with pytest.raises(ParameterError, match=r"controller.*'lqr'.*allowed"):
-        make_controller("lqr", None)
+    with pytest.raises(UnknownNameError, match=r"unknown controller 'lqr'; known: .*'pidff'"):
+        make_controller("lqr", None, PIDGains(Kp=1.0, Kd=1.0, Ki=0.0))
+    # A near miss is named: the nearest registered controller.
+    with pytest.raises(UnknownNameError, match=r"did you mean 'ff-st-smc'"):
+        CONTROLLERS.get("ff_st_smc")
+    with pytest.raises(ParameterError, match=r"pidff gains.*STSMCGains.*needs a PIDGains"):
+        make_controller("pidff", None, STSMCGains(Lambda=1.0, K1=0.0, K2=1.0, K3=1.0))
     g = PIDGains(Kp=720.0, Kd=2.0, Ki=3600.0)
     with pytest.raises(AttributeError):
         g.Kp = 1.0  # immutable
@@ -57,7 +67,7 @@ def test_super_twisting_conditions():
 
 def test_feedforward_is_precomputed_from_the_reference(delta):
     model = SimplifiedModel(delta.params, delta.kin)
-    tr = pick_and_place(5.0, 1.5).discretize(1e-3, delta)
+    tr = pick_and_place(5.0, 1.5, delta.setup).discretize(1e-3, delta)
     ref = JointReference(tr.q[:50], tr.qd[:50], tr.qdd[:50])
     ctl = PIDFF(model, PIDGains(Kp=720.0, Kd=2.0, Ki=3600.0))
     ctl.reset(ref, 1e-3)
@@ -66,7 +76,7 @@ def test_feedforward_is_precomputed_from_the_reference(delta):
     tau = ctl.torque(k, tr.q[k], tr.qd[k])
     np.testing.assert_allclose(tau, model.inverse_dynamics(tr.q[k], tr.qd[k], tr.qdd[k]),
                                atol=1e-12)
-    st = FFSTSMC(model, DELTA_FFSTSMC_GAINS)
+    st = FFSTSMC(model, setup_gains(delta, "ff-st-smc"))
     st.reset(ref, 1e-3)
     np.testing.assert_allclose(st.torque(k, tr.q[k], tr.qd[k]), tau, atol=1e-12)
 
@@ -79,24 +89,27 @@ def test_sensors_quantise_and_filter():
         q, qd = s.measure(np.full(3, 2.0 * k * 1e-3))  # constant 2 rad/s
     assert np.all(np.abs(q / sm.resolution - np.round(q / sm.resolution)) < 1e-9)
     assert qd == pytest.approx(np.full(3, 2.0), abs=0.2)  # the encoder step limits it
-    noisy = SensorModel(noise_std=1e-4, seed=3)
+    noisy = SensorModel(counts_per_rev=2**17, velocity_cutoff_hz=200.0, noise_std=1e-4, seed=3)
     a = Sensors(noisy, 1e-3)
     b = Sensors(noisy, 1e-3)
     a.reset(np.zeros(3))
     b.reset(np.zeros(3))
     np.testing.assert_array_equal(a.measure(np.ones(3))[0], b.measure(np.ones(3))[0])
     with pytest.raises(ParameterError, match="counts_per_rev"):
-        SensorModel(counts_per_rev=0)
+        SensorModel(counts_per_rev=0, velocity_cutoff_hz=None)
+    with pytest.raises(UnknownNameError, match=r"velocity estimator 'kalman'.*'difference'"):
+        SensorModel(counts_per_rev=None, velocity_cutoff_hz=None, velocity_estimator="kalman")
 
 
 @pytest.mark.parametrize("name", ["pidff", "ct-st-smc", "ff-st-smc"])
 def test_closed_loop_tracks_with_bounded_error(name):
-    robot = pkm_pin.load_robot("delta", friction=DELTA_FRICTION)
+    robot = pkm_pin.load_robot("delta")
+    robot = pkm_pin.load_robot("delta", friction=setup_friction(robot.setup))
     model = SimplifiedModel(robot.params, robot.kin)
-    tr = pick_and_place(2.5, 1.5).discretize(1e-3, robot)
+    tr = pick_and_place(2.5, 1.5, robot.setup).discretize(1e-3, robot)
     tr.t, tr.X, tr.q, tr.qd, tr.qdd = tr.t[:400], tr.X[:400], tr.q[:400], tr.qd[:400], \
         tr.qdd[:400]
-    run = simulate(robot, make_controller(name, model), tr)
+    run = simulate(robot, controller_for(robot, name, model), tr)
     m = run.metrics()
     assert run.complete and np.all(np.isfinite(run.tau))
     assert np.abs(run.tau).max() <= robot.params.torque_limit
@@ -109,10 +122,12 @@ def test_run_file_round_trip_and_determinism(short_run, tmp_path):
     p1 = short_run.save(tmp_path / "a.npz")
     loaded = Run.load(p1)
     assert loaded.metrics() == short_run.metrics()  # identical figures, exactly
-    assert loaded.meta["format_version"] == FORMAT_VERSION and loaded.complete
-    assert loaded.meta["gains"]["Lambda"] == [360.0]
+    assert loaded.meta == short_run.meta and loaded.complete
+    assert loaded.meta.gains["Lambda"] == [360.0]
+    with np.load(p1) as data:
+        assert json.loads(str(data["meta"]))["format_version"] == FORMAT_VERSION
     assert not list(tmp_path.glob(".*tmp"))  # the temporary file was renamed away
-    again = run_delta("ff-st-smc", 10.0, 1.9, 0.21, 1)
+    again = run_case("delta", "ff-st-smc", 10.0, 1.9, 0.21, 1)
     assert again.to_bytes() == short_run.to_bytes()  # same inputs and seed, same bytes
     with np.load(p1) as data:  # numpy alone reads it
         assert data["q"].shape == (len(data["t"]), 3)
@@ -125,27 +140,33 @@ def test_run_file_errors(short_run, tmp_path, monkeypatch):
     bad.write_bytes(b"not a zip")
     with pytest.raises(RunFileError, match="corrupt"):
         Run.load(bad)
-    import pkm_pin.runs as runs_mod
+    import pkm_pin.sim.runs as runs_mod
 
     with monkeypatch.context() as mp:  # a file from a future pkm_pin
         mp.setattr(runs_mod, "FORMAT_VERSION", FORMAT_VERSION + 1)
         short_run.save(tmp_path / "newer.npz")
     with pytest.raises(RunFileError, match="newer"):
         Run.load(tmp_path / "newer.npz")
+    with monkeypatch.context() as mp:  # a file of pkm_pin 0.1 (format 1, untyped meta)
+        mp.setattr(runs_mod, "FORMAT_VERSION", 1)
+        short_run.save(tmp_path / "older.npz")
+    with pytest.raises(RunFileError, match=r"older.*regenerate it: pkm-pin simulate delta "
+                       r"--controller ff-st-smc --out"):
+        Run.load(tmp_path / "older.npz")
 
 
 def test_diverging_run_is_returned_incomplete(tmp_path):
     robot = pkm_pin.load_robot("delta", residual_bound=1e-12)
     model = SimplifiedModel(robot.params, robot.kin)
-    tr = pick_and_place(10.0, 1.9).discretize(1e-3, robot)
-    run = simulate(robot, make_controller("pidff", model), tr)
-    assert not run.complete and "diverged" in run.meta["error"]
+    tr = pick_and_place(10.0, 1.9, robot.setup).discretize(1e-3, robot)
+    run = simulate(robot, controller_for(robot, "pidff", model), tr)
+    assert not run.complete and "diverged" in run.meta.error
     assert 0 < len(run.t) < len(tr.t)
     Run.load(run.save(tmp_path / "div.npz"))  # what it has is written, and readable
 
 
 def test_reproduce_prints_paper_beside_simulation(capsys):
-    res = reproduce_delta(scenarios=(3,), cycles_override=1)
+    res = reproduce("delta", scenarios=(3,), cycles_override=1)
     assert {r.controller for r in res} == {"pidff", "ff-st-smc"}
     assert all(r.paper is not None for r in res)
     text = results_table(res)
@@ -157,7 +178,7 @@ def test_cli_simulate_writes_a_run(tmp_path, capsys):
     assert main(["-q", "simulate", "delta", "--controller", "pidff", "--scenario", "3",
                  "--cycles", "1", "--out", str(out)]) == 0
     run = Run.load(out)
-    assert run.meta["scenario"]["id"] == 3 and run.meta["controller"] == "pidff"
+    assert run.meta.scenario["id"] == 3 and run.meta.controller == "pidff"
     assert main(["simulate", "delta", "--scenario", "7", "--out", str(out)]) == 2
     assert "allowed" in capsys.readouterr().err
 
@@ -165,7 +186,7 @@ def test_cli_simulate_writes_a_run(tmp_path, capsys):
 def test_redundancy_projection_removes_only_internal_torque(delta4_params, rng):
     """Eq. 52 on a 4-leg robot: the projected torque moves the plant exactly as the raw one
     (internal torques only prestress a rigid redundant PKM), and has no internal component."""
-    from pkm_pin.controllers import redundancy_projection
+    from pkm_pin.control import redundancy_projection
 
     robot = pkm_pin.load_robot(params=delta4_params)
     X = np.array([0.02, -0.01, -0.45])
@@ -188,28 +209,18 @@ def test_redundancy_projection_removes_only_internal_torque(delta4_params, rng):
                                np.eye(3), atol=1e-12)
 
 
-def test_core_does_not_import_visualisation():
-    """viz (meshcat) and matplotlib are imported only by the commands that need them."""
-    import subprocess
-    import sys
-
-    code = ("import sys, pkm_pin, pkm_pin.scenarios, pkm_pin.gcode, pkm_pin.model_error; "
-            "bad = [m for m in ('pkm_pin.viz', 'meshcat', 'matplotlib') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert res.returncode == 0, res.stdout + res.stderr
-
-
 def test_four_leg_closed_loop_with_projection(delta4_params):
+    delta = pkm_pin.load_robot("delta")
     robot = pkm_pin.load_robot(params=delta4_params)
     model = SimplifiedModel(robot.params, robot.kin)
-    tr = pick_and_place(2.5, 1.5).discretize(1e-3, robot)
+    tr = pick_and_place(2.5, 1.5, delta.setup).discretize(1e-3, robot)
     tr.t, tr.X, tr.q, tr.qd, tr.qdd = (a[:300] for a in (tr.t, tr.X, tr.q, tr.qd, tr.qdd))
-    run = simulate(robot, make_controller("ff-st-smc", model), tr)
-    assert run.meta["redundancy_projection"] and run.complete
+    run = simulate(robot, make_controller("ff-st-smc", model, setup_gains(delta, "ff-st-smc")),
+                   tr, sensors=SensorModel.from_setup(delta.setup))
+    assert run.meta.redundancy_projection and run.complete
     assert run.metrics().rmse_T_mm < 0.5 and np.max(run.residual) <= 1e-6
     # Every applied torque is free of the internal (antagonistic) direction, up to saturation.
-    from pkm_pin.controllers import redundancy_projection
+    from pkm_pin.control import redundancy_projection
 
     for k in range(0, 300, 50):
         R = redundancy_projection(robot.kin.inverse_jacobian(run.q_meas[k], run.X_meas[k]))
@@ -219,6 +230,6 @@ def test_four_leg_closed_loop_with_projection(delta4_params):
 def test_closure_residual_below_1um_on_the_paper_30g_cycle():
     """Scenario 3's reference (the Fig. 8 cycle at 30 G, 2.65 m/s) in closed loop: the plant's
     loop-closure residual stays below 1 µm at every 1 ms step, saturation included."""
-    run = run_delta("pidff", 30.0, 2.65, 0.0, 1)
+    run = run_case("delta", "pidff", 30.0, 2.65, 0.0, 1)
     assert run.complete and np.nanmax(run.residual) <= 1e-6
     assert run.metrics().saturated_fraction > 0  # the hard case: torques at the 23 N m limit

@@ -7,10 +7,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pkm_pin.cli import main
-from pkm_pin.gcode import (
-    DELTA_LIMITS,
-    GCodeError,
+from pkm_pin.exceptions import GCodeError, UnknownNameError
+from pkm_pin.reference.gcode import (
     MachineLimits,
     check_workspace,
     load_gcode,
@@ -18,8 +16,9 @@ from pkm_pin.gcode import (
     plan_program,
     program_path,
 )
-from pkm_pin.motion import G0
-from pkm_pin.paths import Arc, Line
+from pkm_pin.reference.motion import G0
+from pkm_pin.reference.paths import Arc, Line
+from pkm_pin.ui.cli import main
 
 LIMITS = MachineLimits(speed=1.0, accel=2 * G0, jerk=2000.0)
 
@@ -98,7 +97,9 @@ def test_corner_stops_and_tangent_curvature_join():
 
 
 def test_shipped_programs(delta):
-    plan = load_gcode(program_path("delta_demo.ngc"), DELTA_LIMITS, robot=delta)
+    assert delta.setup.programs == ("delta_demo.ngc",)
+    plan = load_gcode(program_path("delta_demo.ngc"), MachineLimits.from_setup(delta.setup),
+                      robot=delta)
     tr = plan.discretize(1e-3)
     tr.check(delta)  # feasible: reachable, far from singularities, within the motors
     fig7 = load_gcode(program_path("spider4_fig7.ngc"), MachineLimits(2.0, G0, 500.0))
@@ -108,6 +109,14 @@ def test_shipped_programs(delta):
     fast = load_gcode(program_path("spider4_fig7.ngc"), MachineLimits(2.0, G0, 500.0),
                       feed_override=6).discretize(1e-3).peak_speed
     assert slow == pytest.approx(2540e-3 / 60) and fast == pytest.approx(15240e-3 / 60)
+
+
+def test_program_lookup_is_confined_to_the_shipped_folder():
+    # Only plain names of the shipped programs/ folder: no path escapes it.
+    with pytest.raises(UnknownNameError, match=r"'\.\./\.\./pyproject\.toml'.*delta_demo\.ngc"):
+        program_path("../../pyproject.toml")
+    with pytest.raises(UnknownNameError, match=r"did you mean 'delta_demo\.ngc'"):
+        program_path("delta_dem.ngc")
 
 
 # -- properties on random valid programs --------------------------------------------------------

@@ -9,7 +9,7 @@ from conftest import random_workspace_points
 
 from pkm_pin import load_robot
 from pkm_pin.exceptions import KinematicsError, SingularityError, UnreachableError
-from pkm_pin.kinematics import DeltaKinematics
+from pkm_pin.models.kinematics import DeltaKinematics
 
 
 def test_ik_fk_round_trip(delta, rng):

@@ -7,13 +7,15 @@ import json
 import numpy as np
 import pytest
 
-from pkm_pin.cli import main
-from pkm_pin.model_error import model_error, workspace_grid
+from pkm_pin.robot import robot_setup
+from pkm_pin.studies.model_error import model_error
+from pkm_pin.ui.cli import main
 
 
 @pytest.fixture(scope="module")
 def report():
-    return model_error(accels_g=(2.5, 30.0), grid=workspace_grid(n_xy=2, z_levels=(-0.45,)))
+    return model_error(accels_g=(2.5, 30.0),
+                       grid=robot_setup("delta").workspace_grid(counts=(2, 2, 1)))
 
 
 def test_report_structure_and_physics(report):
@@ -53,7 +55,7 @@ def test_cli_model_error_writes_json_and_plot(tmp_path, capsys):
 def test_cli_user_error_is_one_line_exit_2(capsys):
     assert main(["model-error", "nosuchrobot"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "nosuchrobot" in err[0] and "available" in err[0]
+    assert len(err) == 1 and "nosuchrobot" in err[0] and "'delta'" in err[0]
 
 
 def test_cli_info(capsys):

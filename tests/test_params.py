@@ -8,9 +8,9 @@ import tomllib
 import numpy as np
 import pytest
 
+from pkm_pin.description.params import load_params, parse_params
+from pkm_pin.description.resources import robot_file
 from pkm_pin.exceptions import ParameterError
-from pkm_pin.params import load_params, parse_params
-from pkm_pin.resources import robot_file
 
 
 @pytest.fixture

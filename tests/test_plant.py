@@ -9,9 +9,13 @@ import pytest
 from helpers import track
 
 import pkm_pin
+from pkm_pin.dynamics.plant import Friction
 from pkm_pin.exceptions import DivergenceError, ParameterError
-from pkm_pin.motion import DELTA_P2P_POINTS, G0, PointToPointCycle
-from pkm_pin.plant import Friction
+from pkm_pin.reference.motion import G0, PointToPointCycle
+from pkm_pin.robot import robot_setup
+
+#: The Delta's C3 point-to-point cycle ([model_error] cycle of its setup file) [m].
+DELTA_P2P_POINTS = robot_setup("delta").model_error_points
 
 CYCLE_30G = PointToPointCycle(DELTA_P2P_POINTS, 30 * G0)
 

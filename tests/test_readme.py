@@ -31,7 +31,7 @@ def _numeric_cells(table):
 
 @pytest.mark.slow
 def test_readme_model_error_table_is_current():
-    from pkm_pin.model_error import model_error
+    from pkm_pin.studies.model_error import model_error
 
     m = re.search(r"<!-- model-error table:.*?-->\n(.*?)\n<!-- end model-error table -->", README,
                   flags=re.S)
@@ -42,9 +42,9 @@ def test_readme_model_error_table_is_current():
 @pytest.mark.slow
 def test_readme_scenario_3_rows_are_current():
     """The reproduced table in the README is what the code computes (scenario 3, 2 cycles)."""
-    from pkm_pin.scenarios import reproduce_delta
+    from pkm_pin.studies.scenarios import reproduce
 
-    results = reproduce_delta(scenarios=(3,))
+    results = reproduce("delta", scenarios=(3,))
     for r in results:
         row = next(line for line in README.splitlines()
                    if line.startswith(f"| 3 | {r.controller} |"))

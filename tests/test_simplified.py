@@ -9,8 +9,12 @@ from conftest import random_workspace_points
 
 import pkm_pin
 from pkm_pin.exceptions import ParameterError
-from pkm_pin.motion import DELTA_P2P_POINTS, G0, PointToPointCycle
-from pkm_pin.simplified import SimplifiedModel
+from pkm_pin.models.simplified import SimplifiedModel
+from pkm_pin.reference.motion import G0, PointToPointCycle
+from pkm_pin.robot import robot_setup
+
+#: The Delta's C3 point-to-point cycle ([model_error] cycle of its setup file) [m].
+DELTA_P2P_POINTS = robot_setup("delta").model_error_points
 
 
 def test_mass_matrix_symmetric_positive_definite(delta, rng):

@@ -7,9 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pkm_pin.mechanism import ClosureSpec, Mechanism
-from pkm_pin.plant import Plant
-from pkm_pin.resources import example_robot_data_dir
+from pkm_pin.description.resources import example_robot_data_dir
+from pkm_pin.description.sidefile import ClosureSpec
+from pkm_pin.dynamics.mechanism import Mechanism
+from pkm_pin.dynamics.plant import Plant
 
 URDFS = {
     "ur5": "ur_description/urdf/ur5_robot.urdf",

@@ -10,21 +10,24 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from pkm_pin.cli import main
-from pkm_pin.motion import G0
-from pkm_pin.trajectory import (
-    PAPER_DELTA_CYCLES,
-    TrajectoryError,
-    TrajectoryInfeasible,
+from pkm_pin.exceptions import TrajectoryError, TrajectoryInfeasible
+from pkm_pin.reference.motion import G0
+from pkm_pin.reference.trajectory import (
     adept_cycle,
     pick_and_place,
     pick_and_place_waypoints,
 )
+from pkm_pin.robot import robot_setup
+from pkm_pin.ui.cli import main
+
+SETUP = robot_setup("delta")
+#: The paper's Delta scenarios: (peak acceleration [G], speed limit [m/s]), from the robot's file.
+PAPER_DELTA_CYCLES = {i: (s.accel_g, s.speed) for i, s in SETUP.scenarios.items()}
 
 
 @pytest.fixture(scope="module")
 def plans():
-    return {sc: pick_and_place(g, v) for sc, (g, v) in PAPER_DELTA_CYCLES.items()}
+    return {sc: pick_and_place(g, v, SETUP) for sc, (g, v) in PAPER_DELTA_CYCLES.items()}
 
 
 def _assert_smooth(plan, dt=2e-5):
@@ -56,7 +59,7 @@ def test_paper_cycles_hit_requested_peaks(plans, scenario):
 def test_paper_cycles_are_smooth_and_rest_to_rest(plans, scenario):
     plan = plans[scenario]
     _assert_smooth(plan)
-    pts = pick_and_place_waypoints()
+    pts = pick_and_place_waypoints(SETUP)
     for k, piece in enumerate(plan.pieces):
         for t, P in ((piece.t0, pts[k]), (piece.t1, pts[(k + 1) % len(pts)])):
             X, Xd, Xdd, _ = plan.sample(t)
@@ -100,7 +103,7 @@ def test_other_limits_refuse(delta, plans):
         tr.check(delta, joint_speed_limit=1.0)
     with pytest.raises(TrajectoryInfeasible, match="singularity"):
         tr.check(delta, parallel_min=0.99)
-    far = pick_and_place(2.5, 1.5).discretize(1e-2)
+    far = pick_and_place(2.5, 1.5, SETUP).discretize(1e-2)
     far.X = far.X + np.array([0.0, 0.0, -0.3])  # 300 mm lower: out of reach
     with pytest.raises(TrajectoryInfeasible, match="reach"):
         far.check(delta)
@@ -108,11 +111,11 @@ def test_other_limits_refuse(delta, plans):
 
 def test_unreachable_speed_is_explained():
     with pytest.raises(TrajectoryError, match=r"cannot reach 5000 mm/s"):
-        pick_and_place(2.5, 5.0)
+        pick_and_place(2.5, 5.0, SETUP)
 
 
 def test_adept_cycle_geometry():
-    plan = adept_cycle(5.0, 2.0)
+    plan = adept_cycle(5.0, 2.0, SETUP)
     assert plan.length == pytest.approx(2 * (0.025 + 0.305 + 0.025), abs=1e-12)
     tr = _assert_smooth(plan)
     assert tr.peak_accel <= 5 * G0 * (1 + 1e-9)
@@ -122,7 +125,7 @@ def test_adept_cycle_geometry():
 @given(accel_g=st.floats(3.0, 30.0), speed=st.floats(0.3, 2.65))
 def test_random_cycle_parameters(accel_g, speed):
     try:
-        plan = pick_and_place(accel_g, speed)
+        plan = pick_and_place(accel_g, speed, SETUP)
     except TrajectoryError:
         assume(False)
     tr = _assert_smooth(plan, dt=5e-5)

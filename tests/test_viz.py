@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pkm_pin.cli import main
-from pkm_pin.runs import RunFileError
-from pkm_pin.scenarios import run_delta
-from pkm_pin.viz import export_html
+from pkm_pin.sim.runs import RunFileError
+from pkm_pin.studies.scenarios import run_case
+from pkm_pin.ui.cli import main
+from pkm_pin.ui.viz import export_html
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -23,7 +23,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 @pytest.fixture(scope="module")
 def run_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("viz") / "run.npz"
-    run_delta("ff-st-smc", 5.0, 1.59, 0.0, 1).save(path)
+    run_case("delta", "ff-st-smc", 5.0, 1.59, 0.0, 1).save(path)
     return path
 
 

@@ -14,22 +14,22 @@ import time
 import numpy as np
 
 import pkm_pin
-from pkm_pin.controllers import JointReference, make_controller
-from pkm_pin.simplified import SimplifiedModel
-from pkm_pin.trajectory import pick_and_place
+from pkm_pin.control import JointReference, controller_for
+from pkm_pin.models.simplified import SimplifiedModel
+from pkm_pin.reference.trajectory import pick_and_place
 
 
 def main() -> int:
     robot = pkm_pin.load_robot("delta")
     model = SimplifiedModel(robot.params, robot.kin)
-    tr = pick_and_place(20.0, 2.15).discretize(1e-3, robot)
+    tr = pick_and_place(20.0, 2.15, robot.setup).discretize(1e-3, robot)
     ref = JointReference(tr.q, tr.qd, tr.qdd)
     n = len(tr.t)
     rng = np.random.default_rng(0)
     noise = rng.normal(0, 1e-4, size=tr.q.shape)
     print(f"{'controller':12} {'reset (precompute) [ms]':>24} {'per call [µs]':>14}")
     for name in ("pidff", "ct-st-smc", "ff-st-smc"):
-        ctl = make_controller(name, model)
+        ctl = controller_for(robot, name, model)
         t0 = time.perf_counter()
         ctl.reset(ref, 1e-3)
         t_reset = time.perf_counter() - t0

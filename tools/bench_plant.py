@@ -24,7 +24,11 @@ import numpy as np
 import pinocchio as pin
 
 import pkm_pin
-from pkm_pin.motion import DELTA_P2P_POINTS, G0, PointToPointCycle
+from pkm_pin.reference.motion import G0, PointToPointCycle
+from pkm_pin.robot import robot_setup
+
+#: The Delta's C3 point-to-point cycle ([model_error] cycle of its setup file) [m].
+DELTA_P2P_POINTS = robot_setup("delta").model_error_points
 
 
 def run(max_step, taus, q0, qd0, dt):

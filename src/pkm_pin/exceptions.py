@@ -1,12 +1,28 @@
-"""Exception hierarchy of pkm_pin.
+"""Every exception pkm_pin raises, in one module (style of ``pink.exceptions``).
 
-Every message names the input that is wrong, its value and what is allowed, so that a user can fix
-the input without reading the code (style of ``pink.exceptions``).
+Each message names the input that is wrong, its value and what is allowed, so that a user can fix
+the input without reading the code. Errors that reject a name list the nearest known names.
 """
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
+
 import numpy as np
+
+
+def nearest(name: object, known: Iterable[str], n: int = 3) -> list[str]:
+    """The known names closest to ``name`` (difflib ratio >= 0.5), best first."""
+    return difflib.get_close_matches(str(name), list(known), n=n, cutoff=0.5)
+
+
+def did_you_mean(name: object, known: Iterable[str]) -> str:
+    """``"; did you mean 'a' or 'b'?"`` for the nearest known names, or ``""``."""
+    close = nearest(name, known)
+    if not close:
+        return ""
+    return "; did you mean " + " or ".join(repr(c) for c in close) + "?"
 
 
 class PkmError(Exception):
@@ -25,8 +41,39 @@ class ParameterError(PkmError, ValueError):
         super().__init__(f"parameter '{key}'{where} = {value!r}: {allowed}")
 
 
+class UnknownNameError(PkmError, KeyError):
+    """A name (robot, controller, integrator, estimator, frame, joint) is not known.
+
+    Attributes:
+        kind: what was looked up ("robot", "controller", ...).
+        name: the name given.
+        known: every valid name.
+    """
+
+    def __init__(self, kind: str, name: object, known: Iterable[str], fix: str = "",
+                 source: str | None = None):
+        self.kind, self.name, self.known = kind, name, sorted(known)
+        where = f" in {source}" if source else ""
+        listed = ", ".join(repr(k) for k in self.known[:12])
+        if len(self.known) > 12:
+            listed += f", ... ({len(self.known)} in all)"
+        msg = (f"unknown {kind} {name!r}{where}{did_you_mean(name, self.known)}; "
+               f"known: {listed or 'none'}")
+        if fix:
+            msg += f"; {fix}"
+        self.message = msg
+        super().__init__(msg)
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return self.message
+
+
 class ClosureFileError(PkmError, ValueError):
     """The loop-closure side file is malformed or names a frame the URDF does not have."""
+
+
+class RobotFileError(PkmError, ValueError):
+    """A robot file (URDF, setup) is malformed or disagrees with the naming contract."""
 
 
 class KinematicsError(PkmError, ValueError):
@@ -84,3 +131,36 @@ class DivergenceError(PkmError, RuntimeError):
             f"q = {np.array2string(self.q, precision=5, max_line_width=200)}, "
             f"v = {np.array2string(self.v, precision=5, max_line_width=200)}"
         )
+
+
+class TrajectoryError(PkmError, ValueError):
+    """A trajectory cannot be planned as requested."""
+
+
+class TrajectoryInfeasible(PkmError, ValueError):  # noqa: N818 (a verdict, not an "Error")
+    """A sampled trajectory violates a robot limit.
+
+    Attributes:
+        t: first sample time of the violation [s].
+        quantity: what is violated ("reach", "singularity", "joint speed", "torque").
+        value: the offending value.
+        limit: the limit.
+    """
+
+    def __init__(self, t: float, quantity: str, value: float, limit: float, detail: str = ""):
+        self.t, self.quantity, self.value, self.limit = float(t), quantity, float(value), limit
+        extra = f" ({detail})" if detail else ""
+        super().__init__(f"trajectory infeasible at t = {t:.4f} s: {quantity} {value:.6g} "
+                         f"beyond the limit {limit:.6g}{extra}")
+
+
+class GCodeError(PkmError, ValueError):
+    """A G-code program is wrong: names the file, the line, the column and the text."""
+
+    def __init__(self, file: str, line: int, column: int, text: str, message: str):
+        self.file, self.line, self.column, self.text = file, line, column, text
+        super().__init__(f"{file}:{line}:{column}: {message}: '{text}'")
+
+
+class RunFileError(PkmError, ValueError):
+    """A run file is missing, corrupt, or of an unsupported format version."""

@@ -1,0 +1,73 @@
+"""Gain sets of the controllers: per-joint vectors (or one value for every joint), validated and
+immutable. A robot's gains live in its setup file (``[gains.<controller>]``, with their source)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import ClassVar
+
+import numpy as np
+
+from ..exceptions import ParameterError
+
+
+def _gain(name: str, value, n: int | None = None, allow_zero: bool = False) -> np.ndarray:
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a number or a list of numbers") from None
+    if arr.ndim != 1 or (n is not None and arr.size not in (1, n)):
+        raise ParameterError(name, np.asarray(value).tolist(),
+                             f"must be a scalar or a vector of {n} per-joint gains")
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0) or (not allow_zero and np.any(arr == 0)):
+        raise ParameterError(name, arr.tolist(),
+                             "gains must be finite and " + (">= 0" if allow_zero else "> 0"))
+    return arr
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Base of the gain sets: every field is a per-joint vector (or a scalar for all joints)."""
+
+    def __post_init__(self):
+        for f in fields(self):
+            object.__setattr__(self, f.name, _gain(f"{type(self).__name__}.{f.name}",
+                                                   getattr(self, f.name),
+                                                   allow_zero=f.name in self._zero_ok))
+
+    _zero_ok: ClassVar[tuple[str, ...]] = ()
+
+    def for_joints(self, n: int) -> dict[str, np.ndarray]:
+        """The gains broadcast to n joints (checks the vector sizes)."""
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v.size not in (1, n):
+                raise ParameterError(f"{type(self).__name__}.{f.name}", v.tolist(),
+                                     f"needs 1 or {n} values for a {n}-actuator robot")
+            out[f.name] = np.broadcast_to(v, (n,)).copy()
+        return out
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {f.name: getattr(self, f.name).tolist() for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class PIDGains(Gains):
+    """Kp [N m/rad], Kd [N m s/rad], Ki [N m/(rad s)]."""
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+    Ki: np.ndarray
+    _zero_ok: ClassVar[tuple[str, ...]] = ("Kd", "Ki")
+
+
+@dataclass(frozen=True)
+class STSMCGains(Gains):
+    """Λ [1/s], K1, K2, K3 (torque units for FF-ST-SMC, acceleration units for CT-ST-SMC)."""
+
+    Lambda: np.ndarray
+    K1: np.ndarray
+    K2: np.ndarray
+    K3: np.ndarray
+    _zero_ok: ClassVar[tuple[str, ...]] = ("K1",)

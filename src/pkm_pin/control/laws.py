@@ -1,0 +1,94 @@
+"""The paper's joint-space tracking laws (gains from the robot's setup file, never defaults).
+
+Conventions (paper eq. 15): e = q_d - q, s = ė + Λ e. All gains are per joint (diagonal
+matrices), validated and immutable.
+
+* :class:`PIDFF` — PID + the simplified model's feedforward on the desired trajectory:
+  Γ = M(q_d)q̈_d + C(q_d, q̇_d)q̇_d + G(q_d) + Kp e + Kd ė + Ki ∫e.
+* :class:`CTSTSMC` — computed-torque super-twisting SMC, eq. 19, on measured states:
+  Γ = M(q)(r̈ + K1 s + K2 |s|^½ sign(s) + w) + C(q, q̇)q̇ + G(q), ẇ = K3 sign(s), r̈ = q̈_d + Λė
+  (K1 = 0 is eq. 19 exactly; the paper's SPIDER4 Table III lists a K1 for it).
+* :class:`FFSTSMC` — the proposed feedforward super-twisting SMC, eq. 20:
+  Γ = M(q_d)q̈_d + C(q_d, q̇_d)q̇_d + G(q_d) + K1 s + K2 |s|^½ sign(s) + w, ẇ = K3 sign(s).
+
+The feedforward depends only on the desired trajectory: :meth:`Controller.reset` precomputes it
+for the whole run (the paper's efficiency argument); the online cost per call is then a few
+vector operations (see ``tools/bench_controllers.py``). The integrators (∫e, w) are discrete,
+forward Euler at the controller period.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..models.kinematics import MEASURED_FK_TOL
+from ..models.simplified import SimplifiedModel
+from .base import Controller
+from .gains import PIDGains, STSMCGains
+
+
+class PIDFF(Controller):
+    """PID + feedforward (see module docstring)."""
+
+    name = "pidff"
+    gains_type = PIDGains
+
+    def __init__(self, model: SimplifiedModel, gains: PIDGains, feedforward: bool = True):
+        super().__init__(model, gains)
+        self.use_ff = feedforward
+        if not feedforward:
+            self.name = "pid"
+
+    def _reset_states(self):
+        self.ff = self._feedforward(self.ref) if self.use_ff else np.zeros_like(self.ref.q)
+        self.integral = np.zeros(self.model.kin.n)
+
+    def torque(self, k, q, qd):
+        e = self.ref.q[k] - q
+        ed = self.ref.qd[k] - qd
+        self.integral += e * self.dt
+        g = self.g
+        return self.ff[k] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * self.integral
+
+
+class _SuperTwisting(Controller):
+    gains_type = STSMCGains
+
+    def _reset_states(self):
+        self.w = np.zeros(self.model.kin.n)
+
+    def _st(self, k, q, qd):
+        e = self.ref.q[k] - q
+        ed = self.ref.qd[k] - qd
+        s = ed + self.g["Lambda"] * e
+        sg = np.sign(s)
+        u = self.g["K1"] * s + self.g["K2"] * np.sqrt(np.abs(s)) * sg + self.w
+        self.w = self.w + self.dt * self.g["K3"] * sg
+        return u, ed
+
+
+class FFSTSMC(_SuperTwisting):
+    """The proposed feedforward super-twisting SMC, eq. 20."""
+
+    name = "ff-st-smc"
+
+    def _reset_states(self):
+        super()._reset_states()
+        self.ff = self._feedforward(self.ref)
+
+    def torque(self, k, q, qd):
+        u, _ = self._st(k, q, qd)
+        return self.ff[k] + u
+
+
+class CTSTSMC(_SuperTwisting):
+    """Computed-torque super-twisting SMC, eq. 19 (model on measured states, online)."""
+
+    name = "ct-st-smc"
+
+    def torque(self, k, q, qd):
+        u, ed = self._st(k, q, qd)
+        rdd = self.ref.qdd[k] + self.g["Lambda"] * ed
+        m = self.model
+        M, C, G = m.M_C_G(q, qd, m.kin.fk(q, tol=MEASURED_FK_TOL))
+        return M @ (rdd + u) + C @ qd + G

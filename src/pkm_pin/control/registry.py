@@ -1,0 +1,58 @@
+"""The registry of controllers, and controllers built from a robot's setup file."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+from ..exceptions import ParameterError
+from ..models.simplified import SimplifiedModel
+from ..registry import Registry
+from .base import Controller
+from .gains import Gains
+from .laws import CTSTSMC, FFSTSMC, PIDFF
+
+CONTROLLERS: Registry[type[Controller]] = Registry(
+    "controller", "add one with pkm_pin.control.CONTROLLERS.register(name, ControllerClass)")
+for _cls in (PIDFF, CTSTSMC, FFSTSMC):
+    CONTROLLERS.register(_cls.name, _cls)
+
+
+def make_controller(name: str, model: SimplifiedModel, gains: Gains) -> Controller:
+    """A controller by name with explicit gains.
+
+    Raises:
+        UnknownNameError: unknown name (lists the nearest and the valid ones).
+        ParameterError: gains of the wrong class.
+    """
+    return CONTROLLERS.get(name)(model, gains)
+
+
+def setup_gains(robot, name: str) -> Gains:
+    """The gains of controller ``name`` from the robot's setup file (``[gains.<name>]``).
+
+    Raises:
+        UnknownNameError: unknown controller.
+        ParameterError: the setup has no gains for it, or they do not fit its gain class (names
+            the file and the key).
+    """
+    cls = CONTROLLERS.get(name)
+    setup = robot.require_setup(f"the {name} gains")
+    table = setup.gain_table(name)
+    expected = [f.name for f in fields(cls.gains_type)]
+    given = sorted(table.values)
+    if sorted(expected) != given:
+        raise ParameterError(f"gains.{name}", given, f"{name} takes exactly {expected}",
+                             setup.file)
+    try:
+        gains = cls.gains_type(**table.values)
+        gains.for_joints(robot.n)
+    except ParameterError as exc:
+        raise ParameterError(f"gains.{name}", table.values, exc.allowed, setup.file) from exc
+    return gains
+
+
+def controller_for(robot, name: str, model: SimplifiedModel | None = None) -> Controller:
+    """Controller ``name`` with the robot's gains (its setup file) on ``model`` (default: the
+    robot's simplified model)."""
+    return make_controller(name, robot.simplified if model is None else model,
+                           setup_gains(robot, name))

@@ -1,0 +1,98 @@
+"""Physical values in robot files: ``{value = ..., unit = ..., source = ...}`` tables, converted
+to SI at the edge and checked (the one parser behind every robot file)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ParameterError
+
+#: Accepted units per physical dimension, with their factor to SI.
+UNITS: dict[str, dict[str, float]] = {
+    "length": {"m": 1.0, "mm": 1e-3},
+    "mass": {"kg": 1.0, "g": 1e-3},
+    "inertia": {"kg m^2": 1.0, "kg mm^2": 1e-6},
+    "angle": {"rad": 1.0, "deg": math.pi / 180.0},
+    "acceleration": {"m/s^2": 1.0},
+    "torque": {"N m": 1.0},
+    "count": {"1": 1.0},
+    "time": {"s": 1.0, "ms": 1e-3},
+    "frequency": {"Hz": 1.0},
+    "angular_speed": {"rad/s": 1.0},
+    "viscous": {"N m s/rad": 1.0},
+    "speed": {"m/s": 1.0, "mm/s": 1e-3},
+    "jerk": {"m/s^3": 1.0},
+}
+
+
+def number(x: Any, what: str, source: str | None) -> float:
+    """``x`` as a finite float, else :class:`ParameterError` naming ``what``."""
+    if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+        raise ParameterError(what, x, "must be a finite number", source)
+    return float(x)
+
+
+def quantity(entry: Any, key: str, dim: str, length: int | None, check: str,
+             source: str | None) -> Any:
+    """Convert one ``{value, unit, source}`` table to SI.
+
+    Args:
+        entry: the table as parsed.
+        key: its full name ("section.key"), for messages.
+        dim: physical dimension (a key of :data:`UNITS`).
+        length: None for a scalar, else the list length.
+        check: "positive", "nonnegative", "any", "count>=3", "count>=1", "increasing".
+        source: the file, for messages.
+
+    Returns:
+        float, int (counts) or an array (lists), SI.
+    """
+    if not isinstance(entry, dict) or "value" not in entry or "unit" not in entry:
+        raise ParameterError(key, entry, "must be a table {value = ..., unit = ..., source = ...}",
+                             source)
+    if "source" not in entry or not str(entry["source"]).strip():
+        raise ParameterError(key, entry, "needs a 'source' (paper reference or 'assumed: why')",
+                             source)
+    unit = entry["unit"]
+    if unit not in UNITS[dim]:
+        raise ParameterError(f"{key}.unit", unit, f"allowed units: {sorted(UNITS[dim])}", source)
+    value = entry["value"]
+    factor = UNITS[dim][unit]
+    if length is None:
+        x = number(value, key, source)
+        if check == "positive" and not x > 0:
+            raise ParameterError(key, x, "must be > 0", source)
+        if check == "nonnegative" and not x >= 0:
+            raise ParameterError(key, x, "must be >= 0", source)
+        if check.startswith("count>="):
+            low = int(check[len("count>="):])
+            if not float(x).is_integer() or x < low:
+                raise ParameterError(key, value, f"must be an integer >= {low}", source)
+            return int(x)
+        return x * factor
+    if not isinstance(value, list) or len(value) != length:
+        raise ParameterError(key, value, f"must be a list of {length} numbers", source)
+    arr = np.array([number(x, f"{key}[{i}]", source) for i, x in enumerate(value)])
+    if check == "positive" and not np.all(arr > 0):
+        raise ParameterError(key, value, "every entry must be > 0", source)
+    if check == "nonnegative" and not np.all(arr >= 0):
+        raise ParameterError(key, value, "every entry must be >= 0", source)
+    if check == "increasing" and not np.all(np.diff(arr) > 0):
+        raise ParameterError(key, value, "must be increasing (a [low, high] range)", source)
+    return arr * factor
+
+
+def points(entry: Any, key: str, source: str | None, min_count: int = 1) -> np.ndarray:
+    """A ``{value = [[x, y, z], ...], unit, source}`` list of points, (k, 3) SI [m]."""
+    if not isinstance(entry, dict) or not isinstance(entry.get("value"), list):
+        raise ParameterError(key, entry, "must be a table {value = [[x, y, z], ...], unit = ..., "
+                             "source = ...}", source)
+    rows = entry["value"]
+    if len(rows) < min_count:
+        raise ParameterError(key, rows, f"needs at least {min_count} points", source)
+    out = [quantity({**entry, "value": row}, f"{key}[{i}]", "length", 3, "any", source)
+           for i, row in enumerate(rows)]
+    return np.array(out)

@@ -1,0 +1,480 @@
+"""Everything robot-specific that is not the mechanism, as data: ``urdf/<robot>.setup.toml``.
+
+Sections (every physical value a ``{value, unit, source}`` table, converted to SI here):
+
+* ``[control]`` period; ``[limits]`` joint speed and the parallel-singularity bound of the
+  feasibility check (the torque limit is ``rear_arm.torque_limit`` of ``<robot>.toml``, which is
+  also the URDF's effort limit);
+* ``[gains.<controller>]`` one table per controller: its gains (a number, or one per actuated
+  joint) and their ``source``;
+* ``[friction]`` viscous and Coulomb friction per actuated joint (lengths checked against n);
+* ``[sensors]`` encoder resolution, velocity estimator and its cut-off;
+* ``[workspace]`` the box of the model-error grid and of the checks, and the "up" direction of
+  the cycles; ``[model_error]`` the grid counts, the cycle and its accelerations;
+* ``[pick_and_place]``, ``[adept]``, ``[gcode]`` the default reference cycles and programs;
+* ``[scenarios]`` the conditions of the paper's experiments, ``[[scenario]]`` each one with the
+  paper's table, ``[sweep]`` the acceleration sweep;
+* ``[replay]`` the camera of the meshcat replay.
+
+Names of controllers and estimators are checked where they are used (``pkm_pin.control``), with
+the file and the key in the message.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from .quantities import number, points, quantity
+
+SECTIONS = ("robot", "control", "limits", "gains", "friction", "sensors", "workspace",
+            "model_error", "pick_and_place", "adept", "gcode", "scenarios", "scenario", "sweep",
+            "replay")
+
+
+@dataclass(frozen=True)
+class GainTable:
+    """The gains of one controller as the file gives them (checked by the controller's gain
+    class): name -> a number or one per joint; ``source`` says where they come from."""
+
+    controller: str
+    values: dict[str, Any]
+    source: str
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One of the paper's experiments on this robot: a pick-and-place cycle, a payload.
+
+    Attributes:
+        id: its number in the paper.
+        accel_g: peak Cartesian acceleration [G].
+        speed: peak speed [m/s].
+        payload: payload on the plate, unknown to the controllers' model [kg].
+        cycles: number of cycles.
+        table: the paper's table.
+        paper: controller -> (RMSE_T [mm], RMSE_J [deg], E_Γ [N m]) as the paper measured.
+        source: where in the paper.
+    """
+
+    id: int
+    accel_g: float
+    speed: float
+    payload: float
+    cycles: int
+    table: str
+    paper: dict[str, tuple[float, float, float]] = field(default_factory=dict, compare=False)
+    source: str = ""
+
+    @property
+    def label(self) -> str:
+        return (f"{self.accel_g:g} G, {self.speed * 1e3:.0f} mm/s, payload "
+                f"{self.payload * 1e3:.0f} g, {self.cycles} cycle(s)")
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The acceleration sweep: accelerations [G], payloads [kg], cycles, and the speed limit
+    [m/s] interpolated piecewise linearly through (accel [G], speed [m/s]) points."""
+
+    accels_g: tuple[float, ...]
+    payloads: tuple[float, ...]
+    cycles: int
+    speed_points: tuple[tuple[float, float], ...]
+
+    def speed(self, accel_g: float) -> float:
+        a, v = zip(*self.speed_points, strict=True)
+        return float(np.interp(accel_g, a, v))
+
+
+@dataclass(frozen=True)
+class RobotSetup:
+    """The robot's setup file, SI (see the module docstring).
+
+    Attributes:
+        name: robot name.
+        control_period: controller period [s].
+        joint_speed_limit: joint-speed limit of the feasibility check [rad/s].
+        parallel_measure_min: smallest accepted σ_min/σ_max of the loop Jacobian [-].
+        gains: controller name -> :class:`GainTable`.
+        friction: {"viscous" [N m s/rad], "coulomb" [N m]: (n,) arrays, "smoothing" [rad/s]}.
+        counts_per_rev: encoder counts per revolution (None: ideal).
+        velocity_estimator: name of the velocity estimator.
+        velocity_cutoff_hz: its cut-off [Hz] (None: no filter).
+        workspace_low, workspace_high: the workspace box [m], (3,) each.
+        up: unit "up" vector of the cycles (arcs rise along it).
+        grid_counts: points per axis of the model-error grid.
+        model_error_points: waypoints of the model-error cycle [m], (k, 3).
+        model_error_accels_g: its peak accelerations [G].
+        picks, places: pick-and-place points [m], (k, 3) each.
+        arc_height: rise of the pick-and-place arcs [m].
+        adept_center: centre of the 25-305-25 cycle [m]; adept_across: its unit direction.
+        programs: G-code programs shipped for this robot.
+        gcode_limits: {"speed" [m/s], "accel" [m/s²], "jerk" [m/s³]} of the feed planner.
+        scenario_controllers: the controllers the paper compares.
+        model_split: forearm split of the controllers' simplified model.
+        model_payload: payload the controllers' model assumes [kg].
+        scenarios: id -> :class:`Scenario`.
+        sweep: the acceleration sweep, or None.
+        scene_offset: translation of the robot in the replay [m]; camera_position [m].
+        file: the file it was read from.
+    """
+
+    name: str
+    control_period: float
+    joint_speed_limit: float
+    parallel_measure_min: float
+    gains: dict[str, GainTable]
+    friction: dict[str, Any]
+    counts_per_rev: int | None
+    velocity_estimator: str
+    velocity_cutoff_hz: float | None
+    workspace_low: np.ndarray
+    workspace_high: np.ndarray
+    up: np.ndarray
+    grid_counts: tuple[int, int, int]
+    model_error_points: np.ndarray
+    model_error_accels_g: tuple[float, ...]
+    picks: np.ndarray
+    places: np.ndarray
+    arc_height: float
+    adept_center: np.ndarray
+    adept_across: np.ndarray
+    programs: tuple[str, ...]
+    gcode_limits: dict[str, float]
+    scenario_controllers: tuple[str, ...]
+    model_split: float
+    model_payload: float
+    scenarios: dict[int, Scenario]
+    sweep: Sweep | None
+    scene_offset: np.ndarray
+    camera_position: np.ndarray
+    file: str | None = field(default=None, compare=False)
+
+    def gain_table(self, controller: str) -> GainTable:
+        """The gains of ``controller`` in this file.
+
+        Raises:
+            ParameterError: the file has no gains for it (lists the ones it has).
+        """
+        if controller not in self.gains:
+            raise ParameterError(f"gains.{controller}", None,
+                                 f"missing: this robot's setup has gains for {sorted(self.gains)}",
+                                 self.file)
+        return self.gains[controller]
+
+    def workspace_grid(self, counts: tuple[int, int, int] | None = None) -> np.ndarray:
+        """Plate positions [m]: a regular grid of the workspace box, z slowest, then x, y."""
+        nx, ny, nz = self.grid_counts if counts is None else counts
+        lo, hi = self.workspace_low, self.workspace_high
+
+        def axis(k, n):
+            return np.array([0.5 * (lo[k] + hi[k])]) if n == 1 else np.linspace(lo[k], hi[k], n)
+
+        xs, ys, zs = axis(0, nx), axis(1, ny), axis(2, nz)
+        return np.array([[x, y, z] for z in zs for x in xs for y in ys])
+
+
+def _section(data: dict, name: str, source: str, required: bool = True) -> dict:
+    sec = data.get(name)
+    if sec is None and not required:
+        return {}
+    if not isinstance(sec, dict):
+        raise ParameterError(name, sec if sec is not None else None,
+                             "is missing" if sec is None else "must be a table", source)
+    return sec
+
+
+def _get(sec: dict, section: str, key: str, source: str) -> Any:
+    if key not in sec:
+        raise ParameterError(f"{section}.{key}", None, "is missing (no default for physical "
+                             "values)", source)
+    return sec[key]
+
+
+def _q(sec, section, key, dim, length, check, source):
+    return quantity(_get(sec, section, key, source), f"{section}.{key}", dim, length, check,
+                    source)
+
+
+def _unit_vector(value: Any, key: str, source: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ParameterError(key, value, "must be a list of 3 numbers (a direction)", source)
+    v = np.array([number(x, f"{key}[{i}]", source) for i, x in enumerate(value)])
+    norm = np.linalg.norm(v)
+    if not norm > 0:
+        raise ParameterError(key, value, "must be a non-zero direction", source)
+    return v / norm
+
+
+def _string_list(value: Any, key: str, source: str) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(isinstance(x, str) and x for x in value):
+        raise ParameterError(key, value, "must be a list of non-empty strings", source)
+    return tuple(value)
+
+
+def _numbers(value: Any, key: str, source: str, positive: bool = True) -> tuple[float, ...]:
+    if not isinstance(value, list) or not value:
+        raise ParameterError(key, value, "must be a non-empty list of numbers", source)
+    out = tuple(number(x, f"{key}[{i}]", source) for i, x in enumerate(value))
+    if positive and not all(x > 0 for x in out):
+        raise ParameterError(key, value, "every entry must be > 0", source)
+    return out
+
+
+def _int(value: Any, key: str, source: str, low: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ParameterError(key, value, f"must be an integer >= {low}", source)
+    return value
+
+
+def _unknown_keys(sec: dict, section: str, known: tuple[str, ...], source: str) -> None:
+    for key in sec:
+        if key not in known:
+            raise ParameterError(f"{section}.{key}", sec[key],
+                                 f"unknown key; known in [{section}]: {sorted(known)}", source)
+
+
+def _scenario(entry: Any, k: int, source: str) -> Scenario:
+    key = f"scenario[{k}]"
+    if not isinstance(entry, dict):
+        raise ParameterError(key, entry, "must be a table", source)
+    _unknown_keys(entry, key, ("id", "accel_g", "speed_m_s", "payload_kg", "cycles", "table",
+                               "paper", "source"), source)
+    paper = entry.get("paper", {})
+    if not isinstance(paper, dict):
+        raise ParameterError(f"{key}.paper", paper, "must be a table controller = [RMSE_T mm, "
+                             "RMSE_J deg, E_tau N m]", source)
+    table = {}
+    for ctl, vals in paper.items():
+        if not isinstance(vals, list) or len(vals) != 3:
+            raise ParameterError(f"{key}.paper.{ctl}", vals, "must be [RMSE_T mm, RMSE_J deg, "
+                                 "E_tau N m]", source)
+        table[ctl] = tuple(number(v, f"{key}.paper.{ctl}", source) for v in vals)
+    payload = number(_get(entry, key, "payload_kg", source), f"{key}.payload_kg", source)
+    if payload < 0:
+        raise ParameterError(f"{key}.payload_kg", payload, "must be >= 0 [kg]", source)
+    accel = number(_get(entry, key, "accel_g", source), f"{key}.accel_g", source)
+    speed = number(_get(entry, key, "speed_m_s", source), f"{key}.speed_m_s", source)
+    for name, val in (("accel_g", accel), ("speed_m_s", speed)):
+        if not val > 0:
+            raise ParameterError(f"{key}.{name}", val, "must be > 0", source)
+    return Scenario(id=_int(_get(entry, key, "id", source), f"{key}.id", source),
+                    accel_g=accel, speed=speed, payload=payload,
+                    cycles=_int(_get(entry, key, "cycles", source), f"{key}.cycles", source),
+                    table=str(entry.get("table", "")), paper=table,
+                    source=str(entry.get("source", "")))
+
+
+def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> RobotSetup:
+    """Build :class:`RobotSetup` from the parsed TOML of a setup file.
+
+    Args:
+        data: the TOML document.
+        n_legs: number of actuated joints of the robot (per-joint lengths are checked against it).
+        source: the file, for messages.
+
+    Raises:
+        ParameterError: a key is missing, unknown, malformed or out of range (names the file, the
+            key, the value and what is allowed).
+    """
+    for name in data:
+        if name not in SECTIONS:
+            raise ParameterError(name, "<table>", f"unknown section; known: {sorted(SECTIONS)}",
+                                 source)
+    rob = _section(data, "robot", source)
+    name = rob.get("name")
+    if not isinstance(name, str) or not name:
+        raise ParameterError("robot.name", name, "must be a non-empty string", source)
+
+    ctl = _section(data, "control", source)
+    _unknown_keys(ctl, "control", ("period",), source)
+    lim = _section(data, "limits", source)
+    _unknown_keys(lim, "limits", ("joint_speed", "parallel_measure_min"), source)
+    pm = _q(lim, "limits", "parallel_measure_min", "count", None, "positive", source)
+    if not pm < 1:
+        raise ParameterError("limits.parallel_measure_min", pm, "must be in (0, 1)", source)
+
+    gains = {}
+    for ctl_name, table in _section(data, "gains", source).items():
+        key = f"gains.{ctl_name}"
+        if not isinstance(table, dict):
+            raise ParameterError(key, table, "must be a table of gains with a 'source'", source)
+        src = table.get("source")
+        if not isinstance(src, str) or not src.strip():
+            raise ParameterError(f"{key}.source", src, "needs a 'source' (paper table or "
+                                 "'assumed: why')", source)
+        values = {}
+        for g, v in table.items():
+            if g == "source":
+                continue
+            if isinstance(v, list):
+                if len(v) not in (1, n_legs):
+                    raise ParameterError(f"{key}.{g}", v, f"needs 1 value or one per actuated "
+                                         f"joint ({n_legs})", source)
+                values[g] = [number(x, f"{key}.{g}[{i}]", source) for i, x in enumerate(v)]
+            else:
+                values[g] = number(v, f"{key}.{g}", source)
+        gains[ctl_name] = GainTable(ctl_name, values, src)
+
+    fr = _section(data, "friction", source)
+    _unknown_keys(fr, "friction", ("viscous", "coulomb", "smoothing"), source)
+    friction = {"viscous": _q(fr, "friction", "viscous", "viscous", n_legs, "nonnegative",
+                              source),
+                "coulomb": _q(fr, "friction", "coulomb", "torque", n_legs, "nonnegative", source),
+                "smoothing": _q(fr, "friction", "smoothing", "angular_speed", None, "positive",
+                                source)}
+
+    sen = _section(data, "sensors", source)
+    _unknown_keys(sen, "sensors", ("counts_per_rev", "velocity_estimator", "velocity_cutoff"),
+                  source)
+    counts = _q(sen, "sensors", "counts_per_rev", "count", None, "count>=1", source)
+    est = _get(sen, "sensors", "velocity_estimator", source)
+    if not isinstance(est, str) or not est:
+        raise ParameterError("sensors.velocity_estimator", est, "must be an estimator name",
+                             source)
+    cutoff = _q(sen, "sensors", "velocity_cutoff", "frequency", None, "positive", source)
+
+    ws = _section(data, "workspace", source)
+    _unknown_keys(ws, "workspace", ("x", "y", "z", "up"), source)
+    box = [_q(ws, "workspace", a, "length", 2, "increasing", source) for a in "xyz"]
+    up = _unit_vector(_get(ws, "workspace", "up", source), "workspace.up", source)
+
+    me = _section(data, "model_error", source)
+    _unknown_keys(me, "model_error", ("grid", "cycle", "accelerations_g"), source)
+    grid = _get(me, "model_error", "grid", source)
+    if not isinstance(grid, list) or len(grid) != 3:
+        raise ParameterError("model_error.grid", grid, "must be 3 counts [nx, ny, nz]", source)
+    grid_counts = tuple(_int(c, f"model_error.grid[{i}]", source) for i, c in enumerate(grid))
+    me_points = points(_get(me, "model_error", "cycle", source), "model_error.cycle", source, 2)
+    me_accels = _numbers(_get(me, "model_error", "accelerations_g", source),
+                         "model_error.accelerations_g", source)
+
+    pp = _section(data, "pick_and_place", source)
+    _unknown_keys(pp, "pick_and_place", ("picks", "places", "arc_height"), source)
+    picks = points(_get(pp, "pick_and_place", "picks", source), "pick_and_place.picks", source)
+    places = points(_get(pp, "pick_and_place", "places", source), "pick_and_place.places",
+                    source)
+    if len(picks) != len(places):
+        raise ParameterError("pick_and_place.places", len(places),
+                             f"needs as many places as picks ({len(picks)})", source)
+    arc_height = _q(pp, "pick_and_place", "arc_height", "length", None, "positive", source)
+
+    ad = _section(data, "adept", source)
+    _unknown_keys(ad, "adept", ("center", "across"), source)
+    adept_center = _q(ad, "adept", "center", "length", 3, "any", source)
+    adept_across = _unit_vector(_get(ad, "adept", "across", source), "adept.across", source)
+
+    gc = _section(data, "gcode", source)
+    _unknown_keys(gc, "gcode", ("programs", "speed", "accel", "jerk"), source)
+    programs = _string_list(gc.get("programs", []), "gcode.programs", source)
+    gcode_limits = {"speed": _q(gc, "gcode", "speed", "speed", None, "positive", source),
+                    "accel": _q(gc, "gcode", "accel", "acceleration", None, "positive", source),
+                    "jerk": _q(gc, "gcode", "jerk", "jerk", None, "positive", source)}
+
+    sc = _section(data, "scenarios", source)
+    _unknown_keys(sc, "scenarios", ("controllers", "model_split", "model_payload_kg"), source)
+    controllers = _string_list(_get(sc, "scenarios", "controllers", source),
+                               "scenarios.controllers", source)
+    split = number(_get(sc, "scenarios", "model_split", source), "scenarios.model_split", source)
+    if not 0 <= split <= 1:
+        raise ParameterError("scenarios.model_split", split, "must be in [0, 1]", source)
+    model_payload = number(_get(sc, "scenarios", "model_payload_kg", source),
+                           "scenarios.model_payload_kg", source)
+    if model_payload < 0:
+        raise ParameterError("scenarios.model_payload_kg", model_payload, "must be >= 0 [kg]",
+                             source)
+    raw_sc = data.get("scenario", [])
+    if not isinstance(raw_sc, list):
+        raise ParameterError("scenario", raw_sc, "must be an array of tables [[scenario]]", source)
+    scenarios = {}
+    for k, entry in enumerate(raw_sc):
+        s = _scenario(entry, k, source)
+        if s.id in scenarios:
+            raise ParameterError(f"scenario[{k}].id", s.id, "is used twice", source)
+        scenarios[s.id] = s
+
+    sweep = None
+    if "sweep" in data:
+        sw = _section(data, "sweep", source)
+        _unknown_keys(sw, "sweep", ("accelerations_g", "payloads_kg", "cycles", "speed_points"),
+                      source)
+        pts = _get(sw, "sweep", "speed_points", source)
+        if not isinstance(pts, list) or not pts or not all(isinstance(p, list) and len(p) == 2
+                                                            for p in pts):
+            raise ParameterError("sweep.speed_points", pts, "must be a list of [accel G, speed "
+                                 "m/s] pairs", source)
+        pairs = tuple((number(a, "sweep.speed_points", source),
+                       number(v, "sweep.speed_points", source)) for a, v in pts)
+        if any(b[0] <= a[0] for a, b in itertools.pairwise(pairs)) or \
+                any(v <= 0 for _, v in pairs):
+            raise ParameterError("sweep.speed_points", pts, "accelerations must increase and "
+                                 "speeds be > 0", source)
+        payloads = _numbers(_get(sw, "sweep", "payloads_kg", source), "sweep.payloads_kg",
+                            source, positive=False)
+        if any(p < 0 for p in payloads):
+            raise ParameterError("sweep.payloads_kg", list(payloads), "must be >= 0 [kg]", source)
+        sweep = Sweep(_numbers(_get(sw, "sweep", "accelerations_g", source),
+                               "sweep.accelerations_g", source), payloads,
+                      _int(_get(sw, "sweep", "cycles", source), "sweep.cycles", source), pairs)
+
+    rp = _section(data, "replay", source)
+    _unknown_keys(rp, "replay", ("scene_offset", "camera_position"), source)
+    return RobotSetup(
+        name=name,
+        control_period=_q(ctl, "control", "period", "time", None, "positive", source),
+        joint_speed_limit=_q(lim, "limits", "joint_speed", "angular_speed", None, "positive",
+                             source),
+        parallel_measure_min=pm,
+        gains=gains,
+        friction=friction,
+        counts_per_rev=counts,
+        velocity_estimator=est,
+        velocity_cutoff_hz=cutoff,
+        workspace_low=np.array([b[0] for b in box]),
+        workspace_high=np.array([b[1] for b in box]),
+        up=up,
+        grid_counts=grid_counts,
+        model_error_points=me_points,
+        model_error_accels_g=me_accels,
+        picks=picks,
+        places=places,
+        arc_height=arc_height,
+        adept_center=adept_center,
+        adept_across=adept_across,
+        programs=programs,
+        gcode_limits=gcode_limits,
+        scenario_controllers=controllers,
+        model_split=split,
+        model_payload=model_payload,
+        scenarios=scenarios,
+        sweep=sweep,
+        scene_offset=_q(rp, "replay", "scene_offset", "length", 3, "any", source),
+        camera_position=_q(rp, "replay", "camera_position", "length", 3, "any", source),
+        file=None if source == "<dict>" else source,
+    )
+
+
+def load_setup(path: str | Path, n_legs: int) -> RobotSetup:
+    """Load and validate a setup file (TOML).
+
+    Raises:
+        ParameterError: unreadable file, not TOML, or a value is invalid (names the file).
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ParameterError("file", str(path), f"cannot be read: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError("file", str(path), f"is not UTF-8 text ({exc.reason} at byte "
+                             f"{exc.start})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError("file", str(path), f"is not valid TOML: {exc}") from exc
+    return parse_setup(data, n_legs, source=str(path))

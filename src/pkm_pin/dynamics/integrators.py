@@ -1,0 +1,41 @@
+"""Time integrators of the plant, behind a registry (``Plant(integrator=NAME)``).
+
+An integrator advances (q, v) by one step h under a torque held constant (zero-order hold):
+``step(acceleration, integrate, q, v, tau, h) -> (q, v)`` where ``acceleration(q, v, tau)`` is
+the constrained forward dynamics and ``integrate(q, dq)`` the configuration update.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..registry import Registry
+
+Acceleration = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+Integrate = Callable[[np.ndarray, np.ndarray], np.ndarray]
+Step = Callable[[Acceleration, Integrate, np.ndarray, np.ndarray, np.ndarray, float],
+                tuple[np.ndarray, np.ndarray]]
+
+INTEGRATORS: Registry[Step] = Registry(
+    "integrator", "add one with pkm_pin.dynamics.integrators.INTEGRATORS.register(name, step)")
+
+
+@INTEGRATORS.register("rk4")
+def rk4(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+        h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Classic 4th-order Runge-Kutta on (q, v) (exactly order 4 on Euclidean trees)."""
+    a1 = acc(q, v, tau)
+    v2 = v + 0.5 * h * a1
+    q2 = integ(q, 0.5 * h * v)
+    a2 = acc(q2, v2, tau)
+    v3 = v + 0.5 * h * a2
+    q3 = integ(q, 0.5 * h * v2)
+    a3 = acc(q3, v3, tau)
+    v4 = v + h * a3
+    q4 = integ(q, h * v3)
+    a4 = acc(q4, v4, tau)
+    qn = integ(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
+    vn = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return qn, vn

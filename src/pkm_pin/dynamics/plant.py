@@ -1,0 +1,269 @@
+"""The high-fidelity plant: a Pinocchio tree with loop closures, integrated in time.
+
+State: the whole tree configuration q (nq) and velocity v (nv); the plate, every rod and every arm
+are bodies of the tree, and the loops are closed by constraints (:class:`~pkm_pin.mechanism.Mechanism`).
+
+Forward dynamics: ``pin.constraintDynamics`` (proximal KKT solver, mu > 0 so that redundant
+closure rows, e.g. with 4 legs, stay well posed) with Baumgarte stabilisation.
+
+Time integration (drift control): an integrator of :data:`~pkm_pin.dynamics.integrators.INTEGRATORS`
+(classic RK4 by default) on (q, v) with the torque held constant over the
+step (zero-order hold), in equal substeps no longer than ``max_step``. At the end of each step
+the raw closure residual (the integrator's drift) is measured; it must stay below
+``residual_bound`` [m] or :class:`~pkm_pin.exceptions.DivergenceError` is raised with the time
+and state. When the drift exceeds ``projection_threshold`` the state is projected back onto the
+constraint manifold (Gauss-Newton on positions, least-squares on velocities), so errors never
+accumulate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import DivergenceError, ParameterError
+from .integrators import INTEGRATORS
+from .mechanism import Mechanism
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """What one call of :meth:`Plant.step` measured.
+
+    Attributes:
+        t: time at the end of the step [s].
+        residual: closure position residual after the step [m].
+        drift: raw residual of the integrator at the end of the step, before any projection [m].
+        projected: whether a projection was applied.
+    """
+
+    t: float
+    residual: float
+    drift: float
+    projected: bool
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Friction at the actuated joints: τ_f = -(viscous q̇ + coulomb tanh(q̇ / smoothing)).
+
+    Attributes:
+        viscous: viscous coefficient per actuator [N m s/rad].
+        coulomb: Coulomb torque per actuator [N m].
+        smoothing: velocity scale of the tanh regularisation of the Coulomb term [rad/s]; a
+            smaller value is closer to a true dry friction but makes the ODE stiff near q̇ = 0
+            (the RK4 step must stay below ~ I_arm * smoothing / coulomb).
+    """
+
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    smoothing: float = 0.05
+
+    def __post_init__(self):
+        for name in ("viscous", "coulomb"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if np.any(arr < 0) or not np.all(np.isfinite(arr)):
+                raise ParameterError(f"friction.{name}", arr.tolist(), "must be finite and >= 0")
+            object.__setattr__(self, name, arr)
+        if not self.smoothing > 0:
+            raise ParameterError("friction.smoothing", self.smoothing, "must be > 0 [rad/s]")
+
+    def torque(self, qd_act: np.ndarray) -> np.ndarray:
+        """Friction torque on the actuated joints [N m] (opposes the motion)."""
+        return -(self.viscous * qd_act + self.coulomb * np.tanh(qd_act / self.smoothing))
+
+
+class Plant:
+    """Constrained rigid-body plant of a closed-loop mechanism.
+
+    Args:
+        mechanism: tree + closures (owns ``pin.Model``/``pin.Data``).
+        assemble: maps actuated joint angles [rad] to a closed tree configuration; used by
+            :meth:`inverse_dynamics` and :meth:`reset_actuated`. Default: Gauss-Newton from the
+            current configuration with the actuated joints held.
+        friction: optional friction at the actuated joints.
+        residual_bound: largest accepted closure drift per step [m].
+        max_step: largest integrator step [s]; :meth:`step` splits its dt into equal substeps. 1 ms
+            (the Delta's control period) changes a 30 G cycle by ~3e-8 rad against 0.5 ms.
+        baumgarte: (Kp [1/s²], Kd [1/s]) of the constraint stabilisation.
+        projection_threshold: drift above which the state is projected back [m].
+        prox_mu: proximal regularisation of the KKT solver (> 0 for redundant closures).
+        prox_iter: proximal iterations at most (they stop at 1e-14 accuracy, ~3.5 on average).
+        integrator: name in :data:`~pkm_pin.dynamics.integrators.INTEGRATORS` ("rk4").
+
+    Raises:
+        ParameterError: a setting out of range, or friction of the wrong length.
+        UnknownNameError: unknown integrator.
+    """
+
+    def __init__(self, mechanism: Mechanism, *,
+                 assemble: Callable[[np.ndarray], np.ndarray] | None = None,
+                 friction: Friction | None = None,
+                 residual_bound: float = 1e-6, max_step: float = 1e-3,
+                 baumgarte: tuple[float, float] = (400.0, 40.0),
+                 projection_threshold: float = 1e-8,
+                 prox_mu: float = 1e-8, prox_iter: int = 10, integrator: str = "rk4"):
+        if not residual_bound > 0:
+            raise ParameterError("residual_bound", residual_bound, "must be > 0 [m]")
+        if not max_step > 0:
+            raise ParameterError("max_step", max_step, "must be > 0 [s]")
+        if not prox_mu > 0:
+            raise ParameterError("prox_mu", prox_mu,
+                                 "must be > 0 (mu = 0 gives NaN with redundant closure rows)")
+        self._step = INTEGRATORS.get(integrator)
+        self.integrator = integrator
+        n_act = mechanism.n_act
+        if friction is not None:
+            for name in ("viscous", "coulomb"):
+                val = getattr(friction, name)
+                if val.size not in (1, n_act):
+                    raise ParameterError(f"friction.{name}", val.tolist(),
+                                         f"needs 1 value or one per actuated joint ({n_act})")
+        self.mech = mechanism
+        self.model = mechanism.model
+        self.data = mechanism.data
+        self._assemble = assemble
+        self.friction = friction
+        self.residual_bound = float(residual_bound)
+        self.max_step = float(max_step)
+        self.projection_threshold = float(projection_threshold)
+        self.cmodels = pin.StdVec_RigidConstraintModel()
+        for cm in mechanism.rigid_constraint_models():
+            cm.m_baumgarte_parameters.Kp = float(baumgarte[0])
+            cm.m_baumgarte_parameters.Kd = float(baumgarte[1])
+            self.cmodels.append(cm)
+        self.cdatas = pin.StdVec_RigidConstraintData()
+        for cm in self.cmodels:
+            self.cdatas.append(cm.createData())
+        pin.initConstraintDynamics(self.model, self.data, self.cmodels, self.cdatas)
+        self.prox = pin.ProximalSettings(1e-14, float(prox_mu), int(prox_iter))
+        self.t = 0.0
+        self.q = pin.neutral(self.model)
+        self.v = np.zeros(self.model.nv)
+        self.last_report: StepReport | None = None
+        self._S = mechanism.S
+        # Revolute/prismatic-only trees (all of ours) integrate as q + dq: exact and cheaper.
+        self._euclidean = self.model.nq == self.model.nv and all(
+            j.shortname() in ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelPX",
+                              "JointModelPY", "JointModelPZ", "JointModelRevoluteUnaligned",
+                              "JointModelPrismaticUnaligned")
+            for j in list(self.model.joints)[1:])
+        self._iv = mechanism.idx_v_act
+        self._iq = mechanism.idx_q_act
+
+    # -- state ------------------------------------------------------------------------------------
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None, t: float = 0.0,
+              check: bool = True) -> None:
+        """Set the tree state. With ``check``, the closure residual must be within the bound."""
+        q = np.array(q, dtype=float)
+        v = np.zeros(self.model.nv) if v is None else np.array(v, dtype=float)
+        if q.shape != (self.model.nq,) or v.shape != (self.model.nv,):
+            raise ParameterError("state", (q.shape, v.shape),
+                                 f"needs q of size {self.model.nq} and v of size {self.model.nv}")
+        self.q, self.v, self.t = q, v, float(t)
+        if check:
+            res = self.mech.residual_norm(q)
+            if not res <= self.residual_bound:
+                raise DivergenceError(t, q, v, res, "initial state does not close the loops")
+
+    def reset_actuated(self, q_act: np.ndarray, qd_act: np.ndarray | None = None,
+                       t: float = 0.0) -> None:
+        """Reset from actuated joint angles [rad] and velocities [rad/s] (tree completed)."""
+        q = self.assemble(q_act)
+        qd = np.zeros(len(self._iv)) if qd_act is None else np.asarray(qd_act, dtype=float)
+        self.reset(q, self.mech.complete_velocity(q, qd), t)
+
+    def assemble(self, q_act: np.ndarray) -> np.ndarray:
+        """Closed tree configuration for actuated angles q_act [rad] (residual <= 1e-12 m)."""
+        q_act = np.asarray(q_act, dtype=float)
+        if self._assemble is not None:
+            q = self._assemble(q_act)
+        else:
+            q = self.q.copy()
+            q[self._iq] = q_act
+        return self.mech.project_position(q, tol=1e-13, fixed=self._iv)
+
+    @property
+    def q_act(self) -> np.ndarray:
+        """Actuated joint angles [rad]."""
+        return self.q[self._iq].copy()
+
+    @property
+    def qd_act(self) -> np.ndarray:
+        """Actuated joint velocities [rad/s]."""
+        return self.v[self._iv].copy()
+
+    # -- dynamics ---------------------------------------------------------------------------------
+    def joint_torque(self, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
+        """Tree torque vector: actuator torques plus actuated-joint friction [N m]."""
+        tau = self._S @ tau_act
+        if self.friction is not None:
+            tau[self._iv] += self.friction.torque(v[self._iv])
+        return tau
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
+        """Constrained forward dynamics: tree acceleration [rad/s², m/s²] under τ_act [N m]."""
+        return pin.constraintDynamics(self.model, self.data, q, v, self.joint_torque(v, tau_act),
+                                      self.cmodels, self.cdatas, self.prox)
+
+    def _integrate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        if self._euclidean:
+            return q + dq
+        return pin.integrate(self.model, q, dq)
+
+    def step(self, tau_act: np.ndarray, dt: float) -> StepReport:
+        """Advance by dt [s] with the actuator torques τ_act [N m] held constant (ZOH).
+
+        Raises:
+            DivergenceError: non-finite state or closure drift above ``residual_bound``.
+        """
+        tau = np.asarray(tau_act, dtype=float)
+        if tau.shape != (len(self._iv),):
+            raise ParameterError("tau_act", tau.tolist(), f"needs {len(self._iv)} torques [N m]")
+        if not dt > 0:
+            raise ParameterError("dt", dt, "must be > 0 [s]")
+        n_sub = max(1, int(np.ceil(dt / self.max_step - 1e-9)))
+        h = dt / n_sub
+        q, v = self.q, self.v
+        for _ in range(n_sub):
+            q, v = self._step(self.acceleration, self._integrate, q, v, tau, h)
+        t_end = self.t + dt
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise DivergenceError(t_end, q, v, float("nan"), "non-finite state")
+        res = drift = self.mech.residual_norm(q)
+        if not res <= self.residual_bound:
+            raise DivergenceError(t_end, q, v, res,
+                                     f"closure drift above its bound {self.residual_bound} m")
+        projected = res > self.projection_threshold
+        if projected:
+            q = self.mech.project_position(q, tol=1e-13)
+            Jc = self.mech.closure_jacobian(q)
+            v = v - np.linalg.lstsq(Jc, Jc @ v, rcond=1e-12)[0]
+            res = self.mech.residual_norm(q)
+        self.q, self.v, self.t = q, v, t_end
+        self.last_report = StepReport(t_end, res, drift, projected)
+        return self.last_report
+
+    # -- inverse dynamics -----------------------------------------------------------------------
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Actuator torques [N m] for the actuated motion (q [rad], q̇ [rad/s], q̈ [rad/s²]).
+
+        The tree is assembled at q, its velocity and acceleration completed through the closure
+        constraints, and the tree's RNEA projected onto the closure null space. Friction is
+        included (the actuators must overcome it).
+        """
+        qt = self.assemble(q)
+        qd = np.asarray(qd, dtype=float)
+        extra = None
+        if self.friction is not None:
+            extra = np.zeros(self.model.nv)
+            extra[self._iv] = -self.friction.torque(qd)
+        return self.mech.inverse_dynamics(qt, qd, np.asarray(qdd, dtype=float), extra)
+
+    def energy(self) -> float:
+        """Total mechanical energy of the current state [J]."""
+        k, p = self.mech.energy(self.q, self.v)
+        return k + p

@@ -1,0 +1,283 @@
+"""Closed-form kinematics of a Delta-like PKM with n >= 3 legs (pure plate translation).
+
+Conventions (base frame, SI): leg i has the radial unit vector u_i = (cos φ_i, sin φ_i, 0) and the
+motor axis t_i = (-sin φ_i, cos φ_i, 0) through R u_i. The actuated angle q_i = 0 has the rear arm
+horizontal and pointing outward; q_i > 0 rotates the arm downward. The elbow (centre of the rod
+pair) is E_i = (R + L cos q_i) u_i - L sin q_i e_z; the plate centre X carries its attachment
+centres at X + r u_i, and each leg closes with |X + r u_i - E_i| = l.
+
+The loop equations φ_i(X, q) = |s_i|² - l² with s_i = X + r u_i - E_i(q_i) give, by
+differentiation, A Ẋ = B q̇ with A = [s_i^T] (n x 3) and B = diag(s_i · E_i'(q_i)): the forward
+Jacobian is J = A⁺ B (3 x n, Ẋ = J q̇) and the inverse Jacobian J⁻¹ = B⁻¹ A (n x 3). A singular A is
+a parallel (type II) singularity, a zero B_ii a serial (type I) one of leg i.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..description.params import RobotParams, leg_frames
+from ..exceptions import KinematicsError, SingularityError, UnreachableError
+
+#: Loop-consistency tolerance of the FK of *measured* angles of a redundant robot [m]: encoder
+#: quantisation (4.8e-5 rad on 0.24 m arms ~ 1e-5 m) makes 4 measured angles slightly
+#: inconsistent; the least-squares plate position is then the estimate.
+MEASURED_FK_TOL = 1e-4
+
+#: Smallest accepted ratio σ_min/σ_max of A (parallel singularity) and |B_ii|/(L l) (serial).
+SINGULAR_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class SingularityMeasures:
+    """Distance to singularity, both dimensionless in [0, 1].
+
+    Attributes:
+        parallel: σ_min(A)/σ_max(A) of the loop Jacobian wrt X (0: type II singularity).
+        serial: min_i |s_i · E_i'| / (L l) (0: a leg's arm and forearm are aligned, type I).
+    """
+
+    parallel: float
+    serial: float
+
+
+class DeltaKinematics:
+    """Analytic IK, FK, Jacobian and J̇q̇ of a Delta-like robot with ``params.n_legs`` legs."""
+
+    #: Degrees of freedom of the platform: three translations.
+    dof = 3
+
+    def __init__(self, params: RobotParams):
+        self.params = params
+        self.n = params.n_legs
+        frames = [leg_frames(params, i) for i in range(self.n)]
+        self.u = np.array([f[0] for f in frames])  # (n, 3)
+        self.t = np.array([f[1] for f in frames])  # (n, 3)
+        self.ez = np.array([0.0, 0.0, 1.0])
+        self.R = params.base_radius
+        self.r = params.plate_radius
+        self.L = params.arm_length
+        self.l = params.forearm_length
+
+    # -- leg geometry -------------------------------------------------------------------------
+    def elbows(self, q: np.ndarray) -> np.ndarray:
+        """Elbow centres E_i(q_i) [m], shape (n, 3)."""
+        q = np.asarray(q, dtype=float)
+        c, s = np.cos(q)[:, None], np.sin(q)[:, None]
+        return (self.R + self.L * c) * self.u - self.L * s * self.ez
+
+    def elbow_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """dE_i/dq_i and d²E_i/dq_i² [m/rad, m/rad²], each (n, 3)."""
+        q = np.asarray(q, dtype=float)
+        c, s = np.cos(q)[:, None], np.sin(q)[:, None]
+        d1 = -self.L * s * self.u - self.L * c * self.ez
+        d2 = -self.L * c * self.u + self.L * s * self.ez
+        return d1, d2
+
+    def arm_axes(self, q: np.ndarray) -> np.ndarray:
+        """Rotation of each arm frame in the base frame (x along the arm, y the motor axis), (n,3,3)."""
+        q = np.asarray(q, dtype=float)
+        c, s = np.cos(q)[:, None], np.sin(q)[:, None]
+        x = c * self.u - s * self.ez
+        z = s * self.u + c * self.ez
+        return np.stack([x, self.t, z], axis=2)
+
+    def _check_q(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.shape != (self.n,) or not np.all(np.isfinite(q)):
+            raise KinematicsError(f"q = {q!r}: needs {self.n} finite joint angles [rad]")
+        return q
+
+    def _check_X(self, X: np.ndarray) -> np.ndarray:
+        X = np.asarray(X, dtype=float).reshape(-1)
+        if X.shape != (3,) or not np.all(np.isfinite(X)):
+            raise KinematicsError(f"X = {X!r}: needs 3 finite coordinates [m]")
+        return X
+
+    # -- inverse kinematics -------------------------------------------------------------------
+    def ik(self, X: np.ndarray) -> np.ndarray:
+        """Joint angles q [rad] that put the plate centre at X [m] (elbows-out branch).
+
+        Raises:
+            UnreachableError: a leg cannot reach (names the leg and the missing distance).
+            SingularityError: a leg is at its serial singularity (arm and forearm aligned).
+        """
+        X = self._check_X(X)
+        q = np.zeros(self.n)
+        unreachable = None  # legs are reported in order: a serial singularity of an earlier leg
+        for i in range(self.n):  # comes before the reach failure of a later one
+
+            D = X + self.r * self.u[i] - self.R * self.u[i]
+            a, b, c = D @ self.u[i], D @ self.t[i], D @ self.ez
+            A, B = -2.0 * self.L * a, 2.0 * self.L * c
+            K = self.l**2 - self.L**2 - a * a - b * b - c * c
+            rho = np.hypot(A, B)
+            if rho == 0.0 or abs(K) > rho:
+                rp = np.hypot(a, c)
+                dmax, dmin = np.hypot(rp + self.L, b), np.hypot(rp - self.L, b)
+                if self.l > dmax:
+                    unreachable = UnreachableError(i, self.l - dmax, X, f"attachment {dmax:.6f} "
+                                                   f"m from the farthest elbow point, forearm "
+                                                   f"{self.l} m")
+                else:
+                    unreachable = UnreachableError(i, dmin - self.l, X, f"attachment {dmin:.6f} "
+                                                   f"m from the nearest elbow point, forearm "
+                                                   f"{self.l} m")
+                break
+            q[i] = np.arctan2(B, A) + np.arccos(K / rho)
+            q[i] = (q[i] + np.pi) % (2.0 * np.pi) - np.pi
+        solved = self.n if unreachable is None else unreachable.leg
+        dE, _ = self.elbow_derivatives(q)
+        s = X + self.r * self.u - self.elbows(q)
+        serial = np.abs(np.einsum("ij,ij->i", s, dE))[:solved] / (self.L * self.l)
+        if np.any(serial < SINGULAR_TOL):
+            i = int(np.argmax(serial < SINGULAR_TOL))
+            raise SingularityError(f"inverse kinematics of leg {i} (serial: arm and forearm "
+                                   "aligned)", serial[i], SINGULAR_TOL, f"X = {X.tolist()} m")
+        if unreachable is not None:
+            raise unreachable
+        return q
+
+    # -- forward kinematics -------------------------------------------------------------------
+    def fk(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+        """Plate centre X [m] for joint angles q [rad] (the solution below the base, z < centres).
+
+        Three legs give the closed-form intersection of three spheres; with more legs, the
+        first three give the guess and Gauss-Newton over all legs refines it.
+
+        Raises:
+            KinematicsError: no assembly exists (spheres do not meet) or, with n > 3, the joint
+                angles are inconsistent (loop residual > ``tol`` [m]; use
+                :data:`MEASURED_FK_TOL` for encoder readings).
+            SingularityError: the three sphere centres are collinear.
+        """
+        q = self._check_q(q)
+        C = self.elbows(q) - self.r * self.u  # virtual sphere centres
+        p1, p2, p3 = C[0], C[1], C[2]
+        ex = p2 - p1
+        d = np.linalg.norm(ex)
+        ex /= d
+        i_ = ex @ (p3 - p1)
+        ey = p3 - p1 - i_ * ex
+        j_ = np.linalg.norm(ey)
+        if j_ < SINGULAR_TOL * self.L:
+            raise SingularityError("forward kinematics (collinear elbows)", j_ / self.L,
+                                   SINGULAR_TOL, f"q = {q.tolist()} rad")
+        ey /= j_
+        ez = np.cross(ex, ey)
+        x = d / 2.0
+        y = (i_**2 + j_**2 - 2.0 * i_ * x) / (2.0 * j_)
+        z2 = self.l**2 - x * x - y * y
+        if z2 < 0.0:
+            raise KinematicsError(f"q = {q.tolist()} rad: no assembly (forearm spheres do not "
+                                  f"meet, short by {np.sqrt(-z2) * 1e3:.3f} mm)")
+        z = np.sqrt(z2)
+        cand = [p1 + x * ex + y * ey + sgn * z * ez for sgn in (1.0, -1.0)]
+        X = min(cand, key=lambda c: c[2])
+        if self.n > 3:
+            for _ in range(20):
+                s = X + self.r * self.u - self.elbows(q)
+                res = np.einsum("ij,ij->i", s, s) - self.l**2
+                step = np.linalg.lstsq(2.0 * s, -res, rcond=None)[0]
+                X = X + step
+                if np.linalg.norm(step) < 1e-15:
+                    break
+            s = X + self.r * self.u - self.elbows(q)
+            err = np.max(np.abs(np.linalg.norm(s, axis=1) - self.l))
+            if err > tol:
+                raise KinematicsError(f"q = {q.tolist()} rad is inconsistent for {self.n} legs: "
+                                      f"loop error {err:.3e} m")
+        return X
+
+    # -- first and second order -----------------------------------------------------------------
+    def _AB(self, q: np.ndarray, X: np.ndarray):
+        s = X + self.r * self.u - self.elbows(q)
+        d1, d2 = self.elbow_derivatives(q)
+        B = np.einsum("ij,ij->i", s, d1)
+        return s, B, d1, d2
+
+    def singularity_measures(self, q: np.ndarray, X: np.ndarray | None = None
+                             ) -> SingularityMeasures:
+        """Dimensionless distances to the parallel and serial singularities at q (and X)."""
+        q = self._check_q(q)
+        X = self.fk(q) if X is None else X
+        s, B, _, _ = self._AB(q, X)
+        sv = np.linalg.svd(s, compute_uv=False)
+        return SingularityMeasures(parallel=float(sv[-1] / sv[0]),
+                                   serial=float(np.min(np.abs(B)) / (self.L * self.l)))
+
+    def _context(self, q: np.ndarray, X: np.ndarray | None):
+        """s, B, dE, d²E and A⁺ at (q, X), with the singularity checks (one SVD of A)."""
+        q = self._check_q(q)
+        X = self.fk(q) if X is None else X
+        s, B, d1, d2 = self._AB(q, X)
+        U, sv, Vt = np.linalg.svd(s, full_matrices=False)
+        if sv[-1] / sv[0] < SINGULAR_TOL:
+            raise SingularityError("Jacobian (parallel singularity)", sv[-1] / sv[0],
+                                   SINGULAR_TOL, f"q = {q.tolist()} rad")
+        serial = np.min(np.abs(B)) / (self.L * self.l)
+        if serial < SINGULAR_TOL:
+            raise SingularityError("Jacobian (serial singularity)", serial, SINGULAR_TOL,
+                                   f"q = {q.tolist()} rad")
+        Ainv = (Vt.T / sv) @ U.T
+        return q, X, s, B, d1, d2, Ainv
+
+    def jacobian(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """J (3 x n) with Ẋ = J q̇ [m/rad] (for n > 3, valid on consistent q̇).
+
+        Raises:
+            SingularityError: at a parallel or serial singularity.
+        """
+        _, _, _, B, _, _, Ainv = self._context(q, X)
+        return Ainv * B[None, :]
+
+    def inverse_jacobian(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """J⁻¹ (n x 3) with q̇ = J⁻¹ Ẋ [rad/m], defined for any n."""
+        _, _, s, B, _, _, _ = self._context(q, X)
+        return s / B[:, None]
+
+    def jacobian_and_jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """(J, dJ/dt) at q along q̇ [rad/s], from one factorisation."""
+        _, _, s, B, d1, d2, Ainv = self._context(q, X)
+        qd = np.asarray(qd, dtype=float)
+        J = Ainv * B[None, :]
+        Xd = J @ qd
+        sdot = Xd[None, :] - d1 * qd[:, None]
+        Bdot = np.einsum("ij,ij->i", sdot, d1) + np.einsum("ij,ij->i", s, d2) * qd
+        return J, Ainv @ (np.diag(Bdot) - sdot @ J)
+
+    def jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """dJ/dt (3 x n) along the joint velocity qd [rad/s]."""
+        return self.jacobian_and_jdot(q, qd, X)[1]
+
+    def jdot_qdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """J̇ q̇ [m/s²]: the Cartesian acceleration at zero joint acceleration."""
+        return self.jdot(q, qd, X) @ np.asarray(qd, dtype=float)
+
+    def joint_motion(self, X: np.ndarray, Xd: np.ndarray, Xdd: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, q̇ = J⁻¹Ẋ, q̈ = J⁻¹(Ẍ - J̇q̇) for a Cartesian motion (X [m], Ẋ [m/s], Ẍ [m/s²])."""
+        q = self.ik(X)
+        _, _, s, B, d1, d2, _ = self._context(q, X)
+        Xd = np.asarray(Xd, dtype=float)
+        qd = (s @ Xd) / B
+        # Differentiate A Ẋ = B q̇: A Ẍ + Ȧ Ẋ = B q̈ + Ḃ q̇, the rows of Ȧ being ṡ_i = Ẋ - E_i' q̇_i.
+        sdot = Xd[None, :] - d1 * qd[:, None]
+        Bdot = np.einsum("ij,ij->i", sdot, d1) + np.einsum("ij,ij->i", s, d2) * qd
+        qdd = (s @ np.asarray(Xdd, dtype=float) + np.einsum("ij,j->i", sdot, Xd) - Bdot * qd) / B
+        return q, qd, qdd
+
+    # -- tree assembly --------------------------------------------------------------------------
+    def rod_angles(self, q: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """Universal-joint angles (θ1 about the motor-axis direction, θ2 about the cross axis) of
+        each leg's rods, shape (n, 2) [rad]; both rods of a parallelogram share them."""
+        s = X + self.r * self.u - self.elbows(q)
+        d = s / np.linalg.norm(s, axis=1)[:, None]
+        Rarm = self.arm_axes(q)
+        dl = np.einsum("nji,nj->ni", Rarm, d)  # rod direction in each arm frame
+        th2 = np.arcsin(np.clip(dl[:, 1], -1.0, 1.0))
+        th1 = np.arctan2(-dl[:, 0], -dl[:, 2])
+        return np.stack([th1, th2], axis=1)

@@ -1,0 +1,102 @@
+"""The paper's simplified "virtual work" dynamic model of Delta-like PKMs (eqs. 42–51).
+
+Assumptions (paper §IV-C): no friction (Assumption 1); each forearm's mass is split into two point
+masses, a fraction ``split`` at the elbow (added to the rear arm) and ``1 - split`` on the plate
+(Assumption 2; the paper uses ½, some literature ⅔ at the elbow); the plate only translates; rods
+have no rotational inertia.
+
+    m_tp  = m_p + payload + n (1 - split) m_f                      (42)
+    I_arm = I_act + I_r + split m_f L²       (about the motor axis) (48)
+    M(q)  = I_arm 1 + Jᵀ M_tp J,  C(q, q̇) = Jᵀ M_tp J̇,  G(q) = ∂V/∂q (51)
+
+with V the potential energy of the point masses and the arms in the gravity field g (any
+direction: -z for the Delta, +y for the SPIDER4).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..description.params import RobotParams
+from ..exceptions import ParameterError
+from .kinematics import DeltaKinematics
+
+
+class SimplifiedModel:
+    """M(q), C(q, q̇), G(q) and the inverse dynamics of eq. 51.
+
+    Args:
+        params: robot parameters.
+        kinematics: the robot's analytic kinematics (for J and J̇).
+        split: fraction of each forearm's mass lumped at the elbow, in [0, 1].
+        payload: payload mass the model assumes at the plate centre [kg].
+    """
+
+    def __init__(self, params: RobotParams, kinematics: DeltaKinematics, split: float = 0.5,
+                 payload: float = 0.0):
+        if not 0.0 <= split <= 1.0:
+            raise ParameterError("split", split, "must be in [0, 1] (fraction at the elbow)")
+        if not payload >= 0.0:
+            raise ParameterError("payload", payload, "must be >= 0 [kg]")
+        self.params = params
+        self.kin = kinematics
+        self.split = float(split)
+        self.payload = float(payload)
+        p = params
+        self.m_tp = p.plate_mass + payload + p.n_legs * (1.0 - split) * p.forearm_mass  #: [kg]
+        self.I_arm = p.actuator_inertia + p.arm_inertia_axis + split * p.forearm_mass \
+            * p.arm_length**2  #: [kg m²]
+        self.g = np.asarray(p.gravity, dtype=float)
+
+    def M(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """Mass matrix (n x n) [kg m²]; X = fk(q) [m] if already known."""
+        return self._M(self.kin.jacobian(q, X))
+
+    def _M(self, J: np.ndarray) -> np.ndarray:
+        return self.I_arm * np.eye(self.kin.n) + self.m_tp * J.T @ J
+
+    def C(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """Coriolis/centrifugal matrix (n x n) with C q̇ the velocity torques [N m s/rad]; X =
+        fk(q) [m] if already known."""
+        return self.M_C_G(q, qd, X)[1]
+
+    def M_C_G(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """M(q), C(q, q̇) and G(q) from one factorisation of the kinematics (for controllers
+        that evaluate the model online on measured states)."""
+        q = np.asarray(q, dtype=float)
+        J, Jd = self.kin.jacobian_and_jdot(q, qd, X)
+        return self._M(J), self.m_tp * J.T @ Jd, self._gravity(q, J)
+
+    def potential(self, q: np.ndarray) -> float:
+        """Potential energy V(q) [J] of the plate, arm and elbow masses (zero at the base)."""
+        p, k = self.params, self.kin
+        q = np.asarray(q, dtype=float)
+        X = k.fk(q)
+        E = k.elbows(q)
+        com = p.base_radius * k.u + p.arm_com * (np.cos(q)[:, None] * k.u
+                                                 - np.sin(q)[:, None] * k.ez)
+        masses = p.arm_mass * com.sum(axis=0) + self.split * p.forearm_mass * E.sum(axis=0)
+        return float(-self.g @ (self.m_tp * X + masses))
+
+    def G(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """Gravity torques ∂V/∂q [N m] (the torque that holds the robot still); X = fk(q) if
+        already known."""
+        q = np.asarray(q, dtype=float)
+        return self._gravity(q, self.kin.jacobian(q, X))
+
+    def _gravity(self, q: np.ndarray, J: np.ndarray) -> np.ndarray:
+        p, k = self.params, self.kin
+        dE, _ = k.elbow_derivatives(q)
+        dcom = p.arm_com * (-np.sin(q)[:, None] * k.u - np.cos(q)[:, None] * k.ez)
+        arm = -(p.arm_mass * dcom + self.split * p.forearm_mass * dE) @ self.g
+        return arm - self.m_tp * J.T @ self.g
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                         X: np.ndarray | None = None) -> np.ndarray:
+        """Γ = M(q) q̈ + C(q, q̇) q̇ + G(q) [N m]; X = fk(q) [m] if already known."""
+        q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+        X = self.kin.fk(q) if X is None else np.asarray(X, dtype=float)
+        J, Jd = self.kin.jacobian_and_jdot(q, qd, X)
+        Xdd = J @ qdd + Jd @ qd
+        return self.I_arm * qdd + self.m_tp * J.T @ Xdd + self._gravity(q, J)

@@ -1,0 +1,144 @@
+"""Discrete-time closed loop: controller at its period, zero-order hold on the torque, the plant
+integrated inside each period, the sensor model in the feedback path, torque saturation."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+import scipy
+
+from .._version import __version__
+from ..control.base import Controller, JointReference
+from ..control.redundancy import redundancy_projection
+from ..control.sensors import SensorModel, Sensors
+from ..exceptions import DivergenceError, ParameterError
+from ..models.kinematics import MEASURED_FK_TOL
+from ..reference.trajectory import Trajectory
+from ..robot import Robot
+from .runs import ARRAYS, Run, RunMeta
+
+#: progress(done, total): called after each control period.
+Progress = Callable[[int, int], None]
+
+VERSIONS = {"pkm-pin": __version__, "pin": pin.__version__, "numpy": np.__version__,
+            "scipy": scipy.__version__}
+
+
+def _params_dict(robot: Robot) -> dict:
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+            for k, v in robot.params.__dict__.items() if k not in ("sources", "file")}
+
+
+def simulate(robot: Robot, controller: Controller, traj: Trajectory,
+             sensors: SensorModel | None = None, torque_limit: float | None = None,
+             progress: Progress | None = None, scenario: dict | None = None,
+             project_redundancy: bool | None = None) -> Run:
+    """Run ``controller`` on ``robot``'s plant along ``traj`` (sampled at the control period).
+
+    The plant starts at rest (q_d(0), q̇_d(0)) with its loops closed. At each period k the
+    sensors measure the plant, the controller computes Γ_k, Γ_k is saturated at
+    ``torque_limit`` (default: the robot's motor limit) and held while the plant integrates
+    to t_k+1.
+
+    With more actuators than platform DOF (``project_redundancy`` None: automatic), Γ_k is first
+    projected by eq. 52 at the measured configuration, as the paper does on the SPIDER4.
+
+    If the plant diverges (:class:`~pkm_pin.exceptions.DivergenceError`), the run stops there and
+    is returned marked incomplete (``meta.complete`` False, with the error); nothing raises.
+
+    Args:
+        sensors: the sensor model (default: the robot's setup file's, noise-free).
+        progress: optional callback ``progress(done, total)`` after each period.
+        scenario: the paper's scenario this run reproduces, recorded in the metadata.
+
+    Returns:
+        the recorded :class:`~pkm_pin.sim.runs.Run`.
+    """
+    if traj.q is None:
+        traj.to_joint_space(robot)
+    n_samples = len(traj.t)
+    if n_samples < 2:
+        raise ParameterError("trajectory", n_samples, "needs at least 2 samples")
+    dt = float(traj.t[1] - traj.t[0])
+    if sensors is None:
+        sensors = SensorModel.from_setup(robot.require_setup("the default sensor model"))
+    lim = robot.params.torque_limit if torque_limit is None else float(torque_limit)
+    ref = JointReference(traj.q, traj.qd, traj.qdd)
+    t_start = time.perf_counter()
+    controller.reset(ref, dt)
+    sens = Sensors(sensors, dt)
+    plant = robot.plant
+    plant.reset_actuated(traj.q[0], traj.qd[0])
+    sens.reset(plant.q_act, plant.qd_act)
+    n = robot.n
+    if project_redundancy is None:
+        project_redundancy = n > robot.kin.dof
+    rec = {k: np.full((n_samples, n), np.nan) for k in ("q", "qd", "q_meas", "qd_meas", "tau")}
+    rec["X"] = np.full((n_samples, 3), np.nan)
+    rec["residual"] = np.full(n_samples, np.nan)
+    rec["q_tree"] = np.full((n_samples, plant.model.nq), np.nan)
+    error = None
+    residual = robot.mechanism.residual_norm(plant.q)
+    k_done = 0
+    for k in range(n_samples):
+        q_true, qd_true = plant.q_act, plant.qd_act
+        q_m, qd_m = sens.measure(q_true)
+        tau = controller.torque(k, q_m, qd_m)
+        if project_redundancy:
+            X_m = robot.kin.fk(q_m, tol=MEASURED_FK_TOL)
+            tau = redundancy_projection(robot.kin.inverse_jacobian(q_m, X_m)) @ tau
+        tau = np.clip(tau, -lim, lim)
+        rec["q"][k], rec["qd"][k], rec["q_meas"][k], rec["qd_meas"][k] = q_true, qd_true, q_m, qd_m
+        rec["tau"][k] = tau
+        rec["q_tree"][k] = plant.q
+        rec["X"][k] = robot.plate_pose(plant.q).translation
+        rec["residual"][k] = residual
+        k_done = k + 1
+        if progress is not None:
+            progress(k_done, n_samples)
+        if k == n_samples - 1:
+            break
+        try:
+            residual = plant.step(tau, dt).residual
+        except DivergenceError as exc:
+            error = str(exc)
+            break
+    wall = time.perf_counter() - t_start
+    sl = slice(0, k_done)
+    arrays = {key: val[sl] for key, val in rec.items()}
+    arrays["t"] = traj.t[sl]
+    arrays["q_d"], arrays["qd_d"], arrays["X_d"] = traj.q[sl], traj.qd[sl], traj.X[sl]
+    arrays["X_meas"] = np.array([robot.kin.fk(q, tol=MEASURED_FK_TOL) for q in arrays["q_meas"]])
+    setup = robot.setup
+    meta = RunMeta(
+        robot=robot.name,
+        robot_params=_params_dict(robot),
+        payload_kg=robot.payload,
+        controller=controller.name,
+        gains=controller.gains.to_dict(),
+        controller_model={"split": controller.model.split, "payload_kg": controller.model.payload},
+        scenario=scenario,
+        trajectory=traj.spec,
+        control_period_s=dt,
+        sensors=sensors.to_dict(),
+        seeds={"sensors": sensors.seed},
+        friction=None if plant.friction is None else {
+            "viscous": plant.friction.viscous.tolist(), "coulomb": plant.friction.coulomb.tolist(),
+            "smoothing": plant.friction.smoothing},
+        plant={"max_step_s": plant.max_step, "residual_bound_m": plant.residual_bound,
+               "integrator": plant.integrator},
+        torque_limit=lim,
+        redundancy_projection=bool(project_redundancy),
+        # The model torque the reference asks for (the feedforward), against the limit.
+        reference_peak_torque_nm=float("nan") if controller.ff is None
+        else float(np.max(np.abs(controller.ff))),
+        replay=None if setup is None else {"scene_offset_m": setup.scene_offset.tolist(),
+                                           "camera_position_m": setup.camera_position.tolist()},
+        versions=VERSIONS,
+        complete=error is None,
+        error=error,
+    )
+    return Run(**{name: arrays[name] for name in ARRAYS}, meta=meta, wall_time_s=wall)

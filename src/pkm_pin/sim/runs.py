@@ -1,0 +1,282 @@
+"""Recorded runs: the self-describing run file and the metrics of the paper (eqs. 53–54).
+
+Run file format (version 2): a ``.npz`` archive, readable with numpy alone::
+
+    data = numpy.load("run.npz")
+    meta = json.loads(str(data["meta"]))   # the fields of RunMeta (robot, controller + gains,
+                                           # scenario, trajectory, sensors, seeds, limits,
+                                           # versions, complete, error), schema_version and
+                                           # format_version
+    data["t"]          # (N,)   sample times [s] (controller period)
+    data["q"]          # (N, n) true actuated angles [rad]
+    data["qd"]         # (N, n) true actuated velocities [rad/s]
+    data["q_meas"]     # (N, n) measured angles (encoder) [rad]
+    data["qd_meas"]    # (N, n) estimated velocities [rad/s]
+    data["q_d"], data["qd_d"]  # (N, n) desired joint trajectory [rad, rad/s]
+    data["tau"]        # (N, n) applied torques (after saturation) [N m]
+    data["X"]          # (N, 3) true plate position from the plant [m]
+    data["X_meas"]     # (N, 3) forward kinematics of q_meas [m] (what the paper measures)
+    data["X_d"]        # (N, 3) desired plate position [m]
+    data["residual"]   # (N,)   loop-closure residual after each step [m]
+    data["q_tree"]     # (N, nq) the plant's whole tree configuration (every body, for replay)
+
+Sample k holds the state measured at t_k and the torque applied over [t_k, t_k+1). The archive
+is written atomically and deterministically (fixed zip timestamps, no wall-clock time inside):
+same inputs and seed, same bytes.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import zipfile
+import zlib
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import RunFileError
+from ..io import atomic_write_bytes
+
+#: Version of the archive layout; 1 was an untyped meta dict (pkm_pin 0.1).
+FORMAT_VERSION = 2
+#: Version of the RunMeta schema stored in ``meta``.
+META_SCHEMA_VERSION = 1
+ARRAYS = ("t", "q", "qd", "q_meas", "qd_meas", "q_d", "qd_d", "tau", "X", "X_meas", "X_d",
+          "residual", "q_tree")
+
+
+@dataclass(frozen=True)
+class RunMeta:
+    """What a run was: enough to repeat it and to replay it without the robot's files.
+
+    Attributes:
+        robot: robot name.
+        robot_params: the mechanism's parameters (SI; the replay rebuilds the URDF from them).
+        payload_kg: payload on the plant's plate [kg].
+        controller: controller name; gains: its gains (per-joint lists).
+        controller_model: the controllers' simplified model ({"split", "payload_kg"}).
+        scenario: the paper's scenario (id, accel_g, speed, payload, cycles, table), or None.
+        trajectory: the reference's spec (name, peaks, period, cycles, ...).
+        control_period_s: controller period [s].
+        sensors: the sensor model (counts, estimator, cut-off, noise, seed).
+        seeds: every seed of the run by use ({"sensors": ...}).
+        friction: the plant's actuated-joint friction, or None.
+        plant: plant settings (max_step_s, residual_bound_m, integrator).
+        torque_limit: saturation [N m].
+        redundancy_projection: whether eq. 52 was applied.
+        reference_peak_torque_nm: largest feedforward torque the reference asks [N m] (nan: none).
+        replay: the replay camera ({"scene_offset_m", "camera_position_m"}) or None.
+        versions: package versions.
+        complete: False if the plant diverged; error: its message.
+        schema_version: :data:`META_SCHEMA_VERSION`.
+    """
+
+    robot: str
+    robot_params: dict
+    payload_kg: float
+    controller: str
+    gains: dict
+    controller_model: dict
+    scenario: dict | None
+    trajectory: dict
+    control_period_s: float
+    sensors: dict
+    seeds: dict
+    friction: dict | None
+    plant: dict
+    torque_limit: float
+    redundancy_projection: bool
+    reference_peak_torque_nm: float
+    replay: dict | None
+    versions: dict
+    complete: bool
+    error: str | None
+    schema_version: int = META_SCHEMA_VERSION
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str) -> RunMeta:
+        """Validate a stored meta object.
+
+        Raises:
+            RunFileError: not an object, a missing field, or an unknown schema version.
+        """
+        if not isinstance(data, dict):
+            raise RunFileError(f"{where}: meta is {type(data).__name__}, not a JSON object")
+        version = data.get("schema_version")
+        if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+            raise RunFileError(f"{where}: meta schema_version {version!r} is not a positive "
+                               "integer")
+        if version != META_SCHEMA_VERSION:
+            rel = "newer" if version > META_SCHEMA_VERSION else "older"
+            raise RunFileError(f"{where}: meta schema version {version} is {rel} than the one "
+                               f"this pkm_pin reads ({META_SCHEMA_VERSION})")
+        names = [f.name for f in fields(cls)]
+        missing = [n for n in names if n not in data]
+        if missing:
+            raise RunFileError(f"{where}: meta lacks {missing}")
+        return cls(**{n: data[n] for n in names})
+
+
+def _regenerate_hint(meta: dict) -> str:
+    """The command that writes a current run file like an old one (as far as it says)."""
+    sc = meta.get("scenario") if isinstance(meta.get("scenario"), dict) else {}
+    parts = ["pkm-pin simulate", str(meta.get("robot", "ROBOT"))]
+    if isinstance(meta.get("controller"), str):
+        parts += ["--controller", meta["controller"]]
+    if "id" in sc:
+        parts += ["--scenario", str(sc["id"])]
+    return " ".join([*parts, "--out", "RUN.npz"])
+
+
+@dataclass
+class Metrics:
+    """Tracking and effort figures of a run (paper eqs. 53–54 and more).
+
+    Attributes:
+        rmse_T_mm: Cartesian RMSE from the FK of the measured joints [mm] (eq. 53).
+        rmse_J_deg: joint RMSE [deg] (eq. 53).
+        E_tau: sum over samples and joints of |Γ| [N m] (eq. 54).
+        max_T_mm: largest Cartesian error [mm].
+        max_J_deg: largest joint error [deg].
+        tv_tau: total variation of the torque, sum |Γ(i+1) − Γ(i)| [N m] (chattering).
+        tau_max: largest |Γ| [N m].
+        saturated_fraction: fraction of samples with a saturated joint.
+    """
+
+    rmse_T_mm: float
+    rmse_J_deg: float
+    E_tau: float
+    max_T_mm: float
+    max_J_deg: float
+    tv_tau: float
+    tau_max: float
+    saturated_fraction: float
+
+
+@dataclass
+class Run:
+    """A recorded closed-loop simulation: the time series of the module docstring, its
+    :class:`RunMeta`, and the wall time it took (not stored: determinism)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_meas: np.ndarray
+    qd_meas: np.ndarray
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    tau: np.ndarray
+    X: np.ndarray
+    X_meas: np.ndarray
+    X_d: np.ndarray
+    residual: np.ndarray
+    q_tree: np.ndarray
+    meta: RunMeta
+    wall_time_s: float = field(default=math.nan, compare=False)
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The stored series by name (:data:`ARRAYS`)."""
+        return {name: getattr(self, name) for name in ARRAYS}
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.meta.complete)
+
+    def metrics(self) -> Metrics:
+        """Figures of the paper, recomputed from the stored series."""
+        ex = self.X_d - self.X_meas
+        ej = self.q_d - self.q_meas
+        tau = self.tau
+        lim = self.meta.torque_limit
+        return Metrics(
+            rmse_T_mm=float(np.sqrt(np.mean(np.sum(ex**2, axis=1))) * 1e3),
+            rmse_J_deg=float(np.rad2deg(np.sqrt(np.mean(np.sum(ej**2, axis=1))))),
+            E_tau=float(np.sum(np.abs(tau))),
+            max_T_mm=float(np.max(np.linalg.norm(ex, axis=1)) * 1e3),
+            max_J_deg=float(np.rad2deg(np.max(np.abs(ej)))),
+            tv_tau=float(np.sum(np.abs(np.diff(tau, axis=0)))),
+            tau_max=float(np.max(np.abs(tau))),
+            saturated_fraction=float(np.mean(np.any(np.abs(tau) >= lim * (1 - 1e-12), axis=1))),
+        )
+
+    def plot(self, path: str | Path | None = None, others: list[Run] | None = None):
+        """Tracking errors and torques of this run (and ``others`` overlaid); see
+        :func:`pkm_pin.ui.plots.plot_run`."""
+        from ..ui.plots import plot_run
+
+        return plot_run(self, path, others)
+
+    # -- file ---------------------------------------------------------------------------------
+    def to_bytes(self) -> bytes:
+        """The run file's bytes (deterministic)."""
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            def put(name, arr):
+                b = io.BytesIO()
+                np.lib.format.write_array(b, np.asarray(arr), allow_pickle=False)
+                info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                zf.writestr(info, b.getvalue())
+
+            meta = {**self.meta.to_dict(), "format_version": FORMAT_VERSION}
+            put("meta", np.array(json.dumps(meta, sort_keys=True)))
+            for name in ARRAYS:
+                put(name, getattr(self, name))
+        return buf.getvalue()
+
+    def save(self, path: str | Path) -> Path:
+        """Write the run file atomically."""
+        return atomic_write_bytes(path, self.to_bytes())
+
+    @classmethod
+    def load(cls, path: str | Path) -> Run:
+        """Read a run file.
+
+        Raises:
+            RunFileError: missing, not a run file, corrupt, or of another format version (says
+                whether newer or older, and how to regenerate an old one).
+        """
+        path = Path(path)
+        where = f"run file {path}"
+        if not path.is_file():
+            raise RunFileError(f"{where}: no such file")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                if "meta" not in data.files:
+                    raise RunFileError(f"{where}: not a pkm_pin run (no 'meta' entry)")
+                raw = json.loads(str(data["meta"]))
+                if not isinstance(raw, dict):
+                    raise RunFileError(f"{where}: meta is {type(raw).__name__}, not a JSON "
+                                       "object")
+                version = raw.get("format_version")
+                if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+                    raise RunFileError(f"{where}: format_version {version!r} is not a positive "
+                                       "integer")
+                if version > FORMAT_VERSION:
+                    raise RunFileError(f"{where}: format version {version} is newer than this "
+                                       f"pkm_pin reads ({FORMAT_VERSION}); upgrade pkm_pin")
+                if version < FORMAT_VERSION:
+                    raise RunFileError(f"{where}: format version {version} is older than this "
+                                       f"pkm_pin reads ({FORMAT_VERSION}); regenerate it: "
+                                       f"{_regenerate_hint(raw)}")
+                meta = RunMeta.from_dict({k: v for k, v in raw.items()
+                                          if k != "format_version"}, where)
+                missing = [a for a in ARRAYS if a not in data.files]
+                if missing:
+                    raise RunFileError(f"{where}: missing arrays {missing}")
+                arrays = {a: data[a] for a in ARRAYS}
+        except RunFileError:
+            raise
+        except (OSError, ValueError, TypeError, zipfile.BadZipFile, EOFError, zlib.error,
+                NotImplementedError) as exc:
+            raise RunFileError(f"{where}: corrupt or not a run file ({exc})") from exc
+        return cls(**arrays, meta=meta)

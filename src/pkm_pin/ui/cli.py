@@ -1,0 +1,404 @@
+"""The ``pkm-pin`` command line.
+
+Every subcommand prints an example in its help; user errors print one line on stderr and exit 2.
+Heavy imports (matplotlib, meshcat, tqdm) happen only inside the command that needs them. The
+choices of robots and controllers come from the registries.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from ..exceptions import PkmError
+
+EPILOG_MAIN = """examples:
+  pkm-pin info
+  pkm-pin model-error delta --json model_error.json --plot model_error.png
+  pkm-pin trajectory --robot delta --cycle pick-place --accel-g 30 --speed 2.65 --json t.json
+  pkm-pin trajectory --robot delta --gcode delta_demo.ngc --plot path.png
+  pkm-pin simulate delta --controller ff-st-smc --scenario 1 --out run.npz
+  pkm-pin reproduce delta --json reproduce.json
+  pkm-pin replay run.npz --html replay.html
+  pkm-pin plot run_a.npz run_b.npz --out figs
+"""
+
+EPILOG_TRAJ = """examples:
+  pkm-pin trajectory --robot delta --cycle pick-place --accel-g 30 --speed 2.65 --json t.json
+  pkm-pin trajectory --robot delta --cycle adept --accel-g 10 --speed 2 --plot adept.png
+  pkm-pin trajectory --robot delta --gcode delta_demo.ngc --json g.json --plot g.png
+
+--gcode takes a path, or the name of a program shipped with pkm_pin (delta_demo.ngc,
+spider4_fig7.ngc). Exit status: 0 feasible, 1 infeasible (the verdict says where and why),
+2 bad input.
+"""
+
+
+class _UserError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with the project's error format: one line on stderr, exit status 2."""
+
+    def error(self, message: str):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _progress_factory(args: argparse.Namespace):
+    """A ``progress(label)`` factory of tqdm bars on stderr (silent off a terminal, or -q)."""
+    if args.quiet:
+        return None
+    from tqdm import tqdm
+
+    def factory(label: str):
+        bar = None
+
+        def progress(done: int, total: int) -> None:
+            nonlocal bar
+            if bar is None:
+                bar = tqdm(total=total, desc=label, unit="step", file=sys.stderr, leave=False,
+                           mininterval=0.5, disable=None)  # None: silent off a terminal
+            bar.update(done - bar.n)
+            if done == total:
+                bar.close()
+
+        return progress
+
+    return factory
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    import numpy as np
+    import pinocchio as pin
+
+    from .._version import __version__
+    from ..control.registry import CONTROLLERS
+    from ..control.sensors import VELOCITY_ESTIMATORS
+    from ..description.resources import ROBOT_FILES, available_robots, search_path
+    from ..dynamics.integrators import INTEGRATORS
+
+    print(f"pkm_pin {__version__}")
+    print(f"pinocchio {pin.__version__}, numpy {np.__version__}")
+    print("robot search path: " + ", ".join(str(p) for p in search_path()))
+    for name in available_robots():
+        print(f"  {name}: " + ", ".join(f"{name}{suf}" for suf in ROBOT_FILES.values()))
+    print("controllers: " + ", ".join(CONTROLLERS.names()))
+    print("integrators: " + ", ".join(INTEGRATORS.names()))
+    print("velocity estimators: " + ", ".join(VELOCITY_ESTIMATORS.names()))
+    return 0
+
+
+def _cmd_model_error(args: argparse.Namespace) -> int:
+    from ..robot import robot_setup
+    from ..studies.model_error import model_error
+
+    accels = tuple(args.accel) if args.accel else None
+    grid = robot_setup(args.robot).workspace_grid((3, 3, 1)) if args.quick else None
+
+    def progress(k, n, label):
+        if args.verbose:
+            print(f"[{k}/{n}] {label}", file=sys.stderr)
+
+    rep = model_error(args.robot, accels_g=accels, grid=grid, progress=progress)
+    if not args.quiet:
+        print(rep.markdown() if args.markdown else rep.table())
+    if args.json:
+        rep.write_json(args.json)
+        if not args.quiet:
+            print(f"wrote {args.json}")
+    if args.plot:
+        rep.plot(args.plot)
+        if not args.quiet:
+            print(f"wrote {args.plot}")
+    return 0
+
+
+def _cmd_trajectory(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import numpy as np
+
+    from ..exceptions import TrajectoryInfeasible
+    from ..reference.gcode import MachineLimits, load_gcode, program_path
+    from ..reference.motion import G0
+    from ..reference.trajectory import adept_cycle, pick_and_place
+    from ..robot import load_robot
+
+    robot = load_robot(args.robot)
+    setup = robot.require_setup("pkm-pin trajectory")
+    if (args.cycle is None) == (args.gcode is None):
+        raise _UserError("give exactly one of --cycle (pick-place, adept) or --gcode FILE")
+    lim = MachineLimits.from_setup(setup)
+    speed = lim.speed if args.speed is None else args.speed
+    accel = lim.accel if args.accel_g is None else args.accel_g * G0
+    if args.gcode is not None:
+        path = Path(args.gcode)
+        if not path.exists():
+            path = program_path(args.gcode)
+        origin = None if args.origin is None else np.array(args.origin) * 1e-3
+        limits = MachineLimits(speed=speed, accel=accel,
+                               jerk=lim.jerk if args.jerk is None else args.jerk)
+        plan = load_gcode(path, limits, robot=robot, origin=origin,
+                          feed_override=args.feed_override)
+    elif args.cycle == "pick-place":
+        plan = pick_and_place(accel / G0, speed, setup)
+    else:
+        plan = adept_cycle(accel / G0, speed, setup)
+    traj = plan.discretize(args.period, n_cycles=args.cycles)
+    try:
+        margins = traj.check(robot)
+        verdict = {"feasible": True, **margins}
+    except TrajectoryInfeasible as exc:
+        verdict = {"feasible": False, "t_s": exc.t, "quantity": exc.quantity,
+                   "value": exc.value, "limit": exc.limit, "message": str(exc)}
+    summ = traj.summary()
+    if not args.quiet:
+        print(f"{summ['spec'].get('name')}: duration {summ['duration_s']:.4f} s, "
+              f"peak acceleration {summ['peak_accel_m_s2']:.3f} m/s^2 "
+              f"({summ['peak_accel_g']:.3f} G), peak speed {summ['peak_speed_m_s'] * 1e3:.1f} "
+              f"mm/s, path {summ['spec']['path_length_m'] * 1e3:.1f} mm per cycle")
+        print("feasible" if verdict["feasible"] else f"INFEASIBLE: {verdict['message']}")
+    if args.json:
+        traj.write_json(args.json, verdict)
+    if args.plot:
+        traj.plot(args.plot)
+    return 0 if verdict["feasible"] else 1
+
+
+def _check_output(path) -> None:
+    """Fail before the work, not after it, when an output cannot be written."""
+    from pathlib import Path
+
+    parent = Path(path).parent
+    if not parent.is_dir():
+        raise _UserError(f"cannot write {path}: directory {parent} does not exist")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from ..control.sensors import SensorModel
+    from ..robot import robot_setup
+    from ..studies.scenarios import get_scenario, run_scenario
+
+    _check_output(args.out)
+    setup = robot_setup(args.robot)
+    sc = get_scenario(setup, args.scenario)
+    sensors = SensorModel.from_setup(setup, noise_std=args.noise, seed=args.seed)
+    factory = _progress_factory(args)
+    run = run_scenario(args.robot, args.scenario, args.controller, sensors,
+                       progress=None if factory is None else factory(args.controller),
+                       cycles=args.cycles)
+    run.save(args.out)
+    m = run.metrics()
+    if not args.quiet:
+        print(f"scenario {sc.id} ({sc.label}), {args.controller}: RMSE_T {m.rmse_T_mm:.4f} mm, "
+              f"RMSE_J {m.rmse_J_deg:.4f} deg, E_tau {m.E_tau:.5g} N m, peak |tau| "
+              f"{m.tau_max:.2f} N m, wall {run.wall_time_s:.1f} s")
+        print(f"wrote {args.out}")
+    if not run.complete:
+        print(f"pkm-pin simulate: run incomplete (written, marked so): {run.meta.error}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from ..studies.scenarios import reproduce, results_table, write_results_json
+
+    kw = {"sweep_accels": (2.5, 30.0), "cycles_override": 1} if args.quick else {}
+    results = reproduce(args.robot, scenarios=None if args.scenarios is None
+                        else tuple(args.scenarios), progress=_progress_factory(args), **kw)
+    if not args.quiet:
+        print(results_table(results, markdown=args.markdown))
+    if args.json:
+        write_results_json(results, args.json)
+        if not args.quiet:
+            print(f"wrote {args.json}")
+    return 0 if all(r.complete for r in results) else 1
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    import time
+
+    from .viz import export_html
+
+    _check_output(args.html)
+    t0 = time.perf_counter()
+    path = export_html(args.run, args.html, fps=args.fps)
+    if not args.quiet:
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) in "
+              f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..sim.runs import Run
+    from .plots import plot_rmse_sweep, plot_runs
+
+    out = Path(args.out)
+    runs = [Run.load(p) for p in args.runs]
+    written = plot_runs(runs, out) if runs else []
+    if args.reproduce:
+        p = out / "rmse_sweep.png"
+        out.mkdir(parents=True, exist_ok=True)
+        plot_rmse_sweep(args.reproduce, p)
+        written.append(p)
+    if not written:
+        raise _UserError("nothing to plot: give run files and/or --reproduce JSON")
+    if not args.quiet:
+        for p in written:
+            print(f"wrote {p}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for documentation and tests); robot and controller choices
+    come from the registries."""
+    from ..control.registry import CONTROLLERS
+    from ..description.resources import available_robots
+
+    robots = ", ".join(available_robots())
+    parser = _Parser(
+        prog="pkm-pin", description="Pinocchio reference plant and simplified model of PKMs.",
+        epilog=EPILOG_MAIN, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("-q", "--quiet", action="store_true", help="print only errors")
+    parser.add_argument("-v", "--verbose", action="store_true", help="print progress")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    # -q/-v are accepted after the subcommand too (SUPPRESS keeps the global value otherwise).
+    common = _Parser(add_help=False)
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="print only errors")
+    common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="print progress")
+    _add = sub.add_parser
+
+    def add_parser(*a, **k):
+        return _add(*a, parents=[common], **k)
+
+    sub.add_parser = add_parser
+
+    p = sub.add_parser("info", help="versions and where the robot files are",
+                       epilog="example:\n  pkm-pin info",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser(
+        "model-error", help="cross-check the simplified model against the plant",
+        description="Torque error of the paper's simplified model (eqs. 42-51) against the "
+        "constrained plant, along a point-to-point cycle and over a workspace grid.",
+        epilog="example:\n  pkm-pin model-error delta --json me.json --plot me.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("robot", help=f"robot name ({robots})")
+    p.add_argument("--accel", type=float, nargs="+", metavar="G",
+                   help="peak accelerations in G (default: the robot's setup file)")
+    p.add_argument("--json", metavar="PATH", help="write the figures as JSON")
+    p.add_argument("--plot", metavar="PATH", help="write a PNG plot")
+    p.add_argument("--quick", action="store_true", help="coarse workspace grid (for tests)")
+    p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    p.set_defaults(func=_cmd_model_error)
+
+    p = sub.add_parser(
+        "trajectory", help="plan a reference (pick-and-place cycle or G-code) and check it",
+        description="Plan a reference trajectory, sample it, check it against the robot "
+        "(reach, singularity, joint speed, motor torque) and report its peaks.",
+        epilog=EPILOG_TRAJ, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--robot", default="delta", help=f"robot name ({robots}; default delta)")
+    p.add_argument("--cycle", choices=["pick-place", "adept"],
+                   help="a cycle of the robot's setup file")
+    p.add_argument("--gcode", metavar="FILE", help="a G-code program (.ngc)")
+    p.add_argument("--accel-g", type=float,
+                   help="peak acceleration [G] (cycles), acceleration limit (G-code); default: "
+                   "the setup's [gcode] limit")
+    p.add_argument("--speed", type=float,
+                   help="peak speed [m/s] (cycles), top/rapid speed (G-code); default: the "
+                   "setup's [gcode] limit")
+    p.add_argument("--jerk", type=float, help="jerk limit [m/s^3] (G-code; default: the setup's)")
+    p.add_argument("--feed-override", type=float, default=1.0,
+                   help="factor on programmed feeds (G-code)")
+    p.add_argument("--origin", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="program zero in the base frame [mm] (G-code)")
+    p.add_argument("--period", type=float, default=1e-3, help="sampling period [s]")
+    p.add_argument("--cycles", type=int, default=1, help="number of cycles")
+    p.add_argument("--json", metavar="PATH", help="write duration, peaks and verdict as JSON")
+    p.add_argument("--plot", metavar="PATH", help="3D path + speed/acceleration PNG")
+    p.set_defaults(func=_cmd_trajectory)
+
+    p = sub.add_parser(
+        "simulate", help="one closed-loop run of a paper scenario, written as a run file",
+        description="Closed loop on the constrained plant: controller at the robot's period, ZOH "
+        "torque, encoder model, motor saturation, friction and payload the controller does not "
+        "know (all from the robot's files).",
+        epilog="example:\n  pkm-pin simulate delta --controller ff-st-smc --scenario 1 "
+        "--out run.npz\n\nExit status: 0 complete, 1 plant diverged (the file is written, "
+        "marked incomplete), 2 bad input.",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("robot", help=f"robot name ({robots})")
+    p.add_argument("--controller", default="ff-st-smc", choices=CONTROLLERS.names())
+    p.add_argument("--scenario", type=int, default=1,
+                   help="a scenario of the robot's setup file (Delta: 1, 2, 3, Tables VII-IX)")
+    p.add_argument("--cycles", type=int, help="override the scenario's number of cycles")
+    p.add_argument("--noise", type=float, default=0.0, help="encoder noise std [rad]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    p.add_argument("--out", required=True, metavar="RUN.npz", help="the run file to write")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "reproduce", help="all the paper's Delta scenarios, simulated beside its tables",
+        epilog="example:\n  pkm-pin reproduce delta --json reproduce.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("robot", help=f"robot name ({robots})")
+    p.add_argument("--scenarios", type=int, nargs="+",
+                   help="scenario numbers (default: all, and the sweep)")
+    p.add_argument("--json", metavar="PATH", help="write the figures as JSON")
+    p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    p.add_argument("--quick", action="store_true", help="1 cycle each, 2-point sweep (tests)")
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser(
+        "replay", help="a run file as one self-contained offline HTML (meshcat)",
+        epilog="example:\n  pkm-pin simulate delta --scenario 3 --out run.npz && "
+        "pkm-pin replay run.npz --html r.html",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run", help="run file (.npz) written by 'pkm-pin simulate'")
+    p.add_argument("--html", required=True, metavar="OUT.html")
+    p.add_argument("--fps", type=float, default=30.0, help="display rate of the animation")
+    p.set_defaults(func=_cmd_replay)
+
+    p = sub.add_parser(
+        "plot", help="tracking errors and torques of runs; RMSE against acceleration",
+        epilog="examples:\n  pkm-pin plot pidff.npz ffstsmc.npz --out figs\n"
+        "  pkm-pin plot --reproduce reproduce.json --out figs",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("runs", nargs="*", help="run files, overlaid")
+    p.add_argument("--reproduce", metavar="JSON", help="'pkm-pin reproduce --json' output")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(func=_cmd_plot)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``pkm-pin``; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error already printed (2)
+        return int(exc.code or 0)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    # Options given before or after the subcommand both count.
+    args.quiet = getattr(args, "quiet", False)
+    args.verbose = getattr(args, "verbose", False)
+    try:
+        return int(args.func(args) or 0)
+    except (PkmError, _UserError, OSError) as exc:
+        print(f"pkm-pin {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

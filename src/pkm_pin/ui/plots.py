@@ -1,0 +1,185 @@
+"""Figures from runs, trajectories and reports (matplotlib), as the paper's: Cartesian tracking
+errors per axis (Figs. 11, 15, 17, 19), joint torques (Figs. 12, 16, 18, 20), RMSE against the
+acceleration (Figs. 23–24), the reference path (Figs. 7–8), the model-error bars. Reports in mm
+and deg, as the paper.
+
+Figures are ``matplotlib.figure.Figure`` objects made without pyplot: no global backend is
+switched, nothing is registered with pyplot (no figure to close), and Jupyter still shows them.
+Every file is written atomically, by :func:`save_figure`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..io import atomic_write
+from ..reference.motion import G0
+from ..sim.runs import Run
+
+
+def save_figure(fig: Figure, path: str | Path | None) -> Figure:
+    """Write ``fig`` as a PNG at ``path`` atomically (nothing without a path); returns it."""
+    if path is not None:
+        atomic_write(path, lambda p: fig.savefig(p, dpi=110, format="png"), suffix=".png")
+    return fig
+
+
+def _label(run: Run) -> str:
+    sc = run.meta.scenario or {}
+    tail = f", scenario {sc['id']}" if "id" in sc else ""
+    return f"{run.meta.controller}{tail}"
+
+
+def _overlay(runs: list[Run], series, ylabels: list[str], title: str, path, hlines=()):
+    """One subplot per component of ``series(run)`` (N, k) against t, runs overlaid."""
+    fig = Figure(figsize=(10, 2.2 * len(ylabels) + 0.6))
+    axes = fig.subplots(len(ylabels), 1, sharex=True, squeeze=False)[:, 0]
+    for run in runs:
+        y = series(run)
+        for i, ax in enumerate(axes):
+            ax.plot(run.t, y[:, i], lw=0.8, label=_label(run))
+    for ax, lab in zip(axes, ylabels, strict=True):
+        for h in hlines:
+            ax.axhline(h, color="k", lw=0.6, ls=":")
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_tracking(runs: list[Run], path: str | Path | None = None):
+    """Cartesian tracking error X_d − FK(q_meas) per axis [mm], runs overlaid."""
+    return _overlay(runs, lambda r: (r.X_d - r.X_meas) * 1e3,
+                    [f"e_{a} [mm]" for a in "xyz"], "Cartesian tracking errors", path)
+
+
+def plot_torques(runs: list[Run], path: str | Path | None = None):
+    """Applied joint torques Γ_j [N m], runs overlaid, with the saturation limit."""
+    lim = runs[0].meta.torque_limit
+    n = runs[0].tau.shape[1]
+    return _overlay(runs, lambda r: r.tau, [f"Γ{j + 1} [N m]" for j in range(n)],
+                    "Control input torques", path, () if lim is None else (-lim, lim))
+
+
+def _sweep_point(scenario: str) -> tuple[float, str]:
+    """(acceleration [G], payload label) of a sweep row's scenario "N (a G, p g)"."""
+    inner = scenario.split("(", 1)[1].rstrip(")")
+    accel, payload = (x.strip() for x in inner.split(","))
+    return float(accel.split(" G")[0]), payload
+
+
+def plot_rmse_sweep(results, path: str | Path | None = None):
+    """RMSE_T and RMSE_J against the acceleration, controller against controller, one column
+    per payload of the sweep (Figs. 23–24). ``results``: the list from
+    :func:`pkm_pin.studies.scenarios.reproduce` or its JSON file."""
+    if isinstance(results, str | Path):
+        results = json.loads(Path(results).read_text())["results"]
+    rows = [r if isinstance(r, dict) else r.__dict__ for r in results]
+    sweep = [(r, *_sweep_point(r["scenario"])) for r in rows if isinstance(r["scenario"], str)]
+    payloads = list(dict.fromkeys(p for _, _, p in sweep))
+    controllers = list(dict.fromkeys(r["controller"] for r, _, _ in sweep))
+    fig = Figure(figsize=(12, 7))
+    axes = fig.subplots(2, max(len(payloads), 1), squeeze=False)
+    width = 0.8 / max(len(controllers), 1)
+    for col, payload in enumerate(payloads):
+        sel = [(r, a) for r, a, p in sweep if p == payload]
+        accels = sorted({a for _, a in sel})
+        for row, key, unit in ((0, "rmse_T_mm", "RMSE_T [mm]"), (1, "rmse_J_deg", "RMSE_J [deg]")):
+            ax = axes[row, col]
+            for k, ctl in enumerate(controllers):
+                vals = [next((r[key] for r, a2 in sel if r["controller"] == ctl and a2 == a),
+                             np.nan) for a in accels]
+                ax.bar(np.arange(len(accels)) + width * k, vals, width, label=ctl)
+            ax.set_xticks(np.arange(len(accels)) + width * (len(controllers) - 1) / 2)
+            ax.set_xticklabels([f"{a:g} G" for a in accels])
+            ax.set_ylabel(unit)
+            ax.set_yscale("log")  # the saturated 30 G runs are orders of magnitude worse
+            ax.set_title(f"payload {payload}")
+            ax.legend(fontsize=8)
+            ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_runs(runs: list[Run], out_dir: str | Path) -> list[Path]:
+    """tracking.png and torques.png of the runs in ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "tracking.png", out / "torques.png"]
+    for fn, p in zip((plot_tracking, plot_torques), paths, strict=True):
+        fn(runs, p)
+    return paths
+
+
+def plot_run(run: Run, path: str | Path | None = None, others: list[Run] | None = None):
+    """Tracking errors and torques of ``run`` (and ``others`` overlaid): the two figures, also
+    written as ``<path>_tracking.png`` / ``<path>_torques.png`` with a path."""
+    runs = [run, *(others or [])]
+    if path is None:
+        return plot_tracking(runs), plot_torques(runs)
+    stem = Path(path)
+    return (plot_tracking(runs, stem.with_name(stem.name + "_tracking.png")),
+            plot_torques(runs, stem.with_name(stem.name + "_torques.png")))
+
+
+def plot_trajectory(traj, path: str | Path | None = None) -> Figure:
+    """3D view of a reference's path (mm, as Figs. 7–8) and its speed/acceleration against t."""
+    fig = Figure(figsize=(12, 4.6))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    Xmm = traj.X * 1e3
+    ax.plot(Xmm[:, 0], Xmm[:, 1], Xmm[:, 2], lw=1.2)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_zlabel("z [mm]")
+    ax.set_title(traj.spec.get("name", "trajectory"))
+    ax2 = fig.add_subplot(2, 2, 2)
+    ax2.plot(traj.t, np.linalg.norm(traj.Xd, axis=1) * 1e3)
+    ax2.set_ylabel("speed [mm/s]")
+    ax3 = fig.add_subplot(2, 2, 4, sharex=ax2)
+    ax3.plot(traj.t, np.linalg.norm(traj.Xdd, axis=1) / G0)
+    ax3.set_ylabel("|acceleration| [G]")
+    ax3.set_xlabel("t [s]")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_model_error(report, path: str | Path | None = None) -> Figure:
+    """Bars of the simplified model's relative RMS torque error against the acceleration, and
+    the fastest cycle's torques (plant and model)."""
+    fig = Figure(figsize=(13, 4.8))
+    axes = fig.subplots(1, 2)
+    cyc = [r for r in report.rows if r.case == "cycle"]
+    combos = sorted({(r.payload, r.split) for r in cyc})
+    accels = sorted({r.accel_g for r in cyc})
+    width = 0.8 / max(len(combos), 1)
+    for k, (pl, sp) in enumerate(combos):
+        vals = [100 * max(r.rel_rms) for a in accels for r in cyc
+                if r.accel_g == a and r.payload == pl and r.split == sp]
+        axes[0].bar(np.arange(len(accels)) + k * width, vals, width,
+                    label=f"payload {pl * 1e3:.0f} g, split {sp:.2f}")
+    axes[0].set_xticks(np.arange(len(accels)) + 0.4 - width / 2)
+    axes[0].set_xticklabels([f"{a:g} G" for a in accels])
+    axes[0].set_ylabel("RMS(τ_plant − τ_simp) / RMS(τ_plant) [%] (worst joint)")
+    axes[0].set_title("Simplified-model torque error along the cycle")
+    axes[0].legend(fontsize=8)
+    if report.series:
+        key = sorted(report.series)[0]
+        s = report.series[key]
+        t = np.asarray(s["t"])
+        for j in range(np.asarray(s["tau_plant"]).shape[1]):
+            axes[1].plot(t, np.asarray(s["tau_plant"])[:, j], color=f"C{j}",
+                         label=f"plant q{j + 1}")
+            axes[1].plot(t, np.asarray(s["tau_simp"])[:, j], "--", color=f"C{j}",
+                         label=f"simplified q{j + 1}")
+        axes[1].set_title(f"Torques along the cycle, {key}")
+        axes[1].set_xlabel("t [s]")
+        axes[1].set_ylabel("τ [N m]")
+        axes[1].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return save_figure(fig, path)
