@@ -3,7 +3,12 @@ come later; this only keeps the plant on a reference so that its accuracy can be
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
+
+from pkm_pin.description.resources import ROBOT_FILES, robot_file
 
 
 def track(robot, cycle, t_end, dt=1e-3, kp=4e4, kd=4e2, plant=None):
@@ -32,3 +37,11 @@ def track(robot, cycle, t_end, dt=1e-3, kp=4e4, kd=4e2, plant=None):
         out["q_d"].append(robot.kin.ik(cycle.sample(rep.t)[0]))
         out["drift"].append(rep.drift)
     return {k: np.array(v) for k, v in out.items()}
+
+
+def copy_robot(src: str, dst: str, directory: Path) -> None:
+    """What a user does to add a robot like ``src``: copy its files under the new name."""
+    for suffix in ROBOT_FILES.values():
+        text = robot_file(src, "toml").with_name(src + suffix).read_text(encoding="utf-8")
+        (directory / f"{dst}{suffix}").write_text(re.sub(rf"\b{src}\b", dst, text),
+                                                  encoding="utf-8")

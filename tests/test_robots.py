@@ -4,23 +4,18 @@ change."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
+from helpers import copy_robot
 
 import pkm_pin
 from pkm_pin.control import CONTROLLERS, SensorModel, controller_for
 from pkm_pin.description.params import load_params
-from pkm_pin.description.resources import (
-    ROBOT_FILES,
-    ROBOT_PATH_ENV,
-    available_robots,
-    robot_file,
-)
+from pkm_pin.description.resources import ROBOT_PATH_ENV, available_robots, robot_file
 from pkm_pin.description.urdfgen import generate_closures, generate_urdf
 from pkm_pin.exceptions import ParameterError, UnknownNameError
 from pkm_pin.reference.trajectory import pick_and_place
@@ -29,14 +24,6 @@ from pkm_pin.robot import setup_friction
 REPO_URDF = Path(__file__).resolve().parent.parent / "urdf"
 COPY = "delta_copy"
 ROBOTS = [*available_robots(), COPY]
-
-
-def copy_robot(src: str, dst: str, directory: Path) -> None:
-    """What a user does to add a robot like ``src``: copy its files under the new name."""
-    for suffix in ROBOT_FILES.values():
-        text = robot_file(src, "toml").with_name(src + suffix).read_text(encoding="utf-8")
-        (directory / f"{dst}{suffix}").write_text(re.sub(rf"\b{src}\b", dst, text),
-                                                  encoding="utf-8")
 
 
 @pytest.fixture(scope="session")

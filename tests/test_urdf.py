@@ -32,7 +32,7 @@ def test_closure_file_bad_type_and_actuation(tmp_path):
                    'frame1="x"\nframe2="y"\n')
     with pytest.raises(ClosureFileError, match=r"c\.toml.*'weld'.*allowed"):
         read_side_file(bad)
-    bad.write_text("actuated = 3\n")
+    bad.write_text('actuated = 3\n[[closure]]\nname="a"\ntype="point"\nframe1="x"\nframe2="y"\n')
     with pytest.raises(ClosureFileError, match=r"c\.toml.*actuated"):
         read_side_file(bad)
 

@@ -1,4 +1,10 @@
-"""File output helpers: every file pkm_pin writes is written atomically (temporary file + rename)."""
+"""File output helpers: every file pkm_pin writes is written atomically (temporary file in the
+destination directory, fsync, rename, fsync of the directory).
+
+A temporary file is named ``.<name>.<pid>.<random>.tmp``: it is removed on every failure path of
+the writing process, and a later write to the same path removes those left by a process that no
+longer exists (a ``kill -9`` in the middle of a write).
+"""
 
 from __future__ import annotations
 
@@ -8,18 +14,51 @@ from collections.abc import Callable
 from pathlib import Path
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def _remove_stale_temps(path: Path) -> None:
+    """Remove the temporary files of ``path`` whose writing process is gone."""
+    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+        parts = tmp.name[len(path.name) + 2:].split(".")
+        if parts and parts[0].isdigit() and not _pid_alive(int(parts[0])):
+            tmp.unlink(missing_ok=True)
+
+
+def _fsync_dir(directory: Path) -> None:
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:  # pragma: no cover - a directory that cannot be opened (some platforms)
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def atomic_write(path: str | Path, writer: Callable[[Path], None], suffix: str = "") -> Path:
     """Call ``writer(tmp_path)`` then rename the temporary file onto ``path``.
 
     The temporary file lives in the destination directory (same file system, so the rename is
-    atomic); on any error it is removed and ``path`` is left as it was.
+    atomic); its data is fsynced before the rename and the directory after it. On any error it
+    is removed and ``path`` is left as it was.
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         raise FileNotFoundError(f"cannot write {path}: directory {directory} does not exist")
+    if path.is_dir():
+        raise IsADirectoryError(f"cannot write {path}: it is a directory")
+    _remove_stale_temps(path)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix + ".tmp",
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=suffix + ".tmp",
                                    dir=directory)
     except OSError as exc:
         raise OSError(f"cannot write {path}: {exc.strerror}") from exc
@@ -31,10 +70,13 @@ def atomic_write(path: str | Path, writer: Callable[[Path], None], suffix: str =
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp_path, 0o666 & ~umask)
+        with open(tmp_path, "rb+") as f:
+            os.fsync(f.fileno())
         os.replace(tmp_path, path)
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+    _fsync_dir(directory)
     return path
 
 

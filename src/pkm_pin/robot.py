@@ -16,8 +16,8 @@ from .description.sidefile import parse_side_file, read_side_file
 from .description.urdfgen import generate_closures
 from .dynamics.mechanism import Mechanism
 from .dynamics.plant import Friction, Plant
-from .exceptions import ClosureFileError, ParameterError
-from .models.kinematics import DeltaKinematics
+from .exceptions import ClosureFileError, KinematicsError, ParameterError
+from .models.kinematics import SINGULAR_TOL, DeltaKinematics
 from .models.simplified import SimplifiedModel
 from .models.tree import TreeLayout, build_tree
 
@@ -168,5 +168,37 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
                                f"for {params.n_legs} legs (base.n_legs)")
     if friction is not None:
         plant_options["friction"] = friction
-    return Robot(params, mech, payload=payload, split=split, setup=setup,
-                 simplified_payload=simplified_payload, plant_options=plant_options)
+    robot = Robot(params, mech, payload=payload, split=split, setup=setup,
+                  simplified_payload=simplified_payload, plant_options=plant_options)
+    _check_nominal_pose(robot)
+    return robot
+
+
+def _check_nominal_pose(robot: Robot) -> None:
+    """The kinematics must serve the robot's nominal pose: the centre of its workspace box (or,
+    without a setup, the symmetric pose q_i = 0.5 rad) is reachable and away from singularities.
+
+    Raises:
+        ParameterError: with the reason (which leg, which singularity).
+    """
+    kin = robot.kin
+    try:
+        if robot.setup is not None:
+            where = "workspace"
+            X = 0.5 * (robot.setup.workspace_low + robot.setup.workspace_high)
+            q = kin.ik(X)
+            bound = robot.setup.parallel_measure_min
+        else:
+            where = "base.leg_azimuths"
+            q = np.full(robot.n, 0.5)
+            X = kin.fk(q)
+            bound = SINGULAR_TOL
+        measure = kin.singularity_measures(q, X)
+    except KinematicsError as exc:
+        raise ParameterError(where, "nominal pose", f"the kinematics cannot serve it: {exc}",
+                             robot.setup.file if robot.setup is not None else robot.params.file
+                             ) from None
+    if measure.parallel < bound:
+        raise ParameterError(where, "nominal pose", f"parallel-singularity measure "
+                             f"{measure.parallel:.3g} below {bound:g} at X = {X.tolist()} m",
+                             robot.setup.file if robot.setup is not None else robot.params.file)

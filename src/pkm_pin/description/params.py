@@ -7,6 +7,7 @@ No physical value has a default: a missing key is an error that names it.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -16,6 +17,11 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from .quantities import quantity
+
+#: A robot's name names its files and URDF elements.
+NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
+#: Smallest azimuth between two legs [rad] (1 deg).
+MIN_LEG_SEPARATION = np.pi / 180.0
 
 # (section, key) -> (dimension, shape, check); shape None = scalar, int = vector length,
 # "n_legs" = one value per leg. check: "positive", "nonnegative", "any", "count>=3".
@@ -145,6 +151,17 @@ class RobotParams:
                                  src)
         if not np.all(np.isfinite(self.gravity)):
             raise ParameterError("base.gravity", self.gravity.tolist(), "must be finite", src)
+        # Coincident legs: the loop Jacobian loses rank and the kinematics cannot serve.
+        phi = np.mod(self.leg_azimuths, 2.0 * np.pi)
+        for i in range(self.n_legs):
+            for j in range(i):
+                gap = abs((phi[i] - phi[j] + np.pi) % (2.0 * np.pi) - np.pi)
+                if gap < MIN_LEG_SEPARATION:
+                    raise ParameterError(
+                        "base.leg_azimuths", np.rad2deg(self.leg_azimuths).round(6).tolist(),
+                        f"legs {j} and {i} are {np.rad2deg(gap):.3g} deg apart: legs must be at "
+                        f"least {np.rad2deg(MIN_LEG_SEPARATION):g} deg apart (coincident legs "
+                        "make the kinematics singular)", src)
 
 
 def leg_frames(p: RobotParams, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -169,9 +186,13 @@ def parse_params(data: dict[str, Any], source: str = "<dict>") -> RobotParams:
     Raises:
         ParameterError: a key is missing, non-numeric, negative or out of range.
     """
+    for section, table in data.items():
+        if not isinstance(table, dict):
+            raise ParameterError(section, table, "must be a table [section]", source)
     name = data.get("robot", {}).get("name")
-    if not isinstance(name, str) or not name:
-        raise ParameterError("robot.name", name, "must be a non-empty string", source)
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        raise ParameterError("robot.name", name, f"must match {NAME_PATTERN.pattern} (it names "
+                             "files and URDF elements)", source)
     values: dict[tuple[str, str], Any] = {}
     n_legs_entry = data.get("base", {}).get("n_legs")
     if n_legs_entry is None:
@@ -235,6 +256,9 @@ def load_params(path: str | Path) -> RobotParams:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ParameterError("file", str(path), f"cannot be read: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError("file", str(path), f"is not UTF-8 text ({exc.reason} at byte "
+                             f"{exc.start})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError("file", str(path), f"is not valid TOML: {exc}") from exc
     return parse_params(data, source=str(path))

@@ -28,11 +28,25 @@ UNITS: dict[str, dict[str, float]] = {
 }
 
 
+#: Largest magnitude accepted per dimension, in SI: a robot, not a bridge. Beyond it the
+#: arithmetic of the models overflows or loses all precision.
+MAGNITUDE = {"length": 100.0, "mass": 1e5, "inertia": 1e5, "angle": 1e3, "acceleration": 1e4,
+             "torque": 1e7, "count": 1e7, "time": 1e4, "frequency": 1e7, "angular_speed": 1e4,
+             "viscous": 1e7, "speed": 1e3, "jerk": 1e9}
+
+
 def number(x: Any, what: str, source: str | None) -> float:
     """``x`` as a finite float, else :class:`ParameterError` naming ``what``."""
-    if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+    if isinstance(x, bool) or not isinstance(x, int | float):
         raise ParameterError(what, x, "must be a finite number", source)
-    return float(x)
+    try:
+        f = float(x)
+    except OverflowError:  # an integer beyond the float range
+        raise ParameterError(what, f"{str(x)[:12]}... ({len(str(x))} digits)",
+                             "must be a finite number", source) from None
+    if not math.isfinite(f):
+        raise ParameterError(what, x, "must be a finite number", source)
+    return f
 
 
 def quantity(entry: Any, key: str, dim: str, length: int | None, check: str,
@@ -61,8 +75,16 @@ def quantity(entry: Any, key: str, dim: str, length: int | None, check: str,
         raise ParameterError(f"{key}.unit", unit, f"allowed units: {sorted(UNITS[dim])}", source)
     value = entry["value"]
     factor = UNITS[dim][unit]
+    limit = MAGNITUDE[dim]
+
+    def bounded(x: float, shown: Any) -> float:
+        if abs(x * factor) > limit:
+            raise ParameterError(key, shown, f"must be at most {limit:g} in SI units of {dim} "
+                                 "in magnitude", source)
+        return x
+
     if length is None:
-        x = number(value, key, source)
+        x = bounded(number(value, key, source), value)
         if check == "positive" and not x > 0:
             raise ParameterError(key, x, "must be > 0", source)
         if check == "nonnegative" and not x >= 0:
@@ -75,7 +97,8 @@ def quantity(entry: Any, key: str, dim: str, length: int | None, check: str,
         return x * factor
     if not isinstance(value, list) or len(value) != length:
         raise ParameterError(key, value, f"must be a list of {length} numbers", source)
-    arr = np.array([number(x, f"{key}[{i}]", source) for i, x in enumerate(value)])
+    arr = np.array([bounded(number(x, f"{key}[{i}]", source), value)
+                    for i, x in enumerate(value)])
     if check == "positive" and not np.all(arr > 0):
         raise ParameterError(key, value, "every entry must be > 0", source)
     if check == "nonnegative" and not np.all(arr >= 0):

@@ -50,6 +50,9 @@ def read_side_file(path: str | Path) -> SideFile:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ClosureFileError(f"closure file {path}: cannot be read ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise ClosureFileError(f"closure file {path}: not UTF-8 text ({exc.reason} at byte "
+                               f"{exc.start})") from exc
     return parse_side_file(text, str(path))
 
 
@@ -60,7 +63,14 @@ def parse_side_file(text: str, path: str = "<closures>") -> SideFile:
     except tomllib.TOMLDecodeError as exc:
         raise ClosureFileError(f"closure file {path}: not valid TOML ({exc})") from exc
     closures = []
-    for k, entry in enumerate(data.get("closure", [])):
+    raw = data.get("closure", [])
+    if not isinstance(raw, list) or not all(isinstance(e, dict) for e in raw):
+        raise ClosureFileError(f"closure file {path}: 'closure' must be an array of tables "
+                               f"[[closure]], got {raw!r}")
+    if not raw:
+        raise ClosureFileError(f"closure file {path}: no [[closure]]: a PKM needs its loops "
+                               "closed (the plate would fall free)")
+    for k, entry in enumerate(raw):
         for key in ("name", "type", "frame1", "frame2"):
             if not isinstance(entry.get(key), str):
                 raise ClosureFileError(f"closure file {path}: closure #{k} needs a string "
@@ -68,10 +78,24 @@ def parse_side_file(text: str, path: str = "<closures>") -> SideFile:
         if entry["type"] not in CLOSURE_TYPES:
             raise ClosureFileError(f"closure file {path}: closure '{entry['name']}' has type "
                                    f"{entry['type']!r}; allowed: {list(CLOSURE_TYPES)}")
+        if entry["frame1"] == entry["frame2"]:
+            raise ClosureFileError(f"closure file {path}: closure '{entry['name']}' closes frame "
+                                   f"'{entry['frame1']}' on itself (frame1 == frame2)")
+        if any(c.name == entry["name"] for c in closures):
+            raise ClosureFileError(f"closure file {path}: closure name '{entry['name']}' is "
+                                   "used twice")
         closures.append(ClosureSpec(entry["name"], entry["frame1"], entry["frame2"],
                                     entry["type"]))
     actuated = data.get("actuated")
-    if not isinstance(actuated, list) or not all(isinstance(a, str) for a in actuated):
-        raise ClosureFileError(f"closure file {path}: 'actuated' must be a list of joint names, "
-                               f"got {actuated!r}")
+    if not isinstance(actuated, list) or not actuated or \
+            not all(isinstance(a, str) for a in actuated):
+        raise ClosureFileError(f"closure file {path}: 'actuated' must be a non-empty list of "
+                               f"joint names, got {actuated!r}")
+    dup = sorted({a for a in actuated if actuated.count(a) > 1})
+    if dup:
+        raise ClosureFileError(f"closure file {path}: actuated joints {dup} are listed twice")
+    for key in ("end_effector", "urdf"):
+        if key in data and not isinstance(data[key], str):
+            raise ClosureFileError(f"closure file {path}: '{key}' must be a string, got "
+                                   f"{data[key]!r}")
     return SideFile(tuple(closures), tuple(actuated), data.get("end_effector"), data.get("urdf"))

@@ -93,6 +93,8 @@ class Plant:
         prox_mu: proximal regularisation of the KKT solver (> 0 for redundant closures).
         prox_iter: proximal iterations at most (they stop at 1e-14 accuracy, ~3.5 on average).
         integrator: name in :data:`~pkm_pin.dynamics.integrators.INTEGRATORS` ("rk4").
+        max_substeps: most substeps one :meth:`step` may take (bounded work per call; the default
+            is 100 s at the default ``max_step``).
 
     Raises:
         ParameterError: a setting out of range, or friction of the wrong length.
@@ -105,14 +107,18 @@ class Plant:
                  residual_bound: float = 1e-6, max_step: float = 1e-3,
                  baumgarte: tuple[float, float] = (400.0, 40.0),
                  projection_threshold: float = 1e-8,
-                 prox_mu: float = 1e-8, prox_iter: int = 10, integrator: str = "rk4"):
+                 prox_mu: float = 1e-8, prox_iter: int = 10, integrator: str = "rk4",
+                 max_substeps: int = 100_000):
         if not residual_bound > 0:
             raise ParameterError("residual_bound", residual_bound, "must be > 0 [m]")
-        if not max_step > 0:
-            raise ParameterError("max_step", max_step, "must be > 0 [s]")
+        if not (np.isfinite(max_step) and max_step > 0):
+            raise ParameterError("max_step", max_step, "must be a finite number > 0 [s]")
         if not prox_mu > 0:
             raise ParameterError("prox_mu", prox_mu,
                                  "must be > 0 (mu = 0 gives NaN with redundant closure rows)")
+        if isinstance(max_substeps, bool) or not isinstance(max_substeps, int) or max_substeps < 1:
+            raise ParameterError("max_substeps", max_substeps, "must be an integer >= 1")
+        self.max_substeps = max_substeps
         self._step = INTEGRATORS.get(integrator)
         self.integrator = integrator
         n_act = mechanism.n_act
@@ -217,22 +223,40 @@ class Plant:
     def step(self, tau_act: np.ndarray, dt: float) -> StepReport:
         """Advance by dt [s] with the actuator torques τ_act [N m] held constant (ZOH).
 
+        The state is checked finite after every substep: at the first non-finite one the error
+        carries the last finite state and its time.
+
         Raises:
+            ParameterError: torques that are not n finite numbers; dt not a finite number > 0, or
+                needing more than ``max_substeps`` substeps.
             DivergenceError: non-finite state or closure drift above ``residual_bound``.
         """
-        tau = np.asarray(tau_act, dtype=float)
-        if tau.shape != (len(self._iv),):
-            raise ParameterError("tau_act", tau.tolist(), f"needs {len(self._iv)} torques [N m]")
-        if not dt > 0:
-            raise ParameterError("dt", dt, "must be > 0 [s]")
+        n_act = len(self._iv)
+        try:
+            tau = np.asarray(tau_act, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError("tau_act", tau_act, f"needs {n_act} torques [N m]") from None
+        if tau.shape != (n_act,):
+            raise ParameterError("tau_act", tau.tolist(), f"needs {n_act} torques [N m]")
+        if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating) or \
+                not (np.isfinite(dt) and dt > 0):
+            raise ParameterError("dt", dt, "must be a finite number > 0 [s]")
         n_sub = max(1, int(np.ceil(dt / self.max_step - 1e-9)))
+        if n_sub > self.max_substeps:
+            raise ParameterError("dt", dt, f"needs {n_sub:.3g} substeps of at most {self.max_step} s "
+                                 f"but the cap is max_substeps = {self.max_substeps}: step in "
+                                 "shorter calls")
         h = dt / n_sub
         q, v = self.q, self.v
-        for _ in range(n_sub):
-            q, v = self._step(self.acceleration, self._integrate, q, v, tau, h)
+        for k in range(n_sub):
+            qn, vn = self._step(self.acceleration, self._integrate, q, v, tau, h)
+            if not (np.all(np.isfinite(qn)) and np.all(np.isfinite(vn))):
+                t_ok = self.t + k * h
+                raise DivergenceError(t_ok, q, v, self.mech.residual_norm(q),
+                                      f"non-finite state in the substep after it (tau = "
+                                      f"{tau.tolist()} N m); q, v below are the last finite ones")
+            q, v = qn, vn
         t_end = self.t + dt
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            raise DivergenceError(t_end, q, v, float("nan"), "non-finite state")
         res = drift = self.mech.residual_norm(q)
         if not res <= self.residual_bound:
             raise DivergenceError(t_end, q, v, res,

@@ -24,6 +24,12 @@ from .motion import G0
 from .paths import Chunk, Line, SemiEllipse
 from .timelaw import DoubleS
 
+#: Memory budget of one sampled trajectory [bytes], checked before anything is allocated.
+MEMORY_BUDGET = 2 * 2**30
+#: Bytes per sample: t, X, Ẋ, Ẍ, X⃛ and q, q̇, q̈ of up to 6 joints, float64, with the working
+#: copies of the sampling (x 2).
+BYTES_PER_SAMPLE = 2 * 8 * (1 + 4 * 3 + 3 * 6)
+
 #: Jerk-phase duration as a fraction of v/a (the time to reach v at constant a): 25 %.
 JERK_RATIO = 0.25
 @dataclass(frozen=True)
@@ -88,13 +94,22 @@ class Plan:
     def discretize(self, period: float, robot=None, n_cycles: int = 1) -> Trajectory:
         """Sample every ``period`` [s] from 0 until at or just past n_cycles x duration (the
         last sample is at rest); with a robot, also the joint-space reference."""
-        if not period > 0:
-            raise ParameterError("period", period, "must be > 0 [s]")
-        if not (isinstance(n_cycles, int) and n_cycles >= 1):
+        if isinstance(period, bool) or not isinstance(period, int | float | np.floating) or \
+                not (np.isfinite(period) and period > 0):
+            raise ParameterError("period", period, "must be a finite number > 0 [s]")
+        if isinstance(n_cycles, bool) or not (isinstance(n_cycles, int) and n_cycles >= 1):
             raise ParameterError("n_cycles", n_cycles, "must be an integer >= 1")
         T = self.duration
         # The last sample is at or just after the end (at rest there).
-        n = int(np.ceil(n_cycles * T / period - 1e-9)) + 1
+        n_float = n_cycles * T / period
+        need = (n_float + 1) * BYTES_PER_SAMPLE
+        if not need <= MEMORY_BUDGET:
+            raise ParameterError("period", period,
+                                 f"{n_float + 1:.3g} samples of {n_cycles} x {T:.4g} s need "
+                                 f"{need / 2**30:.3g} GiB, over the budget of "
+                                 f"{MEMORY_BUDGET / 2**30:g} GiB: use a longer period or fewer "
+                                 "cycles")
+        n = int(np.ceil(n_float - 1e-9)) + 1
         t = np.arange(n) * period
         X, Xd, Xdd, Xddd = self.sample_many(t - T * np.minimum(np.floor(t / T), n_cycles - 1))
         traj = Trajectory(t=t, X=X, Xd=Xd, Xdd=Xdd, Xddd=Xddd,

@@ -87,6 +87,10 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
         q_true, qd_true = plant.q_act, plant.qd_act
         q_m, qd_m = sens.measure(q_true)
         tau = controller.torque(k, q_m, qd_m)
+        if not np.all(np.isfinite(tau)):
+            error = (f"controller {controller.name} returned a non-finite torque "
+                     f"{np.asarray(tau).tolist()} N m at t = {traj.t[k]:.6f} s")
+            break
         if project_redundancy:
             X_m = robot.kin.fk(q_m, tol=MEASURED_FK_TOL)
             tau = redundancy_projection(robot.kin.inverse_jacobian(q_m, X_m)) @ tau

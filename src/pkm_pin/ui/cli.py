@@ -168,13 +168,42 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     return 0 if verdict["feasible"] else 1
 
 
-def _check_output(path) -> None:
-    """Fail before the work, not after it, when an output cannot be written."""
+def _check_output(path, inputs=()) -> None:
+    """Fail before the work, not after it, when an output cannot be written or would overwrite
+    one of the command's inputs."""
     from pathlib import Path
 
-    parent = Path(path).parent
+    out = Path(path)
+    parent = out.parent
     if not parent.is_dir():
         raise _UserError(f"cannot write {path}: directory {parent} does not exist")
+    for inp in inputs:
+        p = Path(inp)
+        if p.resolve() == out.resolve() or (p.exists() and out.exists() and p.samefile(out)):
+            raise _UserError(f"output {path} is the input {inp}: give another output path")
+
+
+def _load_results(path):
+    """The rows of a 'pkm-pin reproduce --json' file, or a one-line error naming it."""
+    import json
+    from pathlib import Path
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise _UserError(f"{path}: cannot be read ({exc.strerror})") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise _UserError(f"{path}: not a JSON file of 'pkm-pin reproduce --json' ({exc})") \
+            from None
+    rows = data.get("results") if isinstance(data, dict) else None
+    keys = ("scenario", "controller", "rmse_T_mm", "rmse_J_deg")
+    if not isinstance(rows, list) or not all(
+            isinstance(r, dict) and all(k in r for k in keys)
+            and isinstance(r["scenario"], int | str) and isinstance(r["controller"], str)
+            and all(isinstance(r[k], int | float) for k in keys[2:]) for r in rows):
+        raise _UserError(f"{path}: not the output of 'pkm-pin reproduce --json' (needs "
+                         f"'results': a list of objects with {list(keys)})")
+    return rows
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -224,7 +253,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
     from .viz import export_html
 
-    _check_output(args.html)
+    _check_output(args.html, inputs=[args.run])
     t0 = time.perf_counter()
     path = export_html(args.run, args.html, fps=args.fps)
     if not args.quiet:
@@ -240,12 +269,15 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from .plots import plot_rmse_sweep, plot_runs
 
     out = Path(args.out)
+    for p in args.runs:
+        for name in ("tracking.png", "torques.png", "rmse_sweep.png"):
+            _check_output(out / name, inputs=[p] + ([args.reproduce] if args.reproduce else []))
     runs = [Run.load(p) for p in args.runs]
     written = plot_runs(runs, out) if runs else []
     if args.reproduce:
         p = out / "rmse_sweep.png"
         out.mkdir(parents=True, exist_ok=True)
-        plot_rmse_sweep(args.reproduce, p)
+        plot_rmse_sweep(_load_results(args.reproduce), p)
         written.append(p)
     if not written:
         raise _UserError("nothing to plot: give run files and/or --reproduce JSON")
