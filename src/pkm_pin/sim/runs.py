@@ -23,6 +23,13 @@ Run file format (version 2): a ``.npz`` archive, readable with numpy alone::
 Sample k holds the state measured at t_k and the torque applied over [t_k, t_k+1). The archive
 is written atomically and deterministically (fixed zip timestamps, no wall-clock time inside):
 same inputs and seed, same bytes.
+
+:meth:`Run.load` checks what it reads (:meth:`Run.validate`, :meth:`RunMeta.validate`): every
+array of the list above, of a real dtype (read as float64), of its rank and of consistent
+lengths; no other entry (the layout is versioned); ``t`` finite and strictly increasing; the
+meta's fields of their types, names (robot, controller, robot_params.name) matching
+:data:`NAME_PATTERN`, ``torque_limit`` > 0. Anything else is a one-line :class:`RunFileError`
+naming the file.
 """
 
 from __future__ import annotations
@@ -30,6 +37,8 @@ from __future__ import annotations
 import io
 import json
 import math
+import numbers
+import re
 import zipfile
 import zlib
 from dataclasses import asdict, dataclass, field, fields
@@ -47,6 +56,49 @@ FORMAT_VERSION = 2
 META_SCHEMA_VERSION = 1
 ARRAYS = ("t", "q", "qd", "q_meas", "qd_meas", "q_d", "qd_d", "tau", "X", "X_meas", "X_d",
           "residual", "q_tree")
+#: Rank and width of each array: "N" the samples, "n" the actuated joints, "nq" the tree.
+ARRAY_SHAPES: dict[str, tuple[str | int, ...]] = {
+    "t": ("N",), "q": ("N", "n"), "qd": ("N", "n"), "q_meas": ("N", "n"),
+    "qd_meas": ("N", "n"), "q_d": ("N", "n"), "qd_d": ("N", "n"), "tau": ("N", "n"),
+    "X": ("N", 3), "X_meas": ("N", 3), "X_d": ("N", 3), "residual": ("N",), "q_tree": ("N", "nq"),
+}
+#: Names stored in a run that reach a URDF, an HTML page or a figure (robot, controller, ...).
+NAME_PATTERN = r"^[A-Za-z0-9_.+-]{1,64}$"
+_NAME_RE = re.compile(NAME_PATTERN)
+#: Fields of RunMeta that must be JSON objects (or, for the second set, null).
+_DICT_FIELDS = ("robot_params", "gains", "controller_model", "trajectory", "sensors", "seeds",
+                "plant", "versions")
+_OPTIONAL_DICT_FIELDS = ("scenario", "friction", "replay")
+
+
+def short_repr(value: Any, limit: int = 80) -> str:
+    """``repr(value)`` on one line, cut to ``limit`` characters (hostile values can be huge)."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # pragma: no cover - ints beyond str() limits
+        text = f"<{type(value).__name__}>"
+    text = text.replace("\n", " ").replace("\r", " ")
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:200]
+
+
+def is_name(value: Any) -> bool:
+    """Whether ``value`` is a string matching :data:`NAME_PATTERN`."""
+    return isinstance(value, str) and _NAME_RE.fullmatch(value) is not None
+
+
+def is_real(value: Any) -> bool:
+    """A JSON number (int or float, not bool) that converts to a float (huge ints do not)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        float(value)
+    except OverflowError:
+        return False
+    return True
 
 
 @dataclass(frozen=True)
@@ -121,7 +173,61 @@ class RunMeta:
         missing = [n for n in names if n not in data]
         if missing:
             raise RunFileError(f"{where}: meta lacks {missing}")
-        return cls(**{n: data[n] for n in names})
+        meta = cls(**{n: data[n] for n in names})
+        meta.validate(where)
+        return meta
+
+    def validate(self, where: str = "run") -> None:
+        """Check the type (and, where a consumer needs it, the range) of every field; keys
+        not in RunMeta are ignored by :meth:`from_dict`.
+
+        Raises:
+            RunFileError: names the key, its value and what is allowed.
+        """
+        def bad(key: str, value: Any, allowed: str) -> RunFileError:
+            return RunFileError(f"{where}: meta '{key}' = {short_repr(value)}: {allowed}")
+
+        for key in ("robot", "controller"):
+            if not is_name(getattr(self, key)):
+                raise bad(key, getattr(self, key), f"must be a string matching {NAME_PATTERN}")
+        for key in _DICT_FIELDS:
+            if not isinstance(getattr(self, key), dict):
+                raise bad(key, getattr(self, key), "must be a JSON object")
+        # The replay writes it into a URDF (<robot name="...">).
+        if "name" in self.robot_params and not is_name(self.robot_params["name"]):
+            raise bad("robot_params.name", self.robot_params["name"],
+                      f"must be a string matching {NAME_PATTERN}")
+        for key in _OPTIONAL_DICT_FIELDS:
+            if getattr(self, key) is not None and not isinstance(getattr(self, key), dict):
+                raise bad(key, getattr(self, key), "must be a JSON object or null")
+        for key in ("redundancy_projection", "complete"):
+            if not isinstance(getattr(self, key), bool):
+                raise bad(key, getattr(self, key), "must be true or false")
+        if self.error is not None and not isinstance(self.error, str):
+            raise bad("error", self.error, "must be a string or null")
+        for key, allowed, ok in (
+                ("torque_limit", "must be a number > 0 [N m] (inf: no saturation)",
+                 lambda v: v > 0),
+                ("control_period_s", "must be a finite number > 0 [s]",
+                 lambda v: math.isfinite(v) and v > 0),
+                ("payload_kg", "must be a finite number >= 0 [kg]",
+                 lambda v: math.isfinite(v) and v >= 0),
+                ("reference_peak_torque_nm", "must be a number >= 0 [N m] or NaN (none)",
+                 lambda v: math.isnan(v) or v >= 0)):
+            value = getattr(self, key)
+            if not is_real(value) or not ok(float(value)):
+                raise bad(key, value, allowed)
+        if isinstance(self.scenario, dict) and "id" in self.scenario:
+            sid = self.scenario["id"]
+            if not (is_name(sid) or (isinstance(sid, int) and not isinstance(sid, bool)
+                                     and abs(sid) < 10**9)):
+                raise bad("scenario.id", sid, f"must be an integer or match {NAME_PATTERN}")
+        if self.replay is not None:
+            for key in ("scene_offset_m", "camera_position_m"):
+                v = self.replay.get(key)
+                if not (isinstance(v, list) and len(v) == 3 and all(is_real(x) for x in v)
+                        and all(math.isfinite(float(x)) for x in v)):
+                    raise bad(f"replay.{key}", v, "must be a list of 3 finite numbers [m]")
 
 
 def _regenerate_hint(meta: dict) -> str:
@@ -180,6 +286,62 @@ class Run:
     q_tree: np.ndarray
     meta: RunMeta
     wall_time_s: float = field(default=math.nan, compare=False)
+    #: The file it was loaded from (None: made in memory), for error messages.
+    source: str | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def where(self) -> str:
+        """How error messages name this run: its file, or the robot and controller."""
+        if self.source is not None:
+            return f"run file {self.source}"
+        robot = getattr(self.meta, "robot", "?")
+        controller = getattr(self.meta, "controller", "?")
+        return f"run of {short_repr(robot)} {short_repr(controller)}"
+
+    def validate(self, where: str | None = None) -> None:
+        """Check the meta and that every series has its rank, a real dtype and consistent
+        lengths (:data:`ARRAY_SHAPES`), and that ``t`` is finite and strictly increasing.
+
+        Raises:
+            RunFileError: names the run (its file), the array, its shape or dtype and what is
+                allowed.
+        """
+        where = where or self.where
+        if not isinstance(self.meta, RunMeta):
+            raise RunFileError(f"{where}: meta is {type(self.meta).__name__}, not a RunMeta")
+        self.meta.validate(where)
+        sizes: dict[str, int] = {}
+        for name, spec in ARRAY_SHAPES.items():
+            arr = getattr(self, name)
+            if not isinstance(arr, np.ndarray) or arr.dtype.kind not in "fiu":
+                kind = arr.dtype if isinstance(arr, np.ndarray) else type(arr).__name__
+                raise RunFileError(f"{where}: array '{name}' has dtype {kind}: must be real "
+                                   "numbers (float or int)")
+            shape_txt = "(" + ", ".join(str(d) for d in spec) + ")"
+            if arr.ndim != len(spec):
+                raise RunFileError(f"{where}: array '{name}' has shape {arr.shape}: must be "
+                                   f"{shape_txt}")
+            for dim, want in zip(arr.shape, spec, strict=True):
+                if isinstance(want, int):
+                    ok = dim == want
+                else:
+                    ok = sizes.setdefault(want, dim) == dim
+                if not ok:
+                    raise RunFileError(f"{where}: array '{name}' has shape {arr.shape}: must be "
+                                       f"{shape_txt} with {sizes} (from the arrays before it)")
+        if sizes["N"] < 1:
+            raise RunFileError(f"{where}: the run has no samples (t has shape {self.t.shape})")
+        for dim in ("n", "nq"):
+            if sizes[dim] < 1:
+                raise RunFileError(f"{where}: arrays of width {dim} = 0: need at least 1")
+        t = self.t
+        if not np.all(np.isfinite(t)):
+            raise RunFileError(f"{where}: array 't' has non-finite values: sample times must "
+                               "be finite")
+        if len(t) > 1 and not np.all(np.diff(t.astype(np.float64)) > 0):
+            k = int(np.argmin(np.diff(t.astype(np.float64)) > 0))
+            raise RunFileError(f"{where}: array 't' is not strictly increasing (t[{k}] = "
+                               f"{float(t[k])!r}, t[{k + 1}] = {float(t[k + 1])!r})")
 
     @property
     def arrays(self) -> dict[str, np.ndarray]:
@@ -250,7 +412,11 @@ class Run:
         if not path.is_file():
             raise RunFileError(f"{where}: no such file")
         try:
-            with np.load(path, allow_pickle=False) as data:
+            loaded = np.load(path, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):
+                raise RunFileError(f"{where}: not a pkm_pin run (a single .npy array, not an "
+                                   ".npz archive)")
+            with loaded as data:
                 if "meta" not in data.files:
                     raise RunFileError(f"{where}: not a pkm_pin run (no 'meta' entry)")
                 raw = json.loads(str(data["meta"]))
@@ -273,10 +439,25 @@ class Run:
                 missing = [a for a in ARRAYS if a not in data.files]
                 if missing:
                     raise RunFileError(f"{where}: missing arrays {missing}")
+                # The layout is versioned: an entry this version does not write is refused
+                # (a round trip would silently drop it).
+                extra = sorted(set(data.files) - {"meta", *ARRAYS})
+                if extra:
+                    raise RunFileError(f"{where}: unknown entries {short_repr(extra)}; format "
+                                       f"version {FORMAT_VERSION} holds only 'meta' and {list(ARRAYS)}")
                 arrays = {a: data[a] for a in ARRAYS}
         except RunFileError:
             raise
-        except (OSError, ValueError, TypeError, zipfile.BadZipFile, EOFError, zlib.error,
-                NotImplementedError) as exc:
-            raise RunFileError(f"{where}: corrupt or not a run file ({exc})") from exc
-        return cls(**arrays, meta=meta)
+        except (OSError, ValueError, TypeError, KeyError, zipfile.BadZipFile, EOFError,
+                zlib.error, NotImplementedError, MemoryError, RecursionError,
+                OverflowError) as exc:
+            raise RunFileError(f"{where}: corrupt or not a run file ({type(exc).__name__}: "
+                               f"{_one_line(exc)})") from None
+        run = cls(**arrays, meta=meta, source=str(path))
+        run.validate(where)
+        # Real numbers of any width are read as float64 (what the models compute in).
+        for name in ARRAYS:
+            arr = getattr(run, name)
+            if arr.dtype != np.float64:
+                setattr(run, name, arr.astype(np.float64))
+        return run

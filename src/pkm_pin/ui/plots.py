@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..exceptions import PkmError
 from ..io import atomic_write
 from ..reference.motion import G0
 from ..sim.runs import Run
@@ -30,7 +31,27 @@ def save_figure(fig: Figure, path: str | Path | None) -> Figure:
 def _label(run: Run) -> str:
     sc = run.meta.scenario or {}
     tail = f", scenario {sc['id']}" if "id" in sc else ""
-    return f"{run.meta.controller}{tail}"
+    # A '$' would start matplotlib's mathtext (a parse error when the figure is drawn).
+    return f"{run.meta.controller}{tail}".replace("$", r"\$")
+
+
+def _checked(runs: list[Run]) -> list[Run]:
+    """The runs, each validated (ranks, dtypes, lengths, meta types: Run.validate), with one
+    torque width for the overlay.
+
+    Raises:
+        RunFileError: a run is malformed (names its file); PkmError: no runs, or runs of
+            different widths.
+    """
+    runs = list(runs)
+    if not runs:
+        raise PkmError("no run to plot")
+    for run in runs:
+        run.validate()
+    widths = sorted({run.tau.shape[1] for run in runs})
+    if len(widths) > 1:
+        raise PkmError(f"runs of {widths} joints cannot be overlaid: plot runs of one robot")
+    return runs
 
 
 def _overlay(runs: list[Run], series, ylabels: list[str], title: str, path, hlines=()):
@@ -55,16 +76,19 @@ def _overlay(runs: list[Run], series, ylabels: list[str], title: str, path, hlin
 
 def plot_tracking(runs: list[Run], path: str | Path | None = None):
     """Cartesian tracking error X_d − FK(q_meas) per axis [mm], runs overlaid."""
+    runs = _checked(runs)
     return _overlay(runs, lambda r: (r.X_d - r.X_meas) * 1e3,
                     [f"e_{a} [mm]" for a in "xyz"], "Cartesian tracking errors", path)
 
 
 def plot_torques(runs: list[Run], path: str | Path | None = None):
-    """Applied joint torques Γ_j [N m], runs overlaid, with the saturation limit."""
+    """Applied joint torques Γ_j [N m], runs overlaid, with the saturation limit (if finite)."""
+    runs = _checked(runs)
     lim = runs[0].meta.torque_limit
     n = runs[0].tau.shape[1]
+    shown = lim is not None and bool(np.isfinite(lim))
     return _overlay(runs, lambda r: r.tau, [f"Γ{j + 1} [N m]" for j in range(n)],
-                    "Control input torques", path, () if lim is None else (-lim, lim))
+                    "Control input torques", path, (-lim, lim) if shown else ())
 
 
 def _sweep_point(scenario: str) -> tuple[float, str]:

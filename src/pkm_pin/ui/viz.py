@@ -7,13 +7,32 @@ interface, and an offline export needs no server at all. The recorder keeps the 
 way the server does and writes the same standalone page the server's ``static_html()`` would:
 meshcat's viewer (three.js inlined) and every command as an inline ``data:`` URI. No socket is
 opened and no process started (``tests/test_viz.py`` checks both).
+
+Object ids: meshcat 0.3.2 gives every geometry, material and object ``str(uuid.uuid1())``
+(MAC address and clock; libuuid asks the uuidd daemon over a Unix socket). While a scene is
+built, :func:`_deterministic_uuids` replaces the ``uuid`` module meshcat.geometry sees by one
+whose ``uuid1()`` returns ``uuid5(REPLAY_NAMESPACE, "<scene>/<counter>")``: the same run gives the
+same page, byte for byte, and nothing about the machine or the time is written in it.
+
+Every string of a run that reaches the page or the URDF is validated or escaped: the robot and
+controller names and ``robot_params.name`` must match :data:`~pkm_pin.sim.runs.NAME_PATTERN`
+(checked when the run is loaded and again here), the title is ``html.escape``'d, commands are
+base64 ``data:`` URIs.
 """
 
 from __future__ import annotations
 
 import base64
+import contextlib
 import html
 import importlib.resources
+import math
+import sys
+import threading
+import types
+import uuid
+from collections.abc import Iterator
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +42,7 @@ from ..description.params import RobotParams
 from ..description.urdfgen import generate_urdf
 from ..exceptions import PkmError, RunFileError
 from ..io import atomic_write_text
-from ..sim.runs import Run
+from ..sim.runs import NAME_PATTERN, Run, is_name, is_real, short_repr
 
 #: Display rate of the exported animation [frames/s]: runs are decimated to it.
 DISPLAY_FPS = 30
@@ -31,6 +50,61 @@ DISPLAY_FPS = 30
 PATH_STEP = 0.005
 #: The view of a run that records none: the scene as it is, the camera 1 m out.
 DEFAULT_VIEW = {"scene_offset_m": [0.0, 0.0, 0.0], "camera_position_m": [0.6, 0.6, 0.6]}
+#: Namespace of the replay's object ids (uuid5 of "<scene>/<counter>").
+REPLAY_NAMESPACE = uuid.UUID("6f1d7c0e-3b1a-5c52-9d0e-2f6b1c7a9e41")
+#: Most legs a replayed run may have (the URDF and the scene grow with them).
+MAX_LEGS = 16
+#: Most animation frames of a replay (a 10 min run at DISPLAY_FPS).
+MAX_FRAMES = 18_000
+_ARRAY_PARAMS = {"leg_azimuths": None, "gravity": 3, "plate_inertia": 3}
+_UUID_LOCK = threading.Lock()
+
+
+def _uuid1_stand_in(scene: str):
+    """A ``uuid.uuid1`` of the same signature returning ``uuid5(REPLAY_NAMESPACE,
+    f"{scene}/{k}")``, k = 0, 1, ...: no clock, no MAC address, no uuidd socket."""
+    counter = iter(range(1 << 62))
+
+    def uuid1(node=None, clock_seq=None):
+        return uuid.uuid5(REPLAY_NAMESPACE, f"{scene}/{next(counter)}")
+
+    return uuid1
+
+
+def _import_meshcat():
+    """meshcat, meshcat.geometry and meshcat's Animation. The first import runs with
+    ``uuid.uuid1`` replaced (then restored): meshcat.geometry builds a default material when it
+    is imported (``Object.__init__``'s default argument), which would call libuuid."""
+    with _UUID_LOCK:
+        if "meshcat.geometry" not in sys.modules:
+            saved = uuid.uuid1
+            uuid.uuid1 = _uuid1_stand_in("import")
+            try:
+                import meshcat.geometry
+            finally:
+                uuid.uuid1 = saved
+    import meshcat
+    import meshcat.geometry as mg
+    from meshcat.animation import Animation
+
+    return meshcat, mg, Animation
+
+
+@contextlib.contextmanager
+def _deterministic_uuids(scene: str) -> Iterator[None]:
+    """meshcat.geometry's ``uuid.uuid1()`` returns ``uuid5(REPLAY_NAMESPACE, f"{scene}/{k}")``
+    for k = 0, 1, ... while inside; meshcat's module is restored on exit. Only meshcat.geometry
+    (the one meshcat module that makes uuids) sees the stand-in, not the process's ``uuid``;
+    a lock keeps two scenes built in two threads from sharing a counter."""
+    _, mg, _ = _import_meshcat()
+    stand_in = types.SimpleNamespace(uuid1=_uuid1_stand_in(scene))
+    with _UUID_LOCK:
+        saved = mg.uuid
+        mg.uuid = stand_in
+        try:
+            yield
+        finally:
+            mg.uuid = saved
 
 
 class _Node(dict):
@@ -108,16 +182,101 @@ class SceneRecorder:
 
 
 def _params_from_run(run: Run) -> RobotParams:
-    raw = dict(run.meta.robot_params)
+    """The robot's parameters recorded in the run, every key checked before the URDF is made.
+
+    Raises:
+        RunFileError: names the run file, the key, its value and what is allowed.
+    """
+    where = run.where
+    raw = run.meta.robot_params
+
+    def bad(key: str, allowed: str) -> RunFileError:
+        return RunFileError(f"{where}: meta 'robot_params.{key}' = {short_repr(raw[key])}: "
+                            f"{allowed}")
+
+    if not isinstance(raw, dict):
+        raise RunFileError(f"{where}: meta 'robot_params' is {type(raw).__name__}: must be a "
+                           "JSON object")
+    names = [f.name for f in fields(RobotParams) if f.name not in ("sources", "file")]
+    missing = [k for k in names if k not in raw]
+    if missing:
+        raise RunFileError(f"{where}: meta 'robot_params' lacks {missing}: the replay rebuilds "
+                           "the robot from them")
+    unknown = sorted(str(k) for k in raw if k not in names)
+    if unknown:
+        raise RunFileError(f"{where}: meta 'robot_params' has unknown keys {unknown[:5]}; "
+                           f"allowed: {names}")
+    if not is_name(raw["name"]):
+        raise bad("name", f"must be a string matching {NAME_PATTERN}")
+    n_legs = raw["n_legs"]
+    if isinstance(n_legs, bool) or not isinstance(n_legs, int) or not 3 <= n_legs <= MAX_LEGS:
+        raise bad("n_legs", f"must be an integer in [3, {MAX_LEGS}]")
+    kw = {}
+    for key in names:
+        value = raw[key]
+        if key in ("name", "n_legs"):
+            kw[key] = value
+        elif key in _ARRAY_PARAMS:
+            length = _ARRAY_PARAMS[key] or n_legs
+            if not (isinstance(value, list) and len(value) == length
+                    and all(is_real(x) and math.isfinite(float(x)) for x in value)):
+                raise bad(key, f"must be a list of {length} finite numbers")
+            kw[key] = np.asarray(value, dtype=float)
+        else:
+            if not (is_real(value) and math.isfinite(float(value))):
+                raise bad(key, "must be a finite number (SI)")
+            kw[key] = float(value)
+    params = RobotParams(**kw)
     try:
-        for k in ("leg_azimuths", "gravity", "plate_inertia"):
-            raw[k] = np.asarray(raw[k], dtype=float)
-        params = RobotParams(**raw)
         params.validate()
-    except (KeyError, TypeError, ValueError) as exc:
-        raise RunFileError(f"run of {run.meta.robot!r}: robot_params cannot rebuild the robot "
-                           f"({exc})") from None
+    except PkmError as exc:
+        raise RunFileError(f"{where}: robot_params cannot rebuild the robot ({exc})") from None
     return params
+
+
+def _robot_model(run: Run, params: RobotParams):
+    """The URDF of the recorded parameters, its pinocchio model and visual geometry."""
+    try:
+        urdf = generate_urdf(params)
+        model = pin.buildModelFromXML(urdf)
+        gmodel = pin.GeometryModel()
+        # buildGeomFromUrdfString exists in pin >= 3; the geometry primitives need no mesh files.
+        pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL, gmodel)
+    except (ValueError, RuntimeError, ArithmeticError) as exc:
+        raise RunFileError(f"{run.where}: robot_params cannot rebuild the robot "
+                           f"({' '.join(str(exc).split())[:200]})") from None
+    return model, gmodel
+
+
+def _check_replayable(run: Run, nq: int) -> float:
+    """The sample period the replay uses; the series it draws checked against the model.
+
+    Raises:
+        RunFileError: names the run file and the array (q_tree's width against the model's nq,
+            non-finite values, fewer than 2 samples).
+    """
+    where = run.where
+    if len(run.t) < 2:
+        raise RunFileError(f"{where}: the run has {len(run.t)} sample(s): the replay needs "
+                           "at least 2")
+    if run.q_tree.shape[1] != nq:
+        raise RunFileError(f"{where}: array 'q_tree' has shape {run.q_tree.shape}: must be "
+                           f"(N, {nq}), the tree configuration of the robot of robot_params")
+    for name in ("q_tree", "X", "X_d"):
+        if not np.all(np.isfinite(getattr(run, name))):
+            raise RunFileError(f"{where}: array '{name}' has non-finite values: the replay "
+                               "draws it, every value must be finite")
+    # The paths are drawn in float32 (three.js): beyond its range they would become inf.
+    big = float(np.finfo(np.float32).max)
+    for name in ("X", "X_d"):
+        if np.max(np.abs(getattr(run, name))) > big:
+            raise RunFileError(f"{where}: array '{name}' has values beyond {big:.3g} m: the "
+                               "replay draws it in float32")
+    dt = float(run.t[1] - run.t[0])
+    if not (math.isfinite(dt) and dt > 1e-300):
+        raise RunFileError(f"{where}: array 't' starts with a period {dt!r} s: the replay "
+                           "needs a finite period > 0")
+    return dt
 
 
 def _geometry(obj):
@@ -136,17 +295,29 @@ def _geometry(obj):
 
 
 def build_scene(run: Run, fps: float = DISPLAY_FPS) -> SceneRecorder:
-    """Record the animated scene of a run: every body, the desired and the actual plate path."""
-    import meshcat
-    import meshcat.geometry as mg
-    from meshcat.animation import Animation
+    """Record the animated scene of a run: every body, the desired and the actual plate path.
 
+    Raises:
+        RunFileError: the run (its robot_params, q_tree, t, X, X_d) cannot be replayed.
+    """
+    meshcat, mg, Animation = _import_meshcat()
+    run.validate()
     params = _params_from_run(run)
-    urdf = generate_urdf(params)
-    model = pin.buildModelFromXML(urdf)
-    gmodel = pin.GeometryModel()
-    # buildGeomFromUrdfString exists in pin >= 3; the geometry primitives need no mesh files.
-    pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL, gmodel)
+    model, gmodel = _robot_model(run, params)
+    dt = _check_replayable(run, model.nq)
+    with _deterministic_uuids("pkm"):
+        return _record(run, fps, dt, model, gmodel, meshcat, mg, Animation)
+
+
+def _every(samples_per_item: float, n: int) -> int:
+    """Decimation step: ``samples_per_item`` rounded, within [1, n] (inf and nan give n, 1)."""
+    if not samples_per_item >= 1.0:
+        return 1
+    return int(round(min(samples_per_item, float(n))))
+
+
+def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animation_cls
+            ) -> SceneRecorder:
     gdata = gmodel.createData()
     data = model.createData()
     rec = SceneRecorder()
@@ -170,10 +341,14 @@ def build_scene(run: Run, fps: float = DISPLAY_FPS) -> SceneRecorder:
         root["bodies"][obj.name].set_object(geom, mg.MeshLambertMaterial(color=rgb))
         offsets[obj.name] = offset
     t = np.asarray(run.t)
-    step = max(1, int(round(1.0 / (fps * (t[1] - t[0])))))
+    # Decimate to the display rate, and to MAX_FRAMES frames at most (min() keeps inf out).
+    with np.errstate(over="ignore", divide="ignore"):
+        step = _every(float(np.float64(1.0) / (np.float64(fps) * dt)), len(t))
+        pstep = _every(float(np.float64(PATH_STEP) / dt), len(t))
+    step = max(step, -(-len(t) // MAX_FRAMES))
     idx = np.arange(0, len(t), step)
-    frame_rate = 1.0 / ((t[1] - t[0]) * step)  # true time scale
-    anim = Animation(default_framerate=frame_rate)
+    frame_rate = 1.0 / (dt * step)  # true time scale
+    anim = animation_cls(default_framerate=frame_rate)
     for k_frame, k in enumerate(idx):
         pin.forwardKinematics(model, data, np.asarray(run.q_tree[k]))
         pin.updateGeometryPlacements(model, data, gmodel, gdata)
@@ -181,7 +356,6 @@ def build_scene(run: Run, fps: float = DISPLAY_FPS) -> SceneRecorder:
             for gi, obj in enumerate(gmodel.geometryObjects):
                 M = gdata.oMg[gi] * offsets[obj.name]
                 frame["pkm"]["bodies"][obj.name].set_transform(M.homogeneous)
-    pstep = max(1, int(round(PATH_STEP / (t[1] - t[0]))))
     for name, pts, colour in (("desired", run.X_d, 0x202020), ("actual", run.X, 0xD62728)):
         P = np.asarray(pts)[::pstep].T.astype(np.float32)
         root["paths"][name].set_object(mg.Line(mg.PointsGeometry(P),
@@ -194,10 +368,12 @@ def export_html(run: Run | str | Path, path: str | Path, fps: float = DISPLAY_FP
     """Write the replay of a run (object or run file) as one offline HTML file, atomically."""
     if not (isinstance(fps, int | float) and np.isfinite(fps) and fps > 0):
         raise PkmError(f"fps = {fps!r}: must be a finite number > 0 [frames/s]")
-    if not isinstance(run, Run):
+    if isinstance(run, Run):
+        run.validate()  # a run made in memory (Run.load validates what it reads)
+    else:
         run = Run.load(run)
     if len(run.t) < 2:
-        raise PkmError("run has fewer than 2 samples: nothing to replay")
+        raise RunFileError(f"{run.where}: fewer than 2 samples: nothing to replay")
     rec = build_scene(run, fps)
     title = f"pkm_pin: {run.meta.robot} {run.meta.controller}"
     return atomic_write_text(path, rec.static_html(title))
@@ -207,6 +383,8 @@ def jupyter_replay(run: Run | str | Path, height: int = 480, fps: float = DISPLA
     """The replay inline in Jupyter (an iframe holding the same standalone page)."""
     from IPython.display import HTML
 
+    if isinstance(height, bool) or not isinstance(height, int) or height <= 0:
+        raise PkmError(f"height = {height!r}: must be an integer > 0 [px]")
     if not isinstance(run, Run):
         run = Run.load(run)
     page = build_scene(run, fps).static_html()
