@@ -267,7 +267,8 @@ def test_atomic_write_fsyncs_and_removes_stale_temps(tmp_path, monkeypatch):
     [
         (["simulate", "delta", "--seed", "-1", "--out", "{tmp}/r.npz"], r"'seed' = -1"),
         (["simulate", "delta", "--cycles", "0", "--out", "{tmp}/r.npz"], r"'cycles' = 0"),
-        (["simulate", "delta", "--scenario", "9", "--out", "{tmp}/r.npz"], r"'scenario' in .*setup\.toml = 9: allowed: \[1, 2, 3\]"),
+        (["simulate", "delta", "--scenario", "9", "--out", "{tmp}/r.npz"],
+         r"'scenario' in .*setup\.toml = 9: allowed: \[1, 2, 3\]"),
         (["simulate", "nosuch", "--out", "{tmp}/r.npz"], r"unknown robot 'nosuch'"),
         (["replay", "{tmp}/r.npz", "--html", "{tmp}/r.npz"], r"is the input"),
         (["replay", "{tmp}/r.npz", "--html", "{tmp}/o.html", "--fps", "0"], r"fps = 0\.0"),

@@ -18,8 +18,8 @@ from pkm_pin.description.params import load_params
 from pkm_pin.description.resources import ROBOT_PATH_ENV, available_robots, robot_file
 from pkm_pin.description.urdfgen import generate_closures, generate_urdf
 from pkm_pin.exceptions import ParameterError, UnknownNameError
-from pkm_pin.reference.trajectory import pick_and_place
 from pkm_pin.robot import setup_friction
+from pkm_pin.studies.scenarios import scenario_plan
 
 REPO_URDF = Path(__file__).resolve().parent.parent / "urdf"
 COPY = "delta_copy"
@@ -103,7 +103,7 @@ def test_workspace_is_served_by_the_kinematics(name):
 @_robot_tests
 def test_setup_feeds_every_controller_and_the_closed_loop(name):
     """Each controller of the setup builds from its gain table; each scenario controller tracks
-    the first 0.3 s of scenario 1 with the setup's friction and sensors."""
+    the first 0.3 s of the robot's first scenario with the setup's friction and sensors."""
     base = pkm_pin.load_robot(name)
     setup = base.setup
     assert set(setup.gains) <= set(CONTROLLERS)
@@ -113,15 +113,19 @@ def test_setup_feeds_every_controller_and_the_closed_loop(name):
     assert setup_friction(setup).viscous.shape == (base.n,)
     sc = setup.scenarios[min(setup.scenarios)]
     robot = pkm_pin.load_robot(name, payload=sc.payload, friction=setup_friction(setup))
-    tr = pick_and_place(sc.accel_g, sc.speed, setup).discretize(setup.control_period, robot)
+    tr = scenario_plan(robot, setup, sc).discretize(setup.control_period)
     k = int(round(0.3 / setup.control_period))
-    tr.t, tr.X, tr.q, tr.qd, tr.qdd = (a[:k] for a in (tr.t, tr.X, tr.q, tr.qd, tr.qdd))
+    tr.t, tr.X, tr.Xd, tr.Xdd = (a[:k] for a in (tr.t, tr.X, tr.Xd, tr.Xdd))
+    tr.to_joint_space(robot)
     for ctl in setup.scenario_controllers:
         run = pkm_pin.simulate(robot, controller_for(robot, ctl), tr,
                                sensors=SensorModel.from_setup(setup))
         assert run.complete and run.meta.robot == name
-        # A working loop tracks a slow cycle within a millimetre (the paper: ~0.1 mm).
-        assert run.metrics().rmse_T_mm < 1.0
+        # A working loop tracks within 5x the paper's worst RMSE_T of the scenario (Delta 0.14,
+        # SPIDER4 1.99 mm; measured 0.002-1.7 mm over these 0.3 s): a broken loop (a sign, a
+        # missing feedforward) is off by orders of magnitude.
+        worst = max(p[0] for p in sc.paper.values())
+        assert run.metrics().rmse_T_mm < 5 * worst
         assert run.meta.control_period_s == pytest.approx(setup.control_period, rel=1e-12)
 
 

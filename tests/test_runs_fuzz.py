@@ -219,9 +219,10 @@ def test_wrong_shapes(base, names, how):
     outcome = check(base, with_arrays(base, arrays))
     # Every change breaks a rank, a length or a width (q_tree's in the replay), except a
     # ravel or transpose of 1-D arrays (identities).
-    identity = how in ("ravel", "transpose") and all(base.entries and
-                                                     getattr(base.run, n).ndim == 1
-                                                     for n in names)
+    identity = (how in ("ravel", "transpose") and all(base.entries and
+                                                      getattr(base.run, n).ndim == 1
+                                                      for n in names)) or \
+        all(arrays[n].shape == getattr(base.run, n).shape for n in names)  # e.g. (N, 0) arrays
     assert outcome == ("ok" if identity else "refused")
 
 

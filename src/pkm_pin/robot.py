@@ -93,6 +93,18 @@ class Robot:
         """Tree configuration for actuated angles q [rad] (through the forward kinematics)."""
         return self.layout.from_q(q)
 
+    def rod_forces(self, q_tree: np.ndarray, v_tree: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Axial force of each rod [N] (tension > 0), in closure order, at the tree state under
+        the actuator torques τ [N m]: the closure force on the rod end along the rod's axis."""
+        return -self.plant.closure_forces(q_tree, v_tree, tau)[:, 2]
+
+    def internal_basis(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
+        """Orthonormal basis (n x r) of the null space of Aᵀ (A = ∂q/∂X = J⁻¹, n x 3) at q [rad],
+        from the analytic kinematics; r = n - 3 (0 for the Delta)."""
+        Jinv = self.kin.inverse_jacobian(q, X)
+        U, _, _ = np.linalg.svd(Jinv, full_matrices=True)
+        return U[:, Jinv.shape[1]:]
+
     def plate_pose(self, q_tree: np.ndarray) -> pin.SE3:
         """Placement of the plate frame in the base frame for a tree configuration."""
         m, d = self.mechanism.model, self.mechanism.data

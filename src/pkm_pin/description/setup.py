@@ -11,7 +11,8 @@ Sections (every physical value a ``{value, unit, source}`` table, converted to S
 * ``[sensors]`` encoder resolution, velocity estimator and its cut-off;
 * ``[workspace]`` the box of the model-error grid and of the checks, and the "up" direction of
   the cycles; ``[model_error]`` the grid counts, the cycle and its accelerations;
-* ``[pick_and_place]``, ``[adept]``, ``[gcode]`` the default reference cycles and programs;
+* ``[pick_and_place]``, ``[adept]`` (both optional), ``[gcode]`` the default reference cycles and
+  programs;
 * ``[scenarios]`` the conditions of the paper's experiments, ``[[scenario]]`` each one with the
   paper's table, ``[sweep]`` the acceleration sweep;
 * ``[replay]`` the camera of the meshcat replay.
@@ -50,30 +51,48 @@ class GainTable:
 
 @dataclass(frozen=True)
 class Scenario:
-    """One of the paper's experiments on this robot: a pick-and-place cycle, a payload.
+    """One of the paper's experiments on this robot: a reference (the pick-and-place cycle at a
+    peak acceleration and speed, or a G-code program at a feed override and work offset), a
+    payload, the controllers compared.
 
     Attributes:
         id: its number in the paper.
-        accel_g: peak Cartesian acceleration [G].
-        speed: peak speed [m/s].
         payload: payload on the plate, unknown to the controllers' model [kg].
         cycles: number of cycles.
         table: the paper's table.
-        paper: controller -> (RMSE_T [mm], RMSE_J [deg], E_Γ [N m]) as the paper measured.
+        accel_g: peak Cartesian acceleration [G] (pick-and-place), else None.
+        speed: peak speed [m/s] (pick-and-place), else None.
+        program: a shipped G-code program, else None.
+        feed_override: factor on the program's feeds.
+        origin: the program's zero in the base frame [m], (3,), or None.
+        controllers: the controllers the paper ran in it (None: the setup's list).
+        paper: controller -> (RMSE_T [mm], RMSE_J [deg], E_Γ [N m], nan if not given).
         source: where in the paper.
     """
 
     id: int
-    accel_g: float
-    speed: float
     payload: float
     cycles: int
     table: str
+    accel_g: float | None = None
+    speed: float | None = None
+    program: str | None = None
+    feed_override: float = 1.0
+    origin: tuple[float, float, float] | None = None
+    controllers: tuple[str, ...] | None = None
     paper: dict[str, tuple[float, float, float]] = field(default_factory=dict, compare=False)
     source: str = ""
 
     @property
+    def kind(self) -> str:
+        """"pick-and-place" or "gcode"."""
+        return "gcode" if self.program is not None else "pick-and-place"
+
+    @property
     def label(self) -> str:
+        if self.kind == "gcode":
+            return (f"{self.program} x{self.feed_override:g} feed, payload "
+                    f"{self.payload * 1e3:.0f} g, {self.cycles} cycle(s)")
         return (f"{self.accel_g:g} G, {self.speed * 1e3:.0f} mm/s, payload "
                 f"{self.payload * 1e3:.0f} g, {self.cycles} cycle(s)")
 
@@ -110,11 +129,15 @@ class RobotSetup:
         workspace_low, workspace_high: the workspace box [m], (3,) each.
         up: unit "up" vector of the cycles (arcs rise along it).
         grid_counts: points per axis of the model-error grid.
-        model_error_points: waypoints of the model-error cycle [m], (k, 3).
-        model_error_accels_g: its peak accelerations [G].
-        picks, places: pick-and-place points [m], (k, 3) each.
-        arc_height: rise of the pick-and-place arcs [m].
-        adept_center: centre of the 25-305-25 cycle [m]; adept_across: its unit direction.
+        model_error_points: waypoints of the model-error cycle [m], (k, 3), or None.
+        model_error_accels_g: its peak accelerations [G], also those of the grid.
+        model_error_program: a G-code program the model error is measured along, or None.
+        model_error_feed_overrides: the program's feed overrides.
+        model_error_origin: the program's work offset [m] (3,), or None.
+        picks, places: pick-and-place points [m], (k, 3) each (None: no such cycle).
+        arc_height: rise of the pick-and-place arcs [m] (None: no such cycle).
+        adept_center: centre of the 25-305-25 cycle [m]; adept_across: its unit direction (None:
+            no such cycle).
         programs: G-code programs shipped for this robot.
         gcode_limits: {"speed" [m/s], "accel" [m/s²], "jerk" [m/s³]} of the feed planner.
         scenario_controllers: the controllers the paper compares.
@@ -139,13 +162,16 @@ class RobotSetup:
     workspace_high: np.ndarray
     up: np.ndarray
     grid_counts: tuple[int, int, int]
-    model_error_points: np.ndarray
+    model_error_points: np.ndarray | None
     model_error_accels_g: tuple[float, ...]
-    picks: np.ndarray
-    places: np.ndarray
-    arc_height: float
-    adept_center: np.ndarray
-    adept_across: np.ndarray
+    model_error_program: str | None
+    model_error_feed_overrides: tuple[float, ...]
+    model_error_origin: np.ndarray | None
+    picks: np.ndarray | None
+    places: np.ndarray | None
+    arc_height: float | None
+    adept_center: np.ndarray | None
+    adept_across: np.ndarray | None
     programs: tuple[str, ...]
     gcode_limits: dict[str, float]
     scenario_controllers: tuple[str, ...]
@@ -246,30 +272,48 @@ def _scenario(entry: Any, k: int, source: str) -> Scenario:
     if not isinstance(entry, dict):
         raise ParameterError(key, entry, "must be a table", source)
     _unknown_keys(entry, key, ("id", "accel_g", "speed_m_s", "payload_kg", "cycles", "table",
-                               "paper", "source"), source)
+                               "paper", "source", "program", "feed_override", "origin",
+                               "controllers"), source)
     paper = entry.get("paper", {})
     if not isinstance(paper, dict):
         raise ParameterError(f"{key}.paper", paper, "must be a table controller = [RMSE_T mm, "
                              "RMSE_J deg, E_tau N m]", source)
     table = {}
     for ctl, vals in paper.items():
-        if not isinstance(vals, list) or len(vals) != 3:
-            raise ParameterError(f"{key}.paper.{ctl}", vals, "must be [RMSE_T mm, RMSE_J deg, "
-                                 "E_tau N m]", source)
-        table[ctl] = tuple(number(v, f"{key}.paper.{ctl}", source) for v in vals)
+        if not isinstance(vals, list) or len(vals) not in (2, 3):
+            raise ParameterError(f"{key}.paper.{ctl}", vals, "must be [RMSE_T mm, RMSE_J deg] or "
+                                 "[RMSE_T mm, RMSE_J deg, E_tau N m]", source)
+        nums = [number(v, f"{key}.paper.{ctl}", source) for v in vals]
+        table[ctl] = (*nums, *([float("nan")] * (3 - len(nums))))
     payload = number(_get(entry, key, "payload_kg", source), f"{key}.payload_kg", source)
     if payload < 0:
         raise ParameterError(f"{key}.payload_kg", payload, "must be >= 0 [kg]", source)
+    common = {"id": _int(_get(entry, key, "id", source), f"{key}.id", source),
+              "payload": payload,
+              "cycles": _int(_get(entry, key, "cycles", source), f"{key}.cycles", source),
+              "table": str(entry.get("table", "")), "paper": table,
+              "source": str(entry.get("source", "")),
+              "controllers": None if "controllers" not in entry else
+              _string_list(entry["controllers"], f"{key}.controllers", source)}
+    if "program" in entry:
+        program = entry["program"]
+        if not isinstance(program, str) or not program:
+            raise ParameterError(f"{key}.program", program, "must be a shipped G-code program "
+                                 "name", source)
+        override = number(entry.get("feed_override", 1.0), f"{key}.feed_override", source)
+        if not override > 0:
+            raise ParameterError(f"{key}.feed_override", override, "must be > 0", source)
+        origin = None
+        if "origin" in entry:
+            origin = tuple(float(x) for x in quantity(entry["origin"], f"{key}.origin", "length",
+                                                       3, "any", source))
+        return Scenario(program=program, feed_override=override, origin=origin, **common)
     accel = number(_get(entry, key, "accel_g", source), f"{key}.accel_g", source)
     speed = number(_get(entry, key, "speed_m_s", source), f"{key}.speed_m_s", source)
     for name, val in (("accel_g", accel), ("speed_m_s", speed)):
         if not val > 0:
             raise ParameterError(f"{key}.{name}", val, "must be > 0", source)
-    return Scenario(id=_int(_get(entry, key, "id", source), f"{key}.id", source),
-                    accel_g=accel, speed=speed, payload=payload,
-                    cycles=_int(_get(entry, key, "cycles", source), f"{key}.cycles", source),
-                    table=str(entry.get("table", "")), paper=table,
-                    source=str(entry.get("source", "")))
+    return Scenario(accel_g=accel, speed=speed, **common)
 
 
 def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> RobotSetup:
@@ -347,29 +391,46 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
     up = _unit_vector(_get(ws, "workspace", "up", source), "workspace.up", source)
 
     me = _section(data, "model_error", source)
-    _unknown_keys(me, "model_error", ("grid", "cycle", "accelerations_g"), source)
+    _unknown_keys(me, "model_error", ("grid", "cycle", "accelerations_g", "program",
+                                      "feed_overrides", "origin"), source)
     grid = _get(me, "model_error", "grid", source)
     if not isinstance(grid, list) or len(grid) != 3:
         raise ParameterError("model_error.grid", grid, "must be 3 counts [nx, ny, nz]", source)
     grid_counts = tuple(_int(c, f"model_error.grid[{i}]", source) for i, c in enumerate(grid))
-    me_points = points(_get(me, "model_error", "cycle", source), "model_error.cycle", source, 2)
+    if "cycle" not in me and "program" not in me:
+        raise ParameterError("model_error.cycle", None, "is missing: give a cycle of points or "
+                             "a G-code program", source)
+    me_points = None if "cycle" not in me else points(me["cycle"], "model_error.cycle", source, 2)
+    me_program = me.get("program")
+    if me_program is not None and (not isinstance(me_program, str) or not me_program):
+        raise ParameterError("model_error.program", me_program, "must be a G-code program name",
+                             source)
+    me_overrides = _numbers(me.get("feed_overrides", [1.0]), "model_error.feed_overrides",
+                            source)
+    me_origin = None if "origin" not in me else quantity(me["origin"], "model_error.origin",
+                                                         "length", 3, "any", source)
     me_accels = _numbers(_get(me, "model_error", "accelerations_g", source),
                          "model_error.accelerations_g", source)
 
-    pp = _section(data, "pick_and_place", source)
-    _unknown_keys(pp, "pick_and_place", ("picks", "places", "arc_height"), source)
-    picks = points(_get(pp, "pick_and_place", "picks", source), "pick_and_place.picks", source)
-    places = points(_get(pp, "pick_and_place", "places", source), "pick_and_place.places",
-                    source)
-    if len(picks) != len(places):
-        raise ParameterError("pick_and_place.places", len(places),
-                             f"needs as many places as picks ({len(picks)})", source)
-    arc_height = _q(pp, "pick_and_place", "arc_height", "length", None, "positive", source)
+    picks = places = arc_height = None
+    if "pick_and_place" in data:
+        pp = _section(data, "pick_and_place", source)
+        _unknown_keys(pp, "pick_and_place", ("picks", "places", "arc_height"), source)
+        picks = points(_get(pp, "pick_and_place", "picks", source), "pick_and_place.picks",
+                       source)
+        places = points(_get(pp, "pick_and_place", "places", source), "pick_and_place.places",
+                        source)
+        if len(picks) != len(places):
+            raise ParameterError("pick_and_place.places", len(places),
+                                 f"needs as many places as picks ({len(picks)})", source)
+        arc_height = _q(pp, "pick_and_place", "arc_height", "length", None, "positive", source)
 
-    ad = _section(data, "adept", source)
-    _unknown_keys(ad, "adept", ("center", "across"), source)
-    adept_center = _q(ad, "adept", "center", "length", 3, "any", source)
-    adept_across = _unit_vector(_get(ad, "adept", "across", source), "adept.across", source)
+    adept_center = adept_across = None
+    if "adept" in data:
+        ad = _section(data, "adept", source)
+        _unknown_keys(ad, "adept", ("center", "across"), source)
+        adept_center = _q(ad, "adept", "center", "length", 3, "any", source)
+        adept_across = _unit_vector(_get(ad, "adept", "across", source), "adept.across", source)
 
     gc = _section(data, "gcode", source)
     _unknown_keys(gc, "gcode", ("programs", "speed", "accel", "jerk"), source)
@@ -443,6 +504,9 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
         grid_counts=grid_counts,
         model_error_points=me_points,
         model_error_accels_g=me_accels,
+        model_error_program=me_program,
+        model_error_feed_overrides=me_overrides,
+        model_error_origin=me_origin,
         picks=picks,
         places=places,
         arc_height=arc_height,

@@ -215,6 +215,21 @@ class Plant:
         return pin.constraintDynamics(self.model, self.data, q, v, self.joint_torque(v, tau_act),
                                       self.cmodels, self.cdatas, self.prox)
 
+    def closure_forces(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
+        """The loop-closure forces (the constraint multipliers) at (q, v) under τ_act, (k, 3) [N]:
+        for each closure, the force on its frame1 side, in frame1's axes."""
+        self.acceleration(q, v, tau_act)
+        return np.array(self.data.lambda_c, dtype=float).reshape(-1, 3)
+
+    def internal_force_basis(self, q_act: np.ndarray) -> np.ndarray:
+        """Orthonormal basis (n x r) of the actuator torques that move nothing (r = n - DOF):
+        the null space of WᵀS, W the closure null space of the tree at the pose q_act [rad]. It
+        equals the null space of Aᵀ, A = ∂q/∂X, and is empty (n x 0) without actuation
+        redundancy. Such a torque only loads the structure (internal force, "prestress")."""
+        qt = self.assemble(q_act)
+        W = self.mech.mobility_basis(qt)
+        return self.mech.null_space(W.T @ self._S)
+
     def _integrate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         if self._euclidean:
             return q + dq
@@ -272,12 +287,19 @@ class Plant:
         return self.last_report
 
     # -- inverse dynamics -----------------------------------------------------------------------
-    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                         internal: np.ndarray | None = None) -> np.ndarray:
         """Actuator torques [N m] for the actuated motion (q [rad], q̇ [rad/s], q̈ [rad/s²]).
 
         The tree is assembled at q, its velocity and acceleration completed through the closure
         constraints, and the tree's RNEA projected onto the closure null space. Friction is
-        included (the actuators must overcome it).
+        included (the actuators must overcome it). With actuation redundancy the result is the
+        minimum-norm torque: it has no internal-force component.
+
+        Args:
+            internal: a chosen prestress: coordinates (r,) in :meth:`internal_force_basis`
+                [N m], added to the minimum-norm torque (it changes the closure forces, not the
+                motion).
         """
         qt = self.assemble(q)
         qd = np.asarray(qd, dtype=float)
@@ -285,7 +307,15 @@ class Plant:
         if self.friction is not None:
             extra = np.zeros(self.model.nv)
             extra[self._iv] = -self.friction.torque(qd)
-        return self.mech.inverse_dynamics(qt, qd, np.asarray(qdd, dtype=float), extra)
+        tau = self.mech.inverse_dynamics(qt, qd, np.asarray(qdd, dtype=float), extra)
+        if internal is not None:
+            N = self.internal_force_basis(q)
+            lam = np.asarray(internal, dtype=float).reshape(-1)
+            if lam.shape != (N.shape[1],):
+                raise ParameterError("internal", lam.tolist(), f"needs {N.shape[1]} prestress "
+                                     "coordinates (the degree of actuation redundancy)")
+            tau = tau + N @ lam
+        return tau
 
     def energy(self) -> float:
         """Total mechanical energy of the current state [J]."""

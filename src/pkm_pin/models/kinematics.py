@@ -166,7 +166,9 @@ class DeltaKinematics:
             raise SingularityError("forward kinematics (collinear elbows)", j_ / self.L,
                                    SINGULAR_TOL, f"q = {q.tolist()} rad")
         ey /= j_
-        ez = np.cross(ex, ey)
+        # ex × ey, written out: np.cross costs ~40 us on 3-vectors, the same products here ~2.
+        ez = np.array([ex[1] * ey[2] - ex[2] * ey[1], ex[2] * ey[0] - ex[0] * ey[2],
+                       ex[0] * ey[1] - ex[1] * ey[0]])
         x = d / 2.0
         y = (i_**2 + j_**2 - 2.0 * i_ * x) / (2.0 * j_)
         z2 = self.l**2 - x * x - y * y
@@ -178,11 +180,12 @@ class DeltaKinematics:
         X = min(cand, key=lambda c: c[2])
         if self.n > 3:
             for _ in range(20):
-                s = X + self.r * self.u - self.elbows(q)
+                s = X - C
                 res = np.einsum("ij,ij->i", s, s) - self.l**2
-                step = np.linalg.lstsq(2.0 * s, -res, rcond=None)[0]
+                # Gauss-Newton on the n sphere equations (normal equations of the n x 3 system).
+                step = np.linalg.solve(s.T @ s, -0.5 * (s.T @ res))
                 X = X + step
-                if np.linalg.norm(step) < 1e-15:
+                if step @ step < 1e-26:  # below 1e-13 m: round-off of the closed forms
                     break
             s = X + self.r * self.u - self.elbows(q)
             err = np.max(np.abs(np.linalg.norm(s, axis=1) - self.l))

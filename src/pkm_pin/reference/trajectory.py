@@ -313,6 +313,9 @@ def pick_and_place(accel_g: float, speed: float, setup: RobotSetup, dwell: float
     setup's) along the setup's "up" (the paper's Delta scenarios: 2.5 G/1.5, 20 G/2.15,
     30 G/2.65)."""
     _positive(accel_g=(accel_g, "G"), speed=(speed, "m/s"))
+    if setup.picks is None:
+        raise ParameterError("pick_and_place", None, f"robot '{setup.name}' has no "
+                             "[pick_and_place] cycle in its setup file", setup.file)
     height = setup.arc_height if height is None else height
     pts = pick_and_place_waypoints(setup)
     ends = np.roll(pts, -1, axis=0)
@@ -327,6 +330,9 @@ def adept_cycle(accel_g: float, speed: float, setup: RobotSetup, dwell: float = 
     305 mm (along ``adept.across``), down 25 mm, and back the same way; a stop at each corner
     (rest-to-rest lines)."""
     _positive(accel_g=(accel_g, "G"), speed=(speed, "m/s"))
+    if setup.adept_center is None:
+        raise ParameterError("adept", None, f"robot '{setup.name}' has no [adept] cycle in its "
+                             "setup file", setup.file)
     half = 0.1525 * setup.adept_across
     a, b = setup.adept_center - half, setup.adept_center + half
     up = 0.025 * setup.up

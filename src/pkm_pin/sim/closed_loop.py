@@ -76,10 +76,19 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     n = robot.n
     if project_redundancy is None:
         project_redundancy = n > robot.kin.dof
+    if project_redundancy and n <= robot.kin.dof:
+        raise ParameterError("project_redundancy", True, f"needs actuation redundancy: "
+                             f"{robot.name} has {n} actuators for {robot.kin.dof} DOF")
     rec = {k: np.full((n_samples, n), np.nan) for k in ("q", "qd", "q_meas", "qd_meas", "tau")}
     rec["X"] = np.full((n_samples, 3), np.nan)
     rec["residual"] = np.full(n_samples, np.nan)
     rec["q_tree"] = np.full((n_samples, plant.model.nq), np.nan)
+    n_rods = len(robot.mechanism.closures)
+    redundant = n > robot.kin.dof
+    rec["rod_force"] = np.full((n_samples, n_rods), np.nan)
+    rec["rod_force_internal"] = np.zeros((n_samples, n_rods))
+    rec["tau_internal"] = np.zeros((n_samples, n - robot.kin.dof))
+    X_meas = np.full((n_samples, 3), np.nan)  # FK of the measured angles, when computed anyway
     error = None
     residual = robot.mechanism.residual_norm(plant.q)
     k_done = 0
@@ -91,10 +100,21 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
             error = (f"controller {controller.name} returned a non-finite torque "
                      f"{np.asarray(tau).tolist()} N m at t = {traj.t[k]:.6f} s")
             break
-        if project_redundancy:
-            X_m = robot.kin.fk(q_m, tol=MEASURED_FK_TOL)
-            tau = redundancy_projection(robot.kin.inverse_jacobian(q_m, X_m)) @ tau
+        if redundant:
+            X_m = X_meas[k] = robot.kin.fk(q_m, tol=MEASURED_FK_TOL)
+            Jinv = robot.kin.inverse_jacobian(q_m, X_m)
+            if project_redundancy:
+                tau = redundancy_projection(Jinv) @ tau
         tau = np.clip(tau, -lim, lim)
+        rod = robot.rod_forces(plant.q, plant.v, tau)
+        rec["rod_force"][k] = rod
+        if redundant:
+            # The applied torque's internal part (null space of Aᵀ at the measured pose) and
+            # the rod forces it alone causes (the closure forces are affine in the torque).
+            N = np.linalg.svd(Jinv, full_matrices=True)[0][:, robot.kin.dof:]
+            c = N.T @ tau
+            rec["tau_internal"][k] = c
+            rec["rod_force_internal"][k] = rod - robot.rod_forces(plant.q, plant.v, tau - N @ c)
         rec["q"][k], rec["qd"][k], rec["q_meas"][k], rec["qd_meas"][k] = q_true, qd_true, q_m, qd_m
         rec["tau"][k] = tau
         rec["q_tree"][k] = plant.q
@@ -115,7 +135,8 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     arrays = {key: val[sl] for key, val in rec.items()}
     arrays["t"] = traj.t[sl]
     arrays["q_d"], arrays["qd_d"], arrays["X_d"] = traj.q[sl], traj.qd[sl], traj.X[sl]
-    arrays["X_meas"] = np.array([robot.kin.fk(q, tol=MEASURED_FK_TOL) for q in arrays["q_meas"]])
+    arrays["X_meas"] = X_meas[sl] if redundant else np.array(
+        [robot.kin.fk(q, tol=MEASURED_FK_TOL) for q in arrays["q_meas"]]).reshape(-1, 3)
     setup = robot.setup
     meta = RunMeta(
         robot=robot.name,

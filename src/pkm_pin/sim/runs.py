@@ -19,6 +19,12 @@ Run file format (version 2): a ``.npz`` archive, readable with numpy alone::
     data["X_d"]        # (N, 3) desired plate position [m]
     data["residual"]   # (N,)   loop-closure residual after each step [m]
     data["q_tree"]     # (N, nq) the plant's whole tree configuration (every body, for replay)
+    data["rod_force"]  # (N, k) axial force of each rod (closure) under the applied torque [N],
+                       #        tension > 0, in the side file's closure order
+    data["rod_force_internal"]  # (N, k) the part of it the internal torque causes [N]
+    data["tau_internal"]        # (N, n - 3) the applied torque's coordinates in the internal
+                                #        (null-space) basis of Aᵀ [N m]; width 0 without
+                                #        actuation redundancy
 
 Sample k holds the state measured at t_k and the torque applied over [t_k, t_k+1). The archive
 is written atomically and deterministically (fixed zip timestamps, no wall-clock time inside):
@@ -55,12 +61,15 @@ FORMAT_VERSION = 2
 #: Version of the RunMeta schema stored in ``meta``.
 META_SCHEMA_VERSION = 1
 ARRAYS = ("t", "q", "qd", "q_meas", "qd_meas", "q_d", "qd_d", "tau", "X", "X_meas", "X_d",
-          "residual", "q_tree")
+          "residual", "q_tree", "rod_force", "rod_force_internal", "tau_internal")
+#: Degrees of freedom of the platform of the robots run files describe (three translations).
+PLATFORM_DOF = 3
 #: Rank and width of each array: "N" the samples, "n" the actuated joints, "nq" the tree.
 ARRAY_SHAPES: dict[str, tuple[str | int, ...]] = {
     "t": ("N",), "q": ("N", "n"), "qd": ("N", "n"), "q_meas": ("N", "n"),
     "qd_meas": ("N", "n"), "q_d": ("N", "n"), "qd_d": ("N", "n"), "tau": ("N", "n"),
     "X": ("N", 3), "X_meas": ("N", 3), "X_d": ("N", 3), "residual": ("N",), "q_tree": ("N", "nq"),
+    "rod_force": ("N", "k"), "rod_force_internal": ("N", "k"), "tau_internal": ("N", "r"),
 }
 #: Names stored in a run that reach a URDF, an HTML page or a figure (robot, controller, ...).
 NAME_PATTERN = r"^[A-Za-z0-9_.+-]{1,64}$"
@@ -254,6 +263,12 @@ class Metrics:
         tv_tau: total variation of the torque, sum |Γ(i+1) − Γ(i)| [N m] (chattering).
         tau_max: largest |Γ| [N m].
         saturated_fraction: fraction of samples with a saturated joint.
+        internal_torque_rms: RMS of the internal (null-space of Aᵀ) part of the applied torque
+            [N m] (0 without actuation redundancy).
+        rod_force_max: largest rod force magnitude [N].
+        internal_rod_force_rms: RMS over samples and rods of the rod forces the internal
+            torque causes (the prestress) [N].
+        internal_rod_force_max: their largest magnitude [N].
     """
 
     rmse_T_mm: float
@@ -264,6 +279,10 @@ class Metrics:
     tv_tau: float
     tau_max: float
     saturated_fraction: float
+    internal_torque_rms: float
+    rod_force_max: float
+    internal_rod_force_rms: float
+    internal_rod_force_max: float
 
 
 @dataclass
@@ -284,6 +303,9 @@ class Run:
     X_d: np.ndarray
     residual: np.ndarray
     q_tree: np.ndarray
+    rod_force: np.ndarray
+    rod_force_internal: np.ndarray
+    tau_internal: np.ndarray
     meta: RunMeta
     wall_time_s: float = field(default=math.nan, compare=False)
     #: The file it was loaded from (None: made in memory), for error messages.
@@ -331,7 +353,11 @@ class Run:
                                        f"{shape_txt} with {sizes} (from the arrays before it)")
         if sizes["N"] < 1:
             raise RunFileError(f"{where}: the run has no samples (t has shape {self.t.shape})")
-        for dim in ("n", "nq"):
+        if sizes["r"] != sizes["n"] - PLATFORM_DOF:
+            raise RunFileError(f"{where}: array 'tau_internal' has width {sizes['r']}: must be "
+                               f"n - {PLATFORM_DOF} = {sizes['n'] - PLATFORM_DOF} (the degree of "
+                               "actuation redundancy)")
+        for dim in ("n", "nq", "k"):
             if sizes[dim] < 1:
                 raise RunFileError(f"{where}: arrays of width {dim} = 0: need at least 1")
         t = self.t
@@ -367,6 +393,10 @@ class Run:
             tv_tau=float(np.sum(np.abs(np.diff(tau, axis=0)))),
             tau_max=float(np.max(np.abs(tau))),
             saturated_fraction=float(np.mean(np.any(np.abs(tau) >= lim * (1 - 1e-12), axis=1))),
+            internal_torque_rms=float(np.sqrt(np.mean(np.sum(self.tau_internal**2, axis=1)))),
+            rod_force_max=float(np.max(np.abs(self.rod_force))),
+            internal_rod_force_rms=float(np.sqrt(np.mean(self.rod_force_internal**2))),
+            internal_rod_force_max=float(np.max(np.abs(self.rod_force_internal))),
         )
 
     def plot(self, path: str | Path | None = None, others: list[Run] | None = None):

@@ -24,7 +24,8 @@ from ..description.setup import RobotSetup, Scenario
 from ..exceptions import ParameterError
 from ..io import atomic_write_text
 from ..models.simplified import SimplifiedModel
-from ..reference.trajectory import pick_and_place
+from ..reference.gcode import MachineLimits, load_gcode, program_path
+from ..reference.trajectory import Plan, Trajectory, pick_and_place
 from ..robot import load_robot, robot_setup, setup_friction
 from ..sim.closed_loop import Progress, simulate
 from ..sim.runs import Run
@@ -53,23 +54,48 @@ def get_scenario(setup: RobotSetup, scenario: int) -> Scenario:
     return scs[scenario]
 
 
-def run_case(robot_name: str, controller: str, accel_g: float, speed: float, payload: float,
-             cycles: int, sensors: SensorModel | None = None, progress: Progress | None = None,
-             scenario: Scenario | None = None) -> Run:
-    """One closed-loop run on the robot's plant under the scenario conditions above, on its
-    pick-and-place cycle at ``accel_g`` [G] and ``speed`` [m/s] with ``payload`` [kg]."""
+def scenario_plan(robot, setup: RobotSetup, sc: Scenario) -> Plan:
+    """The scenario's continuous-time reference: the pick-and-place cycle at its peaks, or its
+    G-code program at its feed override and work offset (checked against the workspace first,
+    naming the line)."""
+    if sc.kind == "gcode":
+        return load_gcode(program_path(sc.program), MachineLimits.from_setup(setup), robot=robot,
+                          origin=None if sc.origin is None else np.array(sc.origin),
+                          feed_override=sc.feed_override)
+    return pick_and_place(sc.accel_g, sc.speed, setup)
+
+
+def scenario_reference(robot, setup: RobotSetup, sc: Scenario, cycles: int | None = None
+                       ) -> Trajectory:
+    """The scenario's reference sampled at the control period into the robot's joint space, and
+    checked: reach, singularity and joint speed must hold (raises TrajectoryInfeasible); the
+    torque may exceed the motors: it is saturated, as on the drives, and the run reports by how
+    much."""
+    traj = scenario_plan(robot, setup, sc).discretize(
+        setup.control_period, robot, n_cycles=sc.cycles if cycles is None else cycles)
+    traj.check(robot, torque_limit=np.inf)
+    return traj
+
+
+def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
+         sensors: SensorModel | None, progress: Progress | None, record: bool) -> Run:
     setup = robot_setup(robot_name)
-    robot = load_robot(robot_name, payload=payload, friction=setup_friction(setup))
+    robot = load_robot(robot_name, payload=sc.payload, friction=setup_friction(setup))
     model = SimplifiedModel(robot.params, robot.kin, split=setup.model_split,
                             payload=setup.model_payload)
     ctl = controller_for(robot, controller, model)
-    plan = pick_and_place(accel_g, speed, setup)
-    traj = plan.discretize(setup.control_period, robot, n_cycles=cycles)
-    # Reach, singularity and joint speed must hold (raises TrajectoryInfeasible); the torque may
-    # exceed the motors: it is saturated, as on the drives, and the run reports by how much.
-    traj.check(robot, torque_limit=np.inf)
+    traj = scenario_reference(robot, setup, sc, cycles)
     return simulate(robot, ctl, traj, sensors=sensors, progress=progress,
-                    scenario=None if scenario is None else asdict(scenario))
+                    scenario=asdict(sc) if record else None)
+
+
+def run_case(robot_name: str, controller: str, accel_g: float, speed: float, payload: float,
+             cycles: int, sensors: SensorModel | None = None,
+             progress: Progress | None = None) -> Run:
+    """One closed-loop run on the robot's plant under the scenario conditions above, on its
+    pick-and-place cycle at ``accel_g`` [G] and ``speed`` [m/s] with ``payload`` [kg]."""
+    sc = Scenario(id=0, payload=payload, cycles=cycles, table="", accel_g=accel_g, speed=speed)
+    return _run(robot_name, controller, sc, None, sensors, progress, record=False)
 
 
 def run_scenario(robot_name: str, scenario: int, controller: str,
@@ -79,10 +105,15 @@ def run_scenario(robot_name: str, scenario: int, controller: str,
     overrides the scenario's number of cycles)."""
     setup = robot_setup(robot_name)
     sc = get_scenario(setup, scenario)
-    if cycles is not None and not (isinstance(cycles, int) and cycles >= 1):
+    if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int)
+                               or cycles < 1):
         raise ParameterError("cycles", cycles, "must be an integer >= 1")
-    return run_case(robot_name, controller, sc.accel_g, sc.speed, sc.payload,
-                    cycles or sc.cycles, sensors, progress, scenario=sc)
+    return _run(robot_name, controller, sc, cycles, sensors, progress, record=True)
+
+
+def scenario_controllers(setup: RobotSetup, sc: Scenario) -> tuple[str, ...]:
+    """The controllers the paper compares in scenario ``sc``."""
+    return setup.scenario_controllers if sc.controllers is None else sc.controllers
 
 
 @dataclass
@@ -132,7 +163,6 @@ def reproduce(robot_name: str, scenarios=None, controllers=None, sweep_accels=No
     sweep_no = sweep_id(setup) if setup.sweep is not None else None
     if scenarios is None:
         scenarios = (*sorted(_scenarios(setup)), *(() if sweep_no is None else (sweep_no,)))
-    controllers = setup.scenario_controllers if controllers is None else controllers
     allowed = sorted(_scenarios(setup)) + ([] if sweep_no is None else [sweep_no])
     for sc_id in scenarios:
         if sc_id not in allowed:
@@ -145,15 +175,15 @@ def reproduce(robot_name: str, scenarios=None, controllers=None, sweep_accels=No
     for sc_id in scenarios:
         if sc_id != sweep_no:
             sc = setup.scenarios[sc_id]
-            for ctl in controllers:
-                run = run_case(robot_name, ctl, sc.accel_g, sc.speed, sc.payload,
-                               cycles_override or sc.cycles, progress=cb(f"{ctl} {sc_id}"))
+            for ctl in (scenario_controllers(setup, sc) if controllers is None else controllers):
+                run = _run(robot_name, ctl, sc, cycles_override, None, cb(f"{ctl} {sc_id}"),
+                           record=True)
                 out.append(_result(sc_id, sc.label, ctl, run, sc.paper.get(ctl)))
             continue
         sw = setup.sweep
         for payload in sw.payloads:
             for a in (sw.accels_g if sweep_accels is None else sweep_accels):
-                for ctl in controllers:
+                for ctl in (setup.scenario_controllers if controllers is None else controllers):
                     run = run_case(robot_name, ctl, a, sw.speed(a), payload,
                                    cycles_override or sw.cycles,
                                    progress=cb(f"{ctl} {a:g} G {payload * 1e3:.0f} g"))
@@ -167,8 +197,15 @@ def _improvement(a: float, b: float) -> float:
     return 100.0 * (a - b) / a
 
 
-def results_table(results: list[ScenarioResult], markdown: bool = False) -> str:
-    """Per scenario: PIDFF and FF-ST-SMC simulated (and the paper's), improvement in %."""
+def _fmt(x: float, spec: str) -> str:
+    return "—" if not np.isfinite(x) else format(x, spec)
+
+
+def results_table(results: list[ScenarioResult], markdown: bool = False,
+                  proposed: str = "ff-st-smc") -> str:
+    """Per scenario: each controller simulated (and the paper's), and the improvement of the
+    ``proposed`` controller on each other one in % (one row "improvement" when there is one
+    other, "improvement on X" for each when there are more, as the paper's Table IV)."""
     by = {}
     for r in results:
         by.setdefault(r.scenario, {})[r.controller] = r
@@ -181,18 +218,21 @@ def results_table(results: list[ScenarioResult], markdown: bool = False) -> str:
             p = r.paper
             rows.append([str(sc), name, f"{r.rmse_T_mm:.4f}", f"{r.rmse_J_deg:.4f}",
                          f"{r.E_tau:.4g}", *(("—",) * 3 if p is None else
-                                             (f"{p[0]:.4f}", f"{p[1]:.4f}", f"{p[2]:.4g}")),
+                                             (f"{p[0]:.4f}", f"{p[1]:.4f}", _fmt(p[2], ".4g"))),
                          f"{r.tau_max:.1f} / {r.reference_peak_torque_nm:.1f}",
                          f"{100 * r.saturated_fraction:.1f} %", f"{r.wall_s:.1f}"])
-        if "pidff" in ctls and "ff-st-smc" in ctls:
-            a, b = ctls["pidff"], ctls["ff-st-smc"]
+        others = [c for c in ctls if c != proposed] if proposed in ctls else []
+        for other in others:
+            a, b = ctls[other], ctls[proposed]
             p1, p2 = a.paper, b.paper
             imp = [_improvement(a.rmse_T_mm, b.rmse_T_mm), _improvement(a.rmse_J_deg, b.rmse_J_deg),
                    _improvement(a.E_tau, b.E_tau)]
-            pimp = None if p1 is None else [_improvement(x, y) for x, y in zip(p1, p2,
-                                                                                strict=True)]
-            rows.append([str(sc), "improvement", *(f"{x:+.1f} %" for x in imp),
-                         *(("—",) * 3 if pimp is None else (f"{x:+.1f} %" for x in pimp)),
+            pimp = None if p1 is None or p2 is None else [
+                _improvement(x, y) for x, y in zip(p1, p2, strict=True)]
+            label = "improvement" if len(others) == 1 else f"improvement on {other}"
+            rows.append([str(sc), label, *(f"{x:+.1f} %" for x in imp),
+                         *(("—",) * 3 if pimp is None else
+                           (f"{x:+.1f} %" if np.isfinite(x) else "—" for x in pimp)),
                          "", "", ""])
     if markdown:
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
