@@ -263,6 +263,7 @@ class Metrics:
         tv_tau: total variation of the torque, sum |Γ(i+1) − Γ(i)| [N m] (chattering).
         tau_max: largest |Γ| [N m].
         saturated_fraction: fraction of samples with a saturated joint.
+        joint_speed_max: largest true joint speed |q̇| [rad/s].
         internal_torque_rms: RMS of the internal (null-space of Aᵀ) part of the applied torque
             [N m] (0 without actuation redundancy).
         rod_force_max: largest rod force magnitude [N].
@@ -279,6 +280,7 @@ class Metrics:
     tv_tau: float
     tau_max: float
     saturated_fraction: float
+    joint_speed_max: float
     internal_torque_rms: float
     rod_force_max: float
     internal_rod_force_rms: float
@@ -393,6 +395,7 @@ class Run:
             tv_tau=float(np.sum(np.abs(np.diff(tau, axis=0)))),
             tau_max=float(np.max(np.abs(tau))),
             saturated_fraction=float(np.mean(np.any(np.abs(tau) >= lim * (1 - 1e-12), axis=1))),
+            joint_speed_max=float(np.max(np.abs(self.qd))),
             internal_torque_rms=float(np.sqrt(np.mean(np.sum(self.tau_internal**2, axis=1)))),
             rod_force_max=float(np.max(np.abs(self.rod_force))),
             internal_rod_force_rms=float(np.sqrt(np.mean(self.rod_force_internal**2))),

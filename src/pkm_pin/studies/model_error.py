@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.redundancy import redundancy_projection
 from ..exceptions import ParameterError
 from ..io import atomic_write_text
 from ..models.simplified import SimplifiedModel
@@ -36,8 +37,8 @@ class ModelErrorRow:
     """Torque error statistics of one case, per joint.
 
     Attributes:
-        case: "cycle" or "grid".
-        accel_g: peak (cycle) or applied (grid) Cartesian acceleration [G].
+        case: "cycle" (the point-to-point cycle), "path" (the setup's G-code program) or "grid".
+        accel_g: peak (cycle, path) or applied (grid) Cartesian acceleration [G].
         payload: payload on the plate [kg].
         split: elbow fraction of the forearm mass in the simplified model.
         rms_err: RMS of τ_plant - τ_simp per joint [N m].
@@ -47,7 +48,8 @@ class ModelErrorRow:
         rel_max: max_err / rms_plant per joint [-].
         worst: where the largest error occurs: time [s] (cycle) or X [m] and acceleration
             direction (grid).
-        peak_speed: peak Cartesian speed of the cycle [m/s] (cycle only).
+        peak_speed: peak Cartesian speed of the cycle or path [m/s] (not for the grid).
+        feed_override: the program's feed override (path only).
     """
 
     case: str
@@ -61,10 +63,16 @@ class ModelErrorRow:
     rel_max: list[float]
     worst: dict = field(default_factory=dict)
     peak_speed: float | None = None
+    feed_override: float | None = None
+
+    @property
+    def label(self) -> str:
+        """The case as reports print it ("path" rows carry their feed override)."""
+        return self.case if self.feed_override is None else f"{self.case} F×{self.feed_override:g}"
 
     def worst_text(self) -> str:
         """Where the largest error occurs, for reports (mm, s)."""
-        if self.case == "cycle":
+        if self.case in ("cycle", "path"):
             return f"t = {self.worst['t']:.3f} s, q{self.worst['joint']}"
         X = np.array(self.worst["X"]) * 1e3
         return (f"({X[0]:.0f}, {X[1]:.0f}, {X[2]:.0f}) mm, Ẍ {self.worst['direction']}, "
@@ -94,7 +102,7 @@ class ModelErrorReport:
         for r in self.rows:
             worst = r.worst_text()
             lines.append(
-                f"{r.case:6} {r.accel_g:5.1f}G {r.payload * 1e3:6.0f} g {r.split:6.3f} "
+                f"{r.label:6} {r.accel_g:5.1f}G {r.payload * 1e3:6.0f} g {r.split:6.3f} "
                 f"{max(r.rms_err):7.4f}Nm {max(r.max_err):7.4f}Nm {max(r.rms_plant):7.3f}Nm "
                 f"{100 * max(r.rel_rms):7.2f}% {100 * max(r.rel_max):7.2f}%  {worst}")
         return "\n".join(lines)
@@ -107,7 +115,7 @@ class ModelErrorReport:
         for r in self.rows:
             worst = r.worst_text()
             lines.append(
-                f"| {r.case} | {r.accel_g:g} G | {r.payload * 1e3:.0f} g | {r.split:.3g} "
+                f"| {r.label} | {r.accel_g:.3g} G | {r.payload * 1e3:.0f} g | {r.split:.3g} "
                 f"| {max(r.rms_err):.3f} | {max(r.max_err):.3f} | {max(r.rms_plant):.2f} "
                 f"| {100 * max(r.rel_rms):.1f} % | {100 * max(r.rel_max):.1f} % | {worst} |")
         return "\n".join(lines)
@@ -143,19 +151,36 @@ def _stats(case, accel_g, payload, split, tp, ts, worst_fn, peak_speed=None) -> 
 
 
 def _torques(rob: Robot, simp: list[SimplifiedModel], motions) -> tuple[np.ndarray, list]:
-    """τ_plant (N, n) and, per simplified model, τ_simp (N, n) for Cartesian (X, Ẋ, Ẍ) samples."""
+    """τ_plant (N, n) and, per simplified model, τ_simp (N, n) for Cartesian (X, Ẋ, Ẍ) samples.
+
+    With actuation redundancy both are minimum-norm torques: the plant's inverse dynamics is, and
+    the model's torque is projected by eq. 52 (its internal part moves nothing, and would
+    otherwise count as model error)."""
     tp, ts = [], [[] for _ in simp]
+    redundant = rob.n > rob.kin.dof
     for X, Xd, Xdd in motions:
         q, qd, qdd = rob.kin.joint_motion(X, Xd, Xdd)
         tp.append(rob.plant.inverse_dynamics(q, qd, qdd))
+        R = redundancy_projection(rob.kin.inverse_jacobian(q, X)) if redundant else None
         for k, sm in enumerate(simp):
-            ts[k].append(sm.inverse_dynamics(q, qd, qdd))
+            tau = sm.inverse_dynamics(q, qd, qdd)
+            ts[k].append(tau if R is None else R @ tau)
     return np.array(tp), [np.array(x) for x in ts]
 
 
 _DIRECTIONS = {"rest": np.zeros(3), "+x": np.array([1.0, 0, 0]), "-x": np.array([-1.0, 0, 0]),
                "+y": np.array([0, 1.0, 0]), "-y": np.array([0, -1.0, 0]),
                "+z": np.array([0, 0, 1.0]), "-z": np.array([0, 0, -1.0])}
+
+
+def _grid_rows(rob, simp, splits, grid, a_g, payload, rows) -> None:
+    """Rows of the workspace grid at rest and with an acceleration of a_g [G] along ±x, ±y, ±z."""
+    samples = [(X, name, a_g * G0 * d) for X in grid for name, d in _DIRECTIONS.items()]
+    tp, ts = _torques(rob, simp, [(X, np.zeros(3), Xdd) for X, _, Xdd in samples])
+    for k, s in enumerate(splits):
+        rows.append(_stats("grid", a_g, payload, s, tp, ts[k],
+                           lambda i, smp=samples: {"X": smp[i][0].tolist(),
+                                                   "direction": smp[i][1]}))
 
 
 def model_error(robot: str = "delta", accels_g=None, payloads=None,
@@ -178,16 +203,48 @@ def model_error(robot: str = "delta", accels_g=None, payloads=None,
     for a in accels_g:
         if not (np.isfinite(a) and a > 0):
             raise ParameterError("accels_g", list(accels_g), "every acceleration must be > 0 [G]")
-    payloads = (0.0, base.params.payload_mass) if payloads is None else payloads
+    if payloads is None:
+        payloads = tuple(dict.fromkeys((0.0, base.params.payload_mass)))
     grid = setup.workspace_grid() if grid is None else np.asarray(grid, dtype=float)
     rows: list[ModelErrorRow] = []
     series: dict = {}
-    total = len(payloads) * len(accels_g) * 2
+    paths = []
+    if setup.model_error_program is not None:
+        from ..reference.gcode import MachineLimits, load_gcode, program_path
+
+        for ov in setup.model_error_feed_overrides:
+            plan = load_gcode(program_path(setup.model_error_program),
+                              MachineLimits.from_setup(setup), robot=base,
+                              origin=setup.model_error_origin, feed_override=ov)
+            # At most ~5000 samples along a long program (the path's accelerations are smooth).
+            t = np.arange(0.0, plan.duration, max(dt, plan.duration / 5000))
+            X, Xd, Xdd, _ = plan.sample_many(t)
+            paths.append((ov, t, list(zip(X, Xd, Xdd, strict=True)),
+                          float(np.max(np.linalg.norm(Xdd, axis=1))) / G0,
+                          float(np.max(np.linalg.norm(Xd, axis=1)))))
+    n_cycle = len(accels_g) if setup.model_error_points is not None else 0
+    total = len(payloads) * (n_cycle + len(accels_g) + len(paths))
     done = 0
     for payload in payloads:
         rob: Robot = load_robot(robot, payload=payload)
         simp = [SimplifiedModel(rob.params, rob.kin, split=s, payload=payload) for s in splits]
+        for ov, t, motions, peak_g, peak_v in paths:
+            tp, ts = _torques(rob, simp, motions)
+            for k, s in enumerate(splits):
+                row = _stats("path", peak_g, payload, s, tp, ts[k],
+                             lambda i, t=t: {"t": float(t[i])}, peak_v)
+                row.feed_override = float(ov)
+                rows.append(row)
+            done += 1
+            if progress:
+                progress(done, total, f"path x{ov:g}, payload {payload:g} kg")
         for a_g in accels_g:
+            if setup.model_error_points is None:
+                _grid_rows(rob, simp, splits, grid, a_g, payload, rows)
+                done += 1
+                if progress:
+                    progress(done, total, f"grid {a_g:g} G, payload {payload:g} kg")
+                continue
             cyc = PointToPointCycle(setup.model_error_points, a_g * G0)
             t = np.arange(0.0, cyc.period, dt)
             tp, ts = _torques(rob, simp, [cyc.sample(tk) for tk in t])
@@ -200,15 +257,11 @@ def model_error(robot: str = "delta", accels_g=None, payloads=None,
             done += 1
             if progress:
                 progress(done, total, f"cycle {a_g:g} G, payload {payload:g} kg")
-            samples = [(X, name, a_g * G0 * d) for X in grid for name, d in _DIRECTIONS.items()]
-            tp, ts = _torques(rob, simp, [(X, np.zeros(3), Xdd) for X, _, Xdd in samples])
-            for k, s in enumerate(splits):
-                rows.append(_stats("grid", a_g, payload, s, tp, ts[k],
-                                   lambda i, smp=samples: {"X": smp[i][0].tolist(),
-                                                           "direction": smp[i][1]}))
+            _grid_rows(rob, simp, splits, grid, a_g, payload, rows)
             done += 1
             if progress:
                 progress(done, total, f"grid {a_g:g} G, payload {payload:g} kg")
-    order = {"cycle": 0, "grid": 1}
-    rows.sort(key=lambda r: (order[r.case], r.payload, r.split, r.accel_g))
+    order = {"cycle": 0, "path": 1, "grid": 2}
+    rows.sort(key=lambda r: (order[r.case], r.payload, r.split, r.feed_override or 0.0,
+                             r.accel_g))
     return ModelErrorReport(base.params.name, rows, series)

@@ -128,6 +128,7 @@ class ScenarioResult:
     tau_max: float
     saturated_fraction: float
     reference_peak_torque_nm: float
+    joint_speed_max: float
     wall_s: float
     complete: bool
     paper: tuple[float, float, float] | None = None
@@ -137,6 +138,7 @@ def _result(sc_id, label, ctl, run: Run, paper=None) -> ScenarioResult:
     m = run.metrics()
     return ScenarioResult(sc_id, label, ctl, m.rmse_T_mm, m.rmse_J_deg, m.E_tau, m.max_T_mm,
                           m.tau_max, m.saturated_fraction, run.meta.reference_peak_torque_nm,
+                          m.joint_speed_max,
                           run.wall_time_s, run.complete, paper)
 
 
@@ -212,7 +214,7 @@ def results_table(results: list[ScenarioResult], markdown: bool = False,
     rows = []
     head = ["scenario", "controller", "RMSE_T [mm]", "RMSE_J [deg]", "E_Γ [N m]",
             "paper RMSE_T", "paper RMSE_J", "paper E_Γ", "peak |Γ| / ref. peak [N m]",
-            "saturated", "wall [s]"]
+            "saturated", "peak |q̇| [rad/s]", "wall [s]"]
     for sc, ctls in by.items():
         for name, r in ctls.items():
             p = r.paper
@@ -220,7 +222,8 @@ def results_table(results: list[ScenarioResult], markdown: bool = False,
                          f"{r.E_tau:.4g}", *(("—",) * 3 if p is None else
                                              (f"{p[0]:.4f}", f"{p[1]:.4f}", _fmt(p[2], ".4g"))),
                          f"{r.tau_max:.1f} / {r.reference_peak_torque_nm:.1f}",
-                         f"{100 * r.saturated_fraction:.1f} %", f"{r.wall_s:.1f}"])
+                         f"{100 * r.saturated_fraction:.1f} %", f"{r.joint_speed_max:.2f}",
+                         f"{r.wall_s:.1f}"])
         others = [c for c in ctls if c != proposed] if proposed in ctls else []
         for other in others:
             a, b = ctls[other], ctls[proposed]
@@ -233,7 +236,7 @@ def results_table(results: list[ScenarioResult], markdown: bool = False,
             rows.append([str(sc), label, *(f"{x:+.1f} %" for x in imp),
                          *(("—",) * 3 if pimp is None else
                            (f"{x:+.1f} %" if np.isfinite(x) else "—" for x in pimp)),
-                         "", "", ""])
+                         "", "", "", ""])
     if markdown:
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]

@@ -20,6 +20,7 @@ EPILOG_MAIN = """examples:
   pkm-pin trajectory --robot delta --gcode delta_demo.ngc --plot path.png
   pkm-pin simulate delta --controller ff-st-smc --scenario 1 --out run.npz
   pkm-pin reproduce delta --json reproduce.json
+  pkm-pin workspace spider4 --json ws.json --plot ws.png
   pkm-pin replay run.npz --html replay.html
   pkm-pin plot run_a.npz run_b.npz --out figs
 """
@@ -248,6 +249,47 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0 if all(r.complete for r in results) else 1
 
 
+def _cmd_workspace(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..robot import load_robot
+    from ..studies.scenarios import get_scenario, scenario_plan
+    from ..studies.workspace import analyse_workspace
+
+    robot = load_robot(args.robot)
+    setup = robot.require_setup("pkm-pin workspace")
+    path = None
+    if setup.scenarios:
+        sc = get_scenario(setup, min(setup.scenarios) if args.scenario is None else args.scenario)
+        plan = scenario_plan(robot, setup, sc)
+        path = plan.sample_many(np.linspace(0.0, plan.duration, 4000))[0]
+    for name in ("json", "plot"):
+        if getattr(args, name):
+            _check_output(getattr(args, name))
+    rep = analyse_workspace(robot, counts=tuple(args.counts), bound=args.bound, path_points=path)
+    s = rep.summary()
+    if not args.quiet:
+        def mm(v):
+            return "none" if v is None else "(" + ", ".join(f"{x * 1e3:.0f}" for x in v) + ") mm"
+
+        print(f"{robot.name}: {100 * s['reachable_fraction']:.1f} % of the grid reachable, "
+              f"cond(A) from {s['cond_A']['min']:.3f} (median {s['cond_A']['median']:.3f}), "
+              f"parallel measure >= {s['parallel_measure_min']:.3f}")
+        print(f"largest box with cond(A) <= {rep.bound:g}: {mm(s['box_low'])} to "
+              f"{mm(s['box_high'])}")
+        if path is not None:
+            print(f"scenario path: {mm(s['path_low'])} to {mm(s['path_high'])}: "
+                  + ("inside the box" if s["path_fits"] else "NOT inside the box")
+                  + ("" if not s["offsets"] else
+                     f"; it stays inside for shifts from {mm(s['offsets']['shift_low_m'])} to "
+                     f"{mm(s['offsets']['shift_high_m'])}"))
+    if args.json:
+        rep.write_json(args.json)
+    if args.plot:
+        rep.plot(args.plot)
+    return 0
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
     import time
 
@@ -389,6 +431,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     p.add_argument("--quick", action="store_true", help="1 cycle each, 2-point sweep (tests)")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser(
+        "workspace", help="reachability, cond(A), the largest well-conditioned box",
+        description="Grid the workspace (the setup's box, doubled): reachability, cond(A) of "
+        "A = dq/dX and the parallel-singularity measure; the largest axis-aligned box with "
+        "cond(A) below a bound, and whether the scenario's path fits in it.",
+        epilog="example:\n  pkm-pin workspace spider4 --json ws.json --plot ws.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("robot", help=f"robot name ({robots})")
+    p.add_argument("--bound", type=float, default=2.5, help="cond(A) bound of the box")
+    p.add_argument("--counts", type=int, nargs=3, default=[21, 21, 15], metavar=("NX", "NY", "NZ"),
+                   help="grid points per axis")
+    p.add_argument("--scenario", type=int, help="scenario whose path is placed (default: first)")
+    p.add_argument("--json", metavar="PATH", help="write the figures and the grid as JSON")
+    p.add_argument("--plot", metavar="PATH", help="write a PNG of cond(A) slices")
+    p.set_defaults(func=_cmd_workspace)
 
     p = sub.add_parser(
         "replay", help="a run file as one self-contained offline HTML (meshcat)",

@@ -207,3 +207,43 @@ def plot_model_error(report, path: str | Path | None = None) -> Figure:
         axes[1].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def plot_workspace(report, path: str | Path | None = None) -> Figure:
+    """cond(A) over three z-slices of the grid (bottom, middle, top of the box found), the box
+    (dashed) and the program's path bounding box (red), in mm."""
+    from matplotlib.patches import Rectangle
+
+    ax_x, ax_y, ax_z = (np.asarray(a) * 1e3 for a in report.axes)
+    if report.box_low is not None:
+        ks = sorted({int(np.argmin(np.abs(ax_z - report.box_low[2] * 1e3))),
+                     int(np.argmin(np.abs(ax_z - 0.5e3 * (report.box_low[2] + report.box_high[2])))),
+                     int(np.argmin(np.abs(ax_z - report.box_high[2] * 1e3)))})
+    else:
+        ks = sorted({0, len(ax_z) // 2, len(ax_z) - 1})
+    fig = Figure(figsize=(4.6 * len(ks), 4.4))
+    axes = fig.subplots(1, len(ks), squeeze=False)[0]
+    ext = [ax_x[0], ax_x[-1], ax_y[0], ax_y[-1]]
+    for ax, k in zip(axes, ks, strict=True):
+        c = np.where(np.isfinite(report.cond[:, :, k]), report.cond[:, :, k], np.nan)
+        im = ax.imshow(c.T, origin="lower", extent=ext, vmin=1.0, vmax=2 * report.bound,
+                       cmap="viridis", aspect="equal")
+        if report.box_low is not None and report.box_low[2] * 1e3 - 1e-6 <= ax_z[k] \
+                <= report.box_high[2] * 1e3 + 1e-6:
+            lo, hi = report.box_low * 1e3, report.box_high * 1e3
+            ax.add_patch(Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fill=False,
+                                   ls="--", color="w", lw=1.5,
+                                   label=f"cond(A) <= {report.bound:g}"))
+        if report.path_low is not None:
+            lo, hi = report.path_low * 1e3, report.path_high * 1e3
+            ax.add_patch(Rectangle((lo[0], lo[1]), max(hi[0] - lo[0], 1.0),
+                                   max(hi[1] - lo[1], 1.0), fill=False, color="r", lw=1.2,
+                                   label=f"path (z {lo[2]:.0f}..{hi[2]:.0f} mm)"))
+        ax.set_title(f"{report.robot}: cond(A) at z = {ax_z[k]:.0f} mm")
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        fig.colorbar(im, ax=ax, shrink=0.8)
+        if ax.patches:
+            ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return save_figure(fig, path)

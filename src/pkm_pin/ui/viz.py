@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..description import naming
 from ..description.params import RobotParams
 from ..description.urdfgen import generate_urdf
 from ..exceptions import PkmError, RunFileError
@@ -309,6 +310,39 @@ def build_scene(run: Run, fps: float = DISPLAY_FPS) -> SceneRecorder:
         return _record(run, fps, dt, model, gmodel, meshcat, mg, Animation)
 
 
+def _rotation_to_z(u: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking the direction u onto +z (identity if u is zero or +z)."""
+    n = np.linalg.norm(u)
+    if not n > 0:
+        return np.eye(3)
+    u = u / n
+    ez = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(u, ez)
+    s, c = np.linalg.norm(axis), float(u @ ez)
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    return pin.AngleAxis(float(np.arctan2(s, c)), axis / s).toRotationMatrix()
+
+
+#: Rod colours of the prestress: from the rods' orange (none) to red (the largest RMS).
+_ROD_RGB, _HOT_RGB = np.array([0.95, 0.55, 0.10]), np.array([0.85, 0.05, 0.05])
+
+
+def _rod_prestress_colours(run: Run) -> dict[str, np.ndarray]:
+    """Geometry name -> colour of each rod, by the RMS of the rod force the internal torque
+    caused (``rod_force_internal``): the prestress of a redundantly actuated robot. Empty when
+    there is none (a Delta, or eq. 52 applied)."""
+    f = np.asarray(run.rod_force_internal, dtype=float)
+    rms = np.sqrt(np.nanmean(f**2, axis=0)) if f.size else np.zeros(0)
+    if not rms.size or not np.nanmax(rms) > 1e-6:
+        return {}
+    n_legs = int(run.meta.robot_params["n_legs"])
+    names = [naming.rod_name(i, j) for i in range(n_legs) for j in range(len(naming.ROD_SIGNS))]
+    w = np.nan_to_num(rms / np.nanmax(rms))
+    return {f"{name}_0": np.append((1 - wk) * _ROD_RGB + wk * _HOT_RGB, 1.0)
+            for name, wk in zip(names, w, strict=False)}
+
+
 def _every(samples_per_item: float, n: int) -> int:
     """Decimation step: ``samples_per_item`` rounded, within [1, n] (inf and nan give n, 1)."""
     if not samples_per_item >= 1.0:
@@ -323,10 +357,11 @@ def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animati
     rec = SceneRecorder()
     vis = meshcat.Visualizer(window=rec)
     root = vis["pkm"]
-    # The robot's replay camera (its setup file's [replay], recorded in the run).
+    # The robot's replay camera (its setup file's [replay], recorded in the run); the scene is
+    # turned so that gravity points down the viewer's z (a horizontal machine lies as it stands).
     view = run.meta.replay or DEFAULT_VIEW
-    root.set_transform(pin.SE3(np.eye(3), np.asarray(view["scene_offset_m"], dtype=float)
-                               ).homogeneous)
+    up = _rotation_to_z(-np.asarray(run.meta.robot_params["gravity"], dtype=float))
+    root.set_transform(pin.SE3(up, np.asarray(view["scene_offset_m"], dtype=float)).homogeneous)
     vis["/Background"].set_property("top_color", [0.97, 0.97, 0.97])
     vis["/Background"].set_property("bottom_color", [0.80, 0.82, 0.85])
     vis["/Cameras/default/rotated/<object>"].set_property(
@@ -334,9 +369,10 @@ def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animati
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
     offsets = {}
+    prestress = _rod_prestress_colours(run)
     for obj in gmodel.geometryObjects:
         geom, offset = _geometry(obj)
-        colour = obj.meshColor
+        colour = prestress.get(obj.name, obj.meshColor)
         rgb = int(colour[0] * 255) << 16 | int(colour[1] * 255) << 8 | int(colour[2] * 255)
         root["bodies"][obj.name].set_object(geom, mg.MeshLambertMaterial(color=rgb))
         offsets[obj.name] = offset
