@@ -171,3 +171,45 @@ def test_projection_removes_the_internal_torque_in_closed_loop(sp):
     assert m[False].internal_torque_rms > 10.0 and m[False].internal_rod_force_rms > 5.0
     assert m[True].internal_torque_rms < 1e-9
     assert m[True].internal_rod_force_rms < 1e-5
+
+
+@pytest.mark.parametrize(
+    ("file", "old", "new", "message"),
+    [
+        (".setup.toml", "Kp = 3500.0", "Kp = [3500.0, 3500.0, 3500.0]",
+         r"gains\.pidff\.Kp.*\[3500\.0, 3500\.0, 3500\.0\].*one per actuated joint \(4\)"),
+        (".setup.toml", "viscous = { value = [5.0, 5.0, 5.0, 5.0]",
+         "viscous = { value = [5.0, 5.0, 5.0]", r"friction\.viscous.*list of 4 numbers"),
+        (".setup.toml", 'joint_speed = { value = 19.79', 'joint_speed = { value = 0.0',
+         r"limits\.joint_speed.*0\.0.*must be > 0"),
+        (".toml", "torque_limit = { value = 3100.0", "torque_limit = { value = -3100.0",
+         r"rear_arm\.torque_limit.*-3100\.0.*must be > 0"),
+    ],
+)
+def test_bad_spider4_files_name_the_key_value_and_range(tmp_path, monkeypatch, file, old, new,
+                                                        message):
+    from helpers import copy_robot
+
+    from pkm_pin.description.resources import ROBOT_PATH_ENV
+
+    copy_robot("spider4", "sp4bad", tmp_path)
+    p = tmp_path / f"sp4bad{file}"
+    text = p.read_text()
+    assert old in text
+    p.write_text(text.replace(old, new, 1))
+    monkeypatch.setenv(ROBOT_PATH_ENV, str(tmp_path))
+    with pytest.raises(ParameterError, match=message) as err:
+        pkm_pin.load_robot("sp4bad")
+    assert f"sp4bad{file}" in str(err.value)
+
+
+def test_program_outside_the_workspace_is_refused_before_simulation(sp):
+    """Fig. 7 moved 1 m further out: refused at its first unreachable line, with the point and
+    the leg that cannot reach it."""
+    from pkm_pin.exceptions import GCodeError
+    from pkm_pin.reference.gcode import MachineLimits, load_gcode, program_path
+
+    with pytest.raises(GCodeError, match=r"spider4_fig7\.ngc:\d+:\d+: target outside the "
+                       r"workspace at \(.*\) mm.*leg \d is out of reach"):
+        load_gcode(program_path("spider4_fig7.ngc"), MachineLimits.from_setup(sp.setup),
+                   robot=sp, origin=np.array([0.0, 0.0, -1.75]))
