@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pkm_pin.exceptions import GCodeError, UnknownNameError
+from pkm_pin.exceptions import GCodeError, ParameterError, UnknownNameError
 from pkm_pin.reference.gcode import (
     MachineLimits,
     check_workspace,
@@ -18,6 +18,7 @@ from pkm_pin.reference.gcode import (
 )
 from pkm_pin.reference.motion import G0
 from pkm_pin.reference.paths import Arc, Line
+from pkm_pin.reference.trajectory import Plan
 from pkm_pin.ui.cli import main
 
 LIMITS = MachineLimits(speed=1.0, accel=2 * G0, jerk=2000.0)
@@ -197,3 +198,160 @@ def test_cli_gcode_and_its_errors(tmp_path, capsys):
     assert main(["trajectory", "--gcode", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.ngc:2:12: unknown word 'W'" in err[0]
+
+
+# -- hostile input: every error is a located GCodeError (or a ParameterError for arguments) -----
+
+NINES = "9" * 400  # overflows a float to inf
+
+
+def _located(program, line, col, text=None, message="", **kw):
+    with pytest.raises(GCodeError) as err:
+        _plan_located(program, **kw)
+    e = err.value
+    assert (e.file, e.line, e.column) == ("prog.ngc", line, col), str(e)
+    assert str(e).startswith(f"prog.ngc:{line}:{col}:") and message in str(e)
+    if text is not None:
+        assert e.text == text
+    return e
+
+
+def _plan_located(program, **kw):
+    return plan_program(parse_program(program, "prog.ngc", **kw), LIMITS, file="prog.ngc",
+                        text=program)
+
+
+@pytest.mark.parametrize(
+    ("program", "line", "col", "word"),
+    [
+        (f"G{NINES}\n", 1, 1, f"G{NINES}"),
+        (f"G0 X0\nM{NINES}\n", 2, 1, f"M{NINES}"),
+        (f"G0 X0\nG1 X{NINES} F100\n", 2, 4, f"X{NINES}"),
+        (f"G0 X0\nG1 X1 F{NINES}\n", 2, 7, f"F{NINES}"),
+        (f"N{NINES} G0 X0\n", 1, 1, f"N{NINES}"),
+        (f"G0 X0 Y0\nG2 X10 Y0 I1{'0' * 400} F100\n", 2, 11, f"I1{'0' * 400}"),
+    ],
+)
+def test_numbers_that_overflow_are_located_errors(program, line, col, word):
+    _located(program, line, col, word, "not a finite number")
+
+
+def test_long_digit_strings_do_not_make_the_lexer_backtrack():
+    # Before: '\\d+\\.?\\d*' could split every digit string in n ways, and a line that is not
+    # plain words explored all the combinations (exponential). Now one way: an error at once.
+    line = " ".join("X" + "9" * 300 for _ in range(8))
+    _located(f"G0 X0\nG1 {line} (\n", 2, len(line) + 5, "(", "unclosed comment")
+
+
+def test_moves_whose_length_overflows_are_located():
+    # X = 1e200 mm is finite but its length squared is not: located, not an infinite move.
+    big = "1" + "0" * 200
+    _located(f"G0 X0\nG1 X{big} F100\n", 2, 4, f"X{big}", "move length out of range")
+
+
+def test_non_utf8_file_names_the_line_and_column_of_the_bad_byte(tmp_path):
+    path = tmp_path / "bin.ngc"
+    path.write_bytes(b"G0 X0\n(\xff)\n")
+    with pytest.raises(GCodeError) as err:
+        load_gcode(path, LIMITS)
+    e = err.value
+    # The bad byte is the 2nd character of line 2; offset 7 in the file (6 bytes of line 1).
+    assert (e.file, e.line, e.column, e.text) == (str(path), 2, 2, "ff")
+    assert "not UTF-8" in str(e) and "offset 7" in str(e)
+
+
+def test_huge_arc_centre_offset_is_located_not_an_infinite_arc():
+    # I = 1e200 mm: the radius overflows (before: NaN passed the radius check, infinite length).
+    e = _located(f"G0 X0 Y0\nG2 X10 Y0 I1{'0' * 200} F100\n", 2, 4, "X10", "out of range")
+    assert "arc" in str(e)
+    # 1e150 mm: finite, but round-off (1e131 m) would let any end point pass the radius check.
+    _located(f"G0 X0 Y0\nG2 X10 Y0 I1{'0' * 150} F100\n", 2, 4, "X10", "too large")
+
+
+def test_feeds_too_small_for_the_time_law_are_located():
+    # F 1e-321 mm/min is > 0 but 0.0 in m/s (before: parameter 'v_max' = 0.0, no line).
+    _located(f"G0 X0\nG1 X1 F0.{'0' * 320}1\n", 2, 7, None, "feed out of range")
+    # 1.7e-309 m/s over 1 m: the cruise time overflows (before: an infinite plan).
+    _located("G0 X0\nG1 X1000 F0.0001\n", 2, 4, "G1 X1000 F0.0001", "cannot plan the feed",
+             feed_override=1e-300)
+
+
+def test_empty_program_names_the_file(tmp_path):
+    path = tmp_path / "empty.ngc"
+    path.write_text("")
+    with pytest.raises(GCodeError, match=r"empty\.ngc:1:1: the program has no motion"):
+        load_gcode(path, LIMITS)
+    _located("(only a comment)\nG0 X0\n", 1, 1, "(only a comment)", "no motion")
+
+
+@pytest.mark.parametrize("name", ["origin", "start"])
+@pytest.mark.parametrize("value", [[np.nan, 0, 0], [0, np.inf, 0], [0, 0], "abc"])
+def test_origin_and_start_must_be_three_finite_numbers(name, value):
+    with pytest.raises(ParameterError) as err:
+        parse_program("G0 X0\nG1 X1 F100\n", "prog.ngc", **{name: value})
+    assert err.value.key == name
+
+
+UNICODE_BREAKS = ["\x0b", "\x0c", "\x1c", "\x1d", "\x1e", "\x85", "\u2028", "\u2029"]
+
+
+@pytest.mark.parametrize("brk", UNICODE_BREAKS)
+def test_unicode_line_breaks_are_blanks_and_keep_line_numbers(brk):
+    # str.splitlines would make line 2 two lines; a G-code line ends only at \n, \r\n, \r.
+    _located(f"G0 X0{brk}\nG1 X1{brk}Q5 F100\nG1 X2\n", 2, 7, "Q5", "unknown word")
+    _located(f"(a{brk}b)\n{brk}G0 X0\nG1 X1 F100\nW1\n", 4, 1, "W1", "unknown word")
+
+
+def test_cr_and_crlf_end_lines():
+    _located("G0 X0\r\nG1 X1 F100\rG1 X2\r\nQ5\n", 4, 1, "Q5", "unknown word")
+    blocks = parse_program("G0 X0\r\nG1 X1 F100\rG1 Y2\r\n")
+    assert [b.line for b in blocks] == [2, 3]
+
+
+def test_plan_errors_are_located_without_source_text():
+    with pytest.raises(GCodeError, match=r"^prog\.ngc:1:1: the program has no motion"):
+        plan_program([], LIMITS, file="prog.ngc")
+
+
+# -- the array-based planner and workspace check agree with the object-based ones --------------
+
+def test_lazy_plan_samples_exactly_like_a_plan_of_the_same_pieces():
+    text = ("G0 X0 Y0 Z0\nG1 X10 F3000\nG1 X20\nG1 Y5\nG3 X20 Y15 I0 J5\nG3 X20 Y5 I0 J-5\n"
+            "G0 X0 Y0\nG2 X10 Y0 R5 F600\nG1 Z3 F1200\n")
+    plan = _plan(text)
+    ref = Plan.chain([p.chunk for p in plan.pieces], [p.law for p in plan.pieces])
+    assert len(plan.pieces) == len(ref.pieces) == 6
+    assert plan.pieces[-1].t1 == ref.duration and plan.length == ref.length
+    t = np.linspace(-0.05, ref.duration + 0.05, 4001)
+    t = np.concatenate([t, [p.t0 for p in ref.pieces], [p.t1 for p in ref.pieces]])
+    # Same operations on the same numbers: equal to the last bit, boundaries included.
+    for mine, theirs in zip(plan.sample_many(t), ref.sample_many(t), strict=True):
+        np.testing.assert_array_equal(mine, theirs)
+
+
+def _brute_force_check(blocks, robot, text, n=32):
+    """The per-point check (one ik per sample): the line of the first unreachable sample."""
+    for blk in blocks:
+        for s in np.linspace(0.0, blk.segment.length, n):
+            try:
+                robot.kin.ik(blk.segment.eval(s)[0])
+            except Exception:  # any kinematic failure
+                return blk.line
+    return None
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31), scale=st.floats(0.05, 1.0))
+def test_vectorised_workspace_check_finds_the_first_unreachable_line(delta, seed, scale):
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([rng.uniform(-400, 400, (12, 2)) * scale,
+                           -460 + rng.uniform(-350, 350, 12) * scale])
+    text = "G21 G90\n" + "".join(f"G1 X{x:.3f} Y{y:.3f} Z{z:.3f} F3000\n" for x, y, z in pts)
+    blocks = parse_program(text, "w.ngc")
+    expected = _brute_force_check(blocks, delta, text)
+    if expected is None:
+        check_workspace(blocks, delta, "w.ngc", text)
+    else:
+        with pytest.raises(GCodeError) as err:
+            check_workspace(blocks, delta, "w.ngc", text)
+        assert err.value.line == expected and err.value.column == 4  # the X word

@@ -19,6 +19,7 @@ from ..exceptions import ParameterError
 class Segment(ABC):
     """A smooth piece of path, parametrised by its arc length."""
 
+    __slots__ = ()  # a G-code program holds a million of them: no per-instance dict
     length: float
 
     @abstractmethod
@@ -48,13 +49,14 @@ class Segment(ABC):
             self.eval_many(np.linspace(0.0, self.length, 257))[2], axis=1)))
 
 
-@dataclass
+@dataclass(slots=True)
 class Line(Segment):
     """Straight segment from ``a`` to ``b`` [m]."""
 
     a: np.ndarray
     b: np.ndarray
     length: float = field(init=False)
+    _u: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         self.a = np.asarray(self.a, dtype=float)
@@ -70,7 +72,7 @@ class Line(Segment):
         return self.a + np.outer(s, self._u), np.tile(self._u, (len(s), 1)), z, z.copy()
 
 
-@dataclass
+@dataclass(slots=True)
 class Arc(Segment):
     """Circular (or helical) arc: centre c, radius r, in the plane of orthonormal (e1, e2) with
     the start at c + r e1, sweeping ``angle`` [rad] (> 0 counter-clockwise about e1 × e2), plus
@@ -83,6 +85,8 @@ class Arc(Segment):
     angle: float
     rise: float = 0.0
     length: float = field(init=False)
+    _n: np.ndarray = field(init=False, repr=False)
+    _arc: float = field(init=False, repr=False)
 
     def __post_init__(self):
         self.center = np.asarray(self.center, dtype=float)
