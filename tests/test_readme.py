@@ -40,6 +40,16 @@ def test_readme_model_error_table_is_current():
 
 
 @pytest.mark.slow
+def test_readme_spider4_model_error_table_is_current():
+    from pkm_pin.studies.model_error import model_error
+
+    m = re.search(r"<!-- spider4 model-error table:.*?-->\n(.*?)\n<!-- end spider4 model-error "
+                  r"table -->", README, flags=re.S)
+    assert m, "README lost its SPIDER4 model-error table markers"
+    assert _numeric_cells(m.group(1)) == _numeric_cells(model_error("spider4").markdown())
+
+
+@pytest.mark.slow
 def test_readme_scenario_3_rows_are_current():
     """The reproduced table in the README is what the code computes (scenario 3, 2 cycles)."""
     from pkm_pin.studies.scenarios import reproduce
