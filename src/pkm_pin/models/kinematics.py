@@ -26,6 +26,9 @@ from ..exceptions import KinematicsError, SingularityError, UnreachableError
 #: inconsistent; the least-squares plate position is then the estimate.
 MEASURED_FK_TOL = 1e-4
 
+#: Coordinates beyond this magnitude [m] are out of any robot's reach (and would overflow).
+MAX_COORDINATE = 1e6
+
 #: Smallest accepted ratio σ_min/σ_max of A (parallel singularity) and |B_ii|/(L l) (serial).
 SINGULAR_TOL = 1e-6
 
@@ -94,6 +97,9 @@ class DeltaKinematics:
         X = np.asarray(X, dtype=float).reshape(-1)
         if X.shape != (3,) or not np.all(np.isfinite(X)):
             raise KinematicsError(f"X = {X!r}: needs 3 finite coordinates [m]")
+        if np.max(np.abs(X)) > MAX_COORDINATE:
+            # Far beyond any reach; squaring it would overflow.
+            raise KinematicsError(f"X = {X.tolist()} m is unreachable: beyond {MAX_COORDINATE:g} m")
         return X
 
     # -- inverse kinematics -------------------------------------------------------------------
@@ -108,7 +114,6 @@ class DeltaKinematics:
         q = np.zeros(self.n)
         unreachable = None  # legs are reported in order: a serial singularity of an earlier leg
         for i in range(self.n):  # comes before the reach failure of a later one
-
             D = X + self.r * self.u[i] - self.R * self.u[i]
             a, b, c = D @ self.u[i], D @ self.t[i], D @ self.ez
             A, B = -2.0 * self.L * a, 2.0 * self.L * c
