@@ -66,29 +66,48 @@ def test_super_twisting_conditions():
 
 
 def test_feedforward_is_precomputed_from_the_reference(delta):
+    """The feedforward depends only on the reference: precomputed at reset, it equals eq. 51
+    written out, M(q_d)q̈_d + C(q_d, q̇_d)q̇_d + G(q_d), at every sample; and at a non-zero
+    error the PIDFF and FF-ST-SMC torques are that feedforward plus their feedback terms."""
     model = SimplifiedModel(delta.params, delta.kin)
     tr = pick_and_place(5.0, 1.5, delta.setup).discretize(1e-3, delta)
     ref = JointReference(tr.q[:50], tr.qd[:50], tr.qdd[:50])
     ctl = PIDFF(model, PIDGains(Kp=720.0, Kd=2.0, Ki=3600.0))
     ctl.reset(ref, 1e-3)
-    k = 30
-    # At zero error the PIDFF torque is exactly the model's inverse dynamics on q_d (identity).
-    tau = ctl.torque(k, tr.q[k], tr.qd[k])
-    np.testing.assert_allclose(tau, model.inverse_dynamics(tr.q[k], tr.qd[k], tr.qdd[k]),
-                               atol=1e-12)
+    hand = np.array([model.M(q) @ a + model.C(q, v) @ v + model.G(q)
+                     for q, v, a in zip(ref.q, ref.qd, ref.qdd, strict=True)])
+    np.testing.assert_allclose(ctl.ff, hand, atol=1e-10)  # same equation: round-off only
+    k, e, ed = 30, np.array([2e-4, -1e-4, 3e-4]), np.array([0.02, 0.01, -0.03])
+    tau = ctl.torque(k, tr.q[k] - e, tr.qd[k] - ed)  # first call: ∫e = e dt
+    np.testing.assert_allclose(tau, hand[k] + 720.0 * e + 2.0 * ed + 3600.0 * e * 1e-3,
+                               atol=1e-10)
     st = FFSTSMC(model, setup_gains(delta, "ff-st-smc"))
     st.reset(ref, 1e-3)
-    np.testing.assert_allclose(st.torque(k, tr.q[k], tr.qd[k]), tau, atol=1e-12)
+    s = ed + 360.0 * e  # Table VI: Lambda = 360 1/s, K1 = 0.25, K2 = 1.5 (w = 0 at the start)
+    np.testing.assert_allclose(st.torque(k, tr.q[k] - e, tr.qd[k] - ed),
+                               hand[k] + 0.25 * s + 1.5 * np.sqrt(np.abs(s)) * np.sign(s),
+                               atol=1e-10)
 
 
 def test_sensors_quantise_and_filter():
     sm = SensorModel(counts_per_rev=1000, velocity_cutoff_hz=50.0)
     s = Sensors(sm, 1e-3)
     s.reset(np.zeros(3))
+    qds = []
     for k in range(1, 400):
         q, qd = s.measure(np.full(3, 2.0 * k * 1e-3))  # constant 2 rad/s
+        qds.append(qd)
     assert np.all(np.abs(q / sm.resolution - np.round(q / sm.resolution)) < 1e-9)
-    assert qd == pytest.approx(np.full(3, 2.0), abs=0.2)  # the encoder step limits it
+    # The last 200 filtered velocities: one count (6.3 mrad) every ~3.1 samples makes the
+    # backward difference a pulse train; the 50 Hz filter leaves a ripple around the true 2 rad/s.
+    tail = np.array(qds[-200:])
+    # Mean: the quantised position's end-to-end slope, within one count over the 0.2 s window
+    # (6.3e-3 / 0.2 = 0.031 rad/s); measured 2.0033.
+    assert np.abs(tail.mean(axis=0) - 2.0).max() <= sm.resolution / 0.2
+    # Ripple amplitude (half peak-to-peak): measured 0.847 rad/s; two-sided 1.5x regression
+    # bounds (unfiltered it would be pi rad/s, a filter 10x slower ~0.1).
+    ripple = np.ptp(tail, axis=0) / 2
+    assert np.all((0.847 / 1.5 < ripple) & (ripple < 0.847 * 1.5))
     noisy = SensorModel(counts_per_rev=2**17, velocity_cutoff_hz=200.0, noise_std=1e-4, seed=3)
     a = Sensors(noisy, 1e-3)
     b = Sensors(noisy, 1e-3)
@@ -99,6 +118,11 @@ def test_sensors_quantise_and_filter():
         SensorModel(counts_per_rev=0, velocity_cutoff_hz=None)
     with pytest.raises(UnknownNameError, match=r"velocity estimator 'kalman'.*'difference'"):
         SensorModel(counts_per_rev=None, velocity_cutoff_hz=None, velocity_estimator="kalman")
+
+
+#: RMSE_T and max_T [mm] measured on the first 0.4 s of the 2.5 G cycle with friction.
+TRACKING_2_5G = {"pidff": (0.1321, 0.2817), "ct-st-smc": (0.0930, 0.1897),
+                 "ff-st-smc": (0.0687, 0.1261)}
 
 
 @pytest.mark.parametrize("name", ["pidff", "ct-st-smc", "ff-st-smc"])
@@ -113,8 +137,9 @@ def test_closed_loop_tracks_with_bounded_error(name):
     m = run.metrics()
     assert run.complete and np.all(np.isfinite(run.tau))
     assert np.abs(run.tau).max() <= robot.params.torque_limit
-    # 2.5 G: the paper measures 0.10-0.14 mm; a broken loop would be far above 0.5 mm.
-    assert m.rmse_T_mm < 0.5 and m.max_T_mm < 1.0
+    # 2.5 G (the paper measures 0.10-0.14 mm): regression bounds 1.5x the measured values.
+    rmse, peak = TRACKING_2_5G[name]
+    assert m.rmse_T_mm < 1.5 * rmse and m.max_T_mm < 1.5 * peak
     assert np.max(run.residual) <= 1e-6
 
 
@@ -123,7 +148,7 @@ def test_run_file_round_trip_and_determinism(short_run, tmp_path):
     loaded = Run.load(p1)
     assert loaded.metrics() == short_run.metrics()  # identical figures, exactly
     assert loaded.meta == short_run.meta and loaded.complete
-    assert loaded.meta.gains["Lambda"] == [360.0]
+    assert loaded.meta.gains["Lambda"] == [360.0]  # Table VI's Lambda [1/s] for FF-ST-SMC
     with np.load(p1) as data:
         assert json.loads(str(data["meta"]))["format_version"] == FORMAT_VERSION
     assert not list(tmp_path.glob(".*tmp"))  # the temporary file was renamed away
@@ -227,9 +252,26 @@ def test_four_leg_closed_loop_with_projection(delta4_params):
         np.testing.assert_allclose(R @ run.tau[k], run.tau[k], atol=1e-9)
 
 
-def test_closure_residual_below_1um_on_the_paper_30g_cycle():
+def test_closure_residual_below_1um_on_the_paper_30g_cycle(monkeypatch):
     """Scenario 3's reference (the Fig. 8 cycle at 30 G, 2.65 m/s) in closed loop: the plant's
-    loop-closure residual stays below 1 µm at every 1 ms step, saturation included."""
+    loop-closure residual stays below 1 µm at every 1 ms step, saturation included; every
+    applied torque is the controller's output clipped at the 23 N m limit."""
+    import pkm_pin.studies.scenarios as scenarios
+
+    raw = []
+
+    def recording(robot, name, model=None):
+        ctl = controller_for(robot, name, model)
+        law = ctl.torque
+        ctl.torque = lambda k, q, qd: raw.append(law(k, q, qd)) or raw[-1]
+        return ctl
+
+    monkeypatch.setattr(scenarios, "controller_for", recording)
     run = run_case("delta", "pidff", 30.0, 2.65, 0.0, 1)
-    assert run.complete and np.nanmax(run.residual) <= 1e-6
-    assert run.metrics().saturated_fraction > 0  # the hard case: torques at the 23 N m limit
+    assert run.complete and np.nanmax(run.residual) <= 1e-6  # the project's requirement
+    # The hard case: torques at the limit 21 % of the time (measured 0.214).
+    assert run.metrics().saturated_fraction > 0.1
+    assert np.abs(run.tau).max() <= 23.0  # delta.toml rear_arm.torque_limit
+    raw = np.array(raw)
+    assert np.abs(raw).max() > 23.0
+    np.testing.assert_array_equal(run.tau, np.clip(raw, -23.0, 23.0))

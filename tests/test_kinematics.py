@@ -25,7 +25,9 @@ def test_ik_fk_round_trip(delta, rng):
 def test_arm_convention(delta):
     """q = 0 is the horizontal outward arm; q > 0 turns it downward (elbow z < 0)."""
     E = delta.kin.elbows(np.array([0.0, 0.3, -0.3]))
-    assert E[0] == pytest.approx([0.39, 0.0, 0.0], abs=1e-15)
+    # At q = 0 the elbow is straight out: base radius R plus arm length L along the leg's x.
+    R, L = delta.params.base_radius, delta.params.arm_length
+    assert E[0] == pytest.approx([R + L, 0.0, 0.0], abs=1e-15)
     assert E[1][2] < 0 < E[2][2]
 
 

@@ -26,8 +26,13 @@ def test_report_structure_and_physics(report):
         assert np.all(np.isfinite(r.rms_err)) and len(r.rms_err) == 3
         assert all(m >= s for m, s in zip(r.max_err, r.rms_err, strict=True))
     cyc = {(r.accel_g, r.payload, round(r.split, 3)): r for r in rows if r.case == "cycle"}
-    # Inertial errors grow with acceleration: 12x the acceleration, > 5x the absolute error.
-    assert max(cyc[(30.0, 0.0, 0.5)].rms_err) > 5 * max(cyc[(2.5, 0.0, 0.5)].rms_err)
+    # With split ½ the static gravity is exact, so the error is the rods' inertia alone; on the
+    # time-scaled cycle both the q̈ and the q̇² terms scale with the peak acceleration, so the
+    # error is linear in it: 12x the acceleration, 12x the error. Measured 11.9865 on every
+    # joint (the 0.11 % is the fixed 1 ms sampling of two differently timed cycles); tolerance
+    # 1.5x that deviation. (With split ⅔ the gravity error does not scale: 8.8x measured.)
+    ratio = np.array(cyc[(30.0, 0.0, 0.5)].rms_err) / np.array(cyc[(2.5, 0.0, 0.5)].rms_err)
+    np.testing.assert_allclose(ratio, 12.0, rtol=1.7e-3)
     # The rod-inertia error does not depend on the payload (same rods), the relative one drops.
     np.testing.assert_allclose(cyc[(30.0, 0.21, 0.5)].rms_err, cyc[(30.0, 0.0, 0.5)].rms_err,
                                rtol=1e-9)

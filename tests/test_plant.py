@@ -22,13 +22,16 @@ CYCLE_30G = PointToPointCycle(DELTA_P2P_POINTS, 30 * G0)
 
 def test_closure_residual_below_1um_on_a_30g_cycle(delta):
     rec = track(delta, CYCLE_30G, t_end=CYCLE_30G.period)
-    assert rec["drift"].max() <= 1e-6  # the brief's bound, at every step
+    assert rec["drift"].max() <= 1e-6  # the project's requirement (the brief), at every step
+    # Regression bound: measured 1.38e-9 m; 1.5x that. A weaker integrator or closure solve
+    # shows here long before it breaks the requirement.
+    assert rec["drift"].max() <= 2.1e-9
     # The plate stays parallel to the base: an outcome of the closures, not an assumption.
     M = delta.plate_pose(delta.plant.q)
     assert np.abs(M.rotation - np.eye(3)).max() < 1e-9
     # And the plant is really driven along the cycle: the 1 kHz ZOH computed-torque loop
-    # tracks 30 G to ~1e-4 rad (measured); 1e-3 rad would already be a broken loop.
-    assert np.abs(rec["q"] - rec["q_d"]).max() < 1e-3
+    # tracks 30 G to 1.03e-4 rad (measured); regression bound 1.5x.
+    assert np.abs(rec["q"] - rec["q_d"]).max() < 1.5e-4
     assert np.ptp(rec["q"][:, 0]) > 0.1  # the arms moved through > 0.1 rad
 
 
@@ -50,7 +53,8 @@ def test_halving_the_step_changes_1s_of_30g_motion_by_less_than_1urad(delta):
             for k in range(1000)]
     q_1 = _open_loop(delta, taus, dt, max_step=1e-3)
     q_half = _open_loop(delta, taus, dt, max_step=0.5e-3)
-    # RK4 is O(h^4): measured ~3e-8 rad; the brief's bound is 1e-6 rad.
+    # RK4 is O(h^4): measured ~3e-8 rad; the bound is the project's requirement (the brief),
+    # 1e-6 rad, not a regression bound.
     assert np.abs(q_1 - q_half).max() < 1e-6
 
 
@@ -64,24 +68,40 @@ def test_energy_is_conserved_without_torque_or_friction():
         plant.step(np.zeros(3), 1e-3)
         errs.append(plant.energy() - e0)
         kin_max = max(kin_max, robot.mechanism.energy(plant.q, plant.v)[0])
-    # RK4 at h = 0.25 ms: measured |dE| ~ 6e-7 J against ~1 J of kinetic energy. The bound
-    # 1e-5 of the peak kinetic energy leaves 15x margin and still catches a sign error in the
-    # Baumgarte terms or an unconverged KKT solve (1.4e-4 measured without stabilisation).
-    assert np.abs(errs).max() < 1e-5 * kin_max
+    # RK4 at h = 0.25 ms: measured max|dE| = 2.6e-7 J against a peak kinetic energy of 1.6 J,
+    # i.e. 1.6e-7 of it; regression bound 1.5x: 2.4e-7. This test is about the integrator and
+    # the KKT solve conserving energy; it is NOT a Baumgarte test: the projection at 1e-8 m
+    # hides the stabilisation terms (3.3e-7 with zero gains, 9.9e-7 with the sign flipped, only
+    # 2-6x the nominal value). The Baumgarte terms are tested with the projection off in
+    # tests/test_behaviour.py::test_baumgarte_alone_holds_the_loops_closed_without_projection.
+    assert np.abs(errs).max() < 2.4e-7 * kin_max
 
 
-def test_viscous_friction_dissipates_energy():
-    fr = Friction(viscous=np.full(3, 0.05), coulomb=np.full(3, 0.02))
+def _friction_power(qd):
+    """q̇ᵀ τ_f of the test's friction, written out: τ_f = -(0.05 q̇ + 0.02 tanh(q̇ / 0.05))."""
+    return float(qd @ -(0.05 * qd + 0.02 * np.tanh(qd / 0.05)))
+
+
+def test_friction_energy_balance():
+    """The energy lost equals the work of the friction torques: E(t) - E(0) = ∫ q̇ᵀ τ_f dt."""
+    fr = Friction(viscous=np.full(3, 0.05), coulomb=np.full(3, 0.02))  # default smoothing 0.05
     robot = pkm_pin.load_robot("delta", friction=fr)
     plant = robot.plant
     plant.reset_actuated(robot.ik(np.array([0.05, 0.02, -0.42])))
-    energies = [plant.energy()]
+    dt = 1e-3  # the plant's step; the work is integrated over the same steps (trapezoid)
+    energies, power = [plant.energy()], [_friction_power(plant.qd_act)]
     for _ in range(300):
-        plant.step(np.zeros(3), 1e-3)
+        plant.step(np.zeros(3), dt)
         energies.append(plant.energy())
-    # Passive friction only removes energy (tolerance: the integrator's 1e-7 J per 0.1 s).
-    assert np.all(np.diff(energies) < 1e-7)
-    assert energies[-1] < energies[0] - 1e-3
+        power.append(_friction_power(plant.qd_act))
+    power = np.array(power)
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * dt)])
+    dE = np.array(energies) - energies[0]
+    # 0.97 J dissipated in 0.3 s; the balance holds to 6.8e-6 J (measured: the trapezoid's
+    # O(dt^2) error, 4.3e-7 J at dt = 0.25 ms). Regression bound 1.5x: 1e-5 J.
+    assert work[-1] < -0.5
+    assert np.abs(dE - work).max() < 1e-5
+    assert np.all(np.diff(energies) < 1e-7)  # passive friction never adds energy
 
 
 def test_inverse_dynamics_replayed_open_loop_follows_the_motion():
@@ -181,8 +201,10 @@ def test_four_leg_variant_closes_and_simulates(delta4_params):
     assert np.linalg.matrix_rank(Jc, tol=1e-10) == 23
     assert mech.mobility_basis(qt).shape[1] == 3
     rec = track(robot, PointToPointCycle(DELTA_P2P_POINTS, 5 * G0), t_end=0.2)
-    assert np.all(rec["drift"] <= 1e-6)
-    assert np.abs(rec["q"] - rec["q_d"]).max() < 1e-4
+    assert np.all(rec["drift"] <= 1e-6)  # the project's requirement
+    assert rec["drift"].max() <= 1.5e-10  # regression bound: 9.4e-11 m measured, 1.5x
+    # Tracking: 1.1e-5 rad measured; regression bound 1.5x.
+    assert np.abs(rec["q"] - rec["q_d"]).max() < 1.7e-5
     # Redundant actuation: ID returns the minimum-norm torque, orthogonal to the internal
     # (antagonistic) direction, the null space of J^-T.
     q = robot.ik(np.array([0.0, 0.0, -0.45]))

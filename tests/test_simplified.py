@@ -17,11 +17,22 @@ from pkm_pin.robot import robot_setup
 DELTA_P2P_POINTS = robot_setup("delta").model_error_points
 
 
-def test_mass_matrix_symmetric_positive_definite(delta, rng):
+def test_mass_matrix_is_the_kinetic_energy_of_the_point_masses(delta, rng):
+    """1/2 q̇ᵀ M q̇ equals the kinetic energy of the model's bodies computed independently: the
+    arms rotating (rotor + arm about the motor axis), half of each forearm at its elbow and the
+    plate with the other halves (Assumption 2, split ½), their velocities from central
+    differences of the closed-form elbows and FK (not from J)."""
+    p, kin, h = delta.params, delta.kin, 1e-6
+    m_elbow = 0.5 * p.forearm_mass
+    m_plate = p.plate_mass + p.n_legs * 0.5 * p.forearm_mass
     for X in random_workspace_points(rng, 20):
-        M = delta.simplified.M(delta.ik(X))
-        np.testing.assert_allclose(M, M.T, atol=1e-15)  # J^T J is symmetric by construction
-        assert np.linalg.eigvalsh(M).min() >= delta.simplified.I_arm * (1 - 1e-12)
+        q, qd = delta.ik(X), rng.normal(size=3) * 3.0
+        Xd = (kin.fk(q + h * qd) - kin.fk(q - h * qd)) / (2 * h)
+        Ed = (kin.elbows(q + h * qd) - kin.elbows(q - h * qd)) / (2 * h)
+        T = (0.5 * (p.actuator_inertia + p.arm_inertia_axis) * qd @ qd
+             + 0.5 * m_elbow * np.sum(Ed**2) + 0.5 * m_plate * Xd @ Xd)
+        # Central differences: truncation O(h^2) ~ 1e-12 and round-off 1e-16/h ~ 1e-10 relative.
+        assert 0.5 * qd @ delta.simplified.M(q) @ qd == pytest.approx(T, rel=1e-8)
 
 
 def test_gravity_is_the_gradient_of_the_potential(delta, rng):
@@ -72,12 +83,24 @@ def test_lumped_plant_equals_simplified_model(split, payload):
 
 
 def test_distributed_rods_differ_from_the_model(delta):
-    """The real plant (rods with inertia) is not the simplified model: the cross-check is not
-    trivially zero."""
-    q, qd, qdd = delta.kin.joint_motion(np.array([0.0, 0.0, -0.45]), np.zeros(3),
-                                        np.array([100.0, 0.0, 0.0]))
+    """The real plant (uniform rods) differs from the simplified model (a dumbbell per rod, split
+    ½) by the rods' rotational inertia alone: a uniform rod has m l²/12 about its COM, the
+    dumbbell m l²/4. At rest each rod turns with |ω| = |ṡ|, ṡ = (Ẋ - Ė_i)/l, so the torque
+    difference is Σ_rods (m l²/12 - m l²/4) A_iᵀ A_i q̈ / l², A_i = J - ∂E_i/∂q."""
+    kin, p = delta.kin, delta.params
+    q, qd, qdd = kin.joint_motion(np.array([0.0, 0.0, -0.45]), np.zeros(3),
+                                  np.array([100.0, 0.0, 0.0]))
     diff = delta.plant.inverse_dynamics(q, qd, qdd) - delta.simplified.inverse_dynamics(q, qd, qdd)
-    assert np.abs(diff).max() > 1e-3
+    m, l_rod = p.forearm_mass / 2, p.forearm_length
+    J, (dE, _) = kin.jacobian(q), kin.elbow_derivatives(q)
+    hand = np.zeros(3)
+    for i in range(p.n_legs):
+        A = J - np.outer(dE[i], np.eye(3)[i])
+        hand += 2 * (m * l_rod**2 / 12 - m * l_rod**2 / 4) / l_rod**2 * A.T @ A @ qdd  # 2 rods
+    # Identity (the KKT completions are exact at rest): 3e-14 N m measured, bound 1e-12.
+    np.testing.assert_allclose(diff, hand, atol=1e-12)
+    # And two-sided against the measured value: 0.9258 N m on joint 0 (1e-4: 4 printed digits).
+    assert diff[0] == pytest.approx(0.9258, abs=1e-4)
 
 
 def test_bad_split_and_payload(delta):

@@ -1,0 +1,97 @@
+#!/usr/bin/env bash
+# Mutation testing of the core packages with mutmut, on demand (not in CI): see docs/mutation.md.
+#
+#   tools/mutation.sh [TARGET ...]
+#
+# TARGET is a core package (dynamics, models, control, sim, reference) or one module under
+# src/pkm_pin (e.g. control/laws.py); default: all five packages, one after the other. Each
+# target gets its own tests (the per-module selection below; never test_readme.py, whose
+# numbers fail on any change and would "kill" every mutant without saying what broke).
+#
+# The project is copied to a scratch directory per target ($MUTATION_DIR, default
+# /tmp/pkm_pin-mutation/<target>) and mutmut runs there, configured by a setup.cfg written into
+# the copy: the repository (pyproject.toml included) is never touched and no mutants/ directory
+# appears in it.
+#
+# Environment:
+#   PYTHON         the interpreter with pkm_pin's dependencies and mutmut (default .venv/bin/python)
+#   MUTATION_DIR   scratch root (default /tmp/pkm_pin-mutation)
+#   MUTATION_JOBS  parallel mutant runs (default 1: the machine is shared)
+#   MUTATION_TESTS override the test selection (space-separated paths relative to the repo)
+#   MUTATION_TIMEOUT  stop a target after this many seconds (default: no limit)
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+PYTHON="${PYTHON:-$ROOT/.venv/bin/python}"
+MUTATION_DIR="${MUTATION_DIR:-/tmp/pkm_pin-mutation}"
+JOBS="${MUTATION_JOBS:-1}"
+
+# Per-package test selection: the tests that exercise each package's behaviour.
+tests_for() {
+    case "$1" in
+        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py" ;;
+        models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py" ;;
+        control*)   echo "tests/test_controllers.py tests/test_behaviour.py" ;;
+        sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py" ;;
+        reference*) echo "tests/test_gcode.py tests/test_trajectory.py tests/test_behaviour.py" ;;
+        *) echo "unknown target '$1': one of dynamics models control sim reference, or a module" \
+               "under src/pkm_pin of them (e.g. control/laws.py)" >&2; return 2 ;;
+    esac
+}
+
+"$PYTHON" -c "import mutmut" 2>/dev/null || {
+    echo "mutmut is not installed for $PYTHON: $PYTHON -m pip install mutmut" >&2; exit 2; }
+MUTMUT="$(dirname "$PYTHON")/mutmut"
+[ -x "$MUTMUT" ] || { echo "no mutmut executable next to $PYTHON" >&2; exit 2; }
+
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=(dynamics models control sim reference)
+
+for target in "${targets[@]}"; do
+    target="${target#src/pkm_pin/}"
+    [ -e "$ROOT/src/pkm_pin/$target" ] || { echo "no such package or module: src/pkm_pin/$target" >&2; exit 2; }
+    tests="${MUTATION_TESTS:-$(tests_for "$target")}"
+    work="$MUTATION_DIR/${target//\//_}"
+    echo "== mutating src/pkm_pin/$target in $work; tests: $tests"
+    rm -rf "$work"
+    mkdir -p "$work"
+    # The copy mutmut works on: the package, its tests and the robot files it loads.
+    cp -r "$ROOT/src" "$ROOT/tests" "$ROOT/urdf" "$ROOT/pyproject.toml" "$work/"
+    find "$work" -name __pycache__ -prune -exec rm -rf {} +
+    case "$target" in
+        *.py) pattern="src/pkm_pin/$target" ;;
+        *)    pattern="src/pkm_pin/$target/*" ;;
+    esac
+    # mutmut reads [mutmut] of setup.cfg when pyproject.toml has no [tool.mutmut]: the
+    # configuration lives in the copy only. source_paths is what mutmut puts on sys.path (its
+    # mutants/src); only_mutate restricts the mutations to the target.
+    {
+        echo "[mutmut]"
+        echo "source_paths = src"
+        echo "only_mutate = $pattern"
+        echo "also_copy ="
+        echo "    urdf"
+        echo "    tests"
+        echo "pytest_add_cli_args_test_selection ="
+        for t in $tests; do echo "    $t"; done
+        echo "pytest_add_cli_args ="
+        echo "    -p"
+        echo "    no:cacheprovider"
+        echo "    -q"
+    } > "$work/setup.cfg"
+    (
+        cd "$work"
+        unset PYTHONPATH  # mutmut itself puts mutants/src first on sys.path
+        status=0
+        if [ -n "${MUTATION_TIMEOUT:-}" ]; then
+            timeout "$MUTATION_TIMEOUT" "$MUTMUT" run --max-children "$JOBS" || status=$?
+        else
+            "$MUTMUT" run --max-children "$JOBS" || status=$?
+        fi
+        [ "$status" -eq 0 ] || echo "(mutmut run stopped with status $status; 124: MUTATION_TIMEOUT)"
+        # Survivors (and timeouts, suspicious runs) only: killed mutants are not listed.
+        "$MUTMUT" results
+    ) 2>&1 | tr '\r' '\n' | { grep -v -e "Generating mutants" -e "Running stats" \
+        -e "Running clean tests" || true; } | tee "$work/report.txt"
+    echo "== report: $work/report.txt (inspect a survivor: cd $work && $MUTMUT show <name>)"
+done
