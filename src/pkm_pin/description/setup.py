@@ -34,6 +34,7 @@ import numpy as np
 from ..exceptions import ParameterError
 from .quantities import number, points, quantity
 
+TIMINGS = ("double-s", "time-optimal")
 SECTIONS = ("robot", "control", "limits", "gains", "friction", "sensors", "workspace",
             "model_error", "pick_and_place", "adept", "gcode", "scenarios", "scenario", "sweep",
             "replay")
@@ -66,6 +67,8 @@ class Scenario:
         feed_override: factor on the program's feeds.
         origin: the program's zero in the base frame [m], (3,), or None.
         controllers: the controllers the paper ran in it (None: the setup's list).
+        timing: "double-s" (the planned law) or "time-optimal" (the path retimed to the
+            fastest motion within the motors' limits, pkm_pin.reference.retiming).
         paper: controller -> (RMSE_T [mm], RMSE_J [deg], E_Γ [N m], nan if not given).
         source: where in the paper.
     """
@@ -82,6 +85,7 @@ class Scenario:
     controllers: tuple[str, ...] | None = None
     paper: dict[str, tuple[float, float, float]] = field(default_factory=dict, compare=False)
     source: str = ""
+    timing: str = "double-s"
 
     @property
     def kind(self) -> str:
@@ -273,7 +277,7 @@ def _scenario(entry: Any, k: int, source: str) -> Scenario:
         raise ParameterError(key, entry, "must be a table", source)
     _unknown_keys(entry, key, ("id", "accel_g", "speed_m_s", "payload_kg", "cycles", "table",
                                "paper", "source", "program", "feed_override", "origin",
-                               "controllers"), source)
+                               "controllers", "timing"), source)
     paper = entry.get("paper", {})
     if not isinstance(paper, dict):
         raise ParameterError(f"{key}.paper", paper, "must be a table controller = [RMSE_T mm, "
@@ -294,7 +298,11 @@ def _scenario(entry: Any, k: int, source: str) -> Scenario:
               "table": str(entry.get("table", "")), "paper": table,
               "source": str(entry.get("source", "")),
               "controllers": None if "controllers" not in entry else
-              _string_list(entry["controllers"], f"{key}.controllers", source)}
+              _string_list(entry["controllers"], f"{key}.controllers", source),
+              "timing": entry.get("timing", "double-s")}
+    if common["timing"] not in TIMINGS:
+        raise ParameterError(f"{key}.timing", common["timing"], f"allowed: {list(TIMINGS)}",
+                             source)
     if "program" in entry:
         program = entry["program"]
         if not isinstance(program, str) or not program:

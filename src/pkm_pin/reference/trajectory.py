@@ -66,6 +66,14 @@ class Plan:
             t0 += law.duration + dwell
         return cls(pieces, dict(spec or {}))
 
+    def retime_time_optimal(self, robot, **options):
+        """The fastest smoothed motion along this plan's path within the robot's torque and
+        speed limits (TOPP-RA + smoothing): ``(Plan, RetimeReport)``; see
+        :func:`pkm_pin.reference.retiming.retime_plan` for the options."""
+        from .retiming import retime_plan
+
+        return retime_plan(self, robot, **options)
+
     @property
     def length(self) -> float:
         """Planned path length [m]."""

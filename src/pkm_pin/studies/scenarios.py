@@ -25,6 +25,7 @@ from ..exceptions import ParameterError
 from ..io import atomic_write_text
 from ..models.simplified import SimplifiedModel
 from ..reference.gcode import MachineLimits, load_gcode, program_path
+from ..reference.motion import G0
 from ..reference.trajectory import Plan, Trajectory, pick_and_place
 from ..robot import load_robot, robot_setup, setup_friction
 from ..sim.closed_loop import Progress, simulate
@@ -59,10 +60,19 @@ def scenario_plan(robot, setup: RobotSetup, sc: Scenario) -> Plan:
     G-code program at its feed override and work offset (checked against the workspace first,
     naming the line)."""
     if sc.kind == "gcode":
-        return load_gcode(program_path(sc.program), MachineLimits.from_setup(setup), robot=robot,
+        plan = load_gcode(program_path(sc.program), MachineLimits.from_setup(setup), robot=robot,
                           origin=None if sc.origin is None else np.array(sc.origin),
                           feed_override=sc.feed_override)
-    return pick_and_place(sc.accel_g, sc.speed, setup)
+    elif sc.timing == "time-optimal":  # only the path matters: any feasible timing carries it
+        plan = pick_and_place(1.0, 0.3, setup)
+    else:
+        plan = pick_and_place(sc.accel_g, sc.speed, setup)
+    if sc.timing == "time-optimal":
+        # The fastest motion on this path within the motors' torque and joint-speed limits
+        # through the controllers' model, the scenario's peaks as Cartesian caps.
+        caps = {} if sc.kind == "gcode" else {"speed": sc.speed, "accel": sc.accel_g * G0}
+        plan, _ = plan.retime_time_optimal(robot, **caps)
+    return plan
 
 
 def scenario_reference(robot, setup: RobotSetup, sc: Scenario, cycles: int | None = None

@@ -144,13 +144,24 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
                                jerk=lim.jerk if args.jerk is None else args.jerk)
         plan = load_gcode(path, limits, robot=robot, origin=origin,
                           feed_override=args.feed_override)
+    elif args.time_optimal:  # only the path matters: any feasible timing carries it
+        plan = (pick_and_place if args.cycle == "pick-place" else adept_cycle)(1.0, 0.3, setup)
     elif args.cycle == "pick-place":
         plan = pick_and_place(accel / G0, speed, setup)
     else:
         plan = adept_cycle(accel / G0, speed, setup)
+    retime = None
+    if args.time_optimal:  # the robot was loaded without friction: the plant's ID is exact
+        plan, retime = plan.retime_time_optimal(
+            robot, torque_limit=args.torque_limit, model=args.model,
+            speed=10.0 if args.speed is None else args.speed,
+            accel=100 * G0 if args.accel_g is None else args.accel_g * G0)
     traj = plan.discretize(args.period, n_cycles=args.cycles)
     try:
-        margins = traj.check(robot)
+        # The check's torque is the simplified model's: with --model plant the retiming has
+        # verified the plant's torque instead.
+        margins = traj.check(robot, torque_limit=np.inf if args.model == "plant"
+                             else args.torque_limit)
         verdict = {"feasible": True, **margins}
     except TrajectoryInfeasible as exc:
         verdict = {"feasible": False, "t_s": exc.t, "quantity": exc.quantity,
@@ -162,10 +173,33 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
               f"({summ['peak_accel_g']:.3f} G), peak speed {summ['peak_speed_m_s'] * 1e3:.1f} "
               f"mm/s, path {summ['spec']['path_length_m'] * 1e3:.1f} mm per cycle")
         print("feasible" if verdict["feasible"] else f"INFEASIBLE: {verdict['message']}")
+    extra = None
+    if retime is not None:
+        pk = retime.peaks
+        picks = len(setup.picks) if args.cycle == "pick-place" else None
+        extra = {"cycle_time_s": retime.duration, "model": retime.model,
+                 "picks_per_min": None if picks is None else 60.0 * picks / retime.duration,
+                 "peak_fraction_of_limit": {k: pk[k] for k in ("torque", "joint_speed",
+                                                               "speed", "accel")},
+                 "peak_torque_per_joint_nm": pk["torque_per_joint_nm"],
+                 "torque_limit_nm": retime.limits.torque, "peak_jerk_m_s3": pk["jerk_m_s3"]}
+        if not args.quiet:
+            print(f"time-optimal ({retime.model} model): cycle {retime.duration:.4f} s"
+                  + ("" if picks is None else f", {extra['picks_per_min']:.1f} picks/min")
+                  + ", peak torque per joint " + ", ".join(
+                      f"{x:.2f}" for x in pk["torque_per_joint_nm"])
+                  + f" N m (limit {retime.limits.torque:g})")
     if args.json:
-        traj.write_json(args.json, verdict)
+        traj.write_json(args.json, verdict if extra is None else {**verdict, "time_optimal": extra})
     if args.plot:
-        traj.plot(args.plot)
+        if retime is None:
+            traj.plot(args.plot)
+        else:
+            from ..reference.retiming import active_constraints
+            from .plots import plot_trajectory
+
+            plot_trajectory(traj, args.plot,
+                            active_constraints(traj, robot, retime.limits, retime.model))
     return 0 if verdict["feasible"] else 1
 
 
@@ -399,6 +433,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cycles", type=int, default=1, help="number of cycles")
     p.add_argument("--json", metavar="PATH", help="write duration, peaks and verdict as JSON")
     p.add_argument("--plot", metavar="PATH", help="3D path + speed/acceleration PNG")
+    p.add_argument("--time-optimal", action="store_true",
+                   help="retime to the fastest smoothed motion within the torque and joint-speed "
+                   "limits (TOPP-RA); --speed and --accel-g are then Cartesian caps")
+    p.add_argument("--torque-limit", type=float, metavar="NM",
+                   help="torque limit [N m] (default: the robot's motors)")
+    p.add_argument("--model", choices=["simplified", "plant"], default="simplified",
+                   help="inverse dynamics the torque limit is imposed through (--time-optimal)")
     p.set_defaults(func=_cmd_trajectory)
 
     p = sub.add_parser(
