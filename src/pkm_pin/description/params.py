@@ -8,7 +8,6 @@ No physical value has a default: a missing key is an error that names it.
 from __future__ import annotations
 
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -16,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ParameterError
-from .quantities import quantity
+from .quantities import quantity, read_toml
 
 #: A robot's name names its files and URDF elements.
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
@@ -251,14 +250,4 @@ def load_params(path: str | Path) -> RobotParams:
     Raises:
         ParameterError: the file is unreadable, not TOML, or a value is invalid.
     """
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ParameterError("file", str(path), f"cannot be read: {exc.strerror}") from exc
-    except UnicodeDecodeError as exc:
-        raise ParameterError("file", str(path), f"is not UTF-8 text ({exc.reason} at byte "
-                             f"{exc.start})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError("file", str(path), f"is not valid TOML: {exc}") from exc
-    return parse_params(data, source=str(path))
+    return parse_params(read_toml(path), source=str(path))

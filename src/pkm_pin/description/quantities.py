@@ -4,6 +4,8 @@ to SI at the edge and checked (the one parser behind every robot file)."""
 from __future__ import annotations
 
 import math
+import tomllib
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -119,3 +121,21 @@ def points(entry: Any, key: str, source: str | None, min_count: int = 1) -> np.n
     out = [quantity({**entry, "value": row}, f"{key}[{i}]", "length", 3, "any", source)
            for i, row in enumerate(rows)]
     return np.array(out)
+
+
+def read_toml(path: str | Path) -> dict:
+    """The parsed TOML document of a robot file.
+
+    Raises:
+        ParameterError: unreadable, not UTF-8 or not TOML (names the file, and the byte).
+    """
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ParameterError("file", str(path), f"cannot be read: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError("file", str(path), f"is not UTF-8 text ({exc.reason} at byte "
+                             f"{exc.start})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError("file", str(path), f"is not valid TOML: {exc}") from exc

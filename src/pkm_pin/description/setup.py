@@ -24,7 +24,6 @@ the file and the key in the message.
 from __future__ import annotations
 
 import itertools
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ParameterError
-from .quantities import number, points, quantity
+from .quantities import number, points, quantity, read_toml
 
 TIMINGS = ("double-s", "time-optimal")
 SECTIONS = ("robot", "control", "limits", "gains", "friction", "sensors", "workspace",
@@ -539,14 +538,4 @@ def load_setup(path: str | Path, n_legs: int) -> RobotSetup:
     Raises:
         ParameterError: unreadable file, not TOML, or a value is invalid (names the file).
     """
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ParameterError("file", str(path), f"cannot be read: {exc.strerror}") from exc
-    except UnicodeDecodeError as exc:
-        raise ParameterError("file", str(path), f"is not UTF-8 text ({exc.reason} at byte "
-                             f"{exc.start})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError("file", str(path), f"is not valid TOML: {exc}") from exc
-    return parse_setup(data, n_legs, source=str(path))
+    return parse_setup(read_toml(path), n_legs, source=str(path))

@@ -157,45 +157,31 @@ def plot_trajectory(traj, path: str | Path | None = None, constraints: dict | No
     """3D view of a reference's path (mm, as Figs. 7–8) and its speed/acceleration against t;
     with ``constraints`` (name -> fraction of its limit per sample, e.g. from
     :func:`pkm_pin.reference.retiming.active_constraints`) a third panel shows which is active."""
-    if constraints is not None:
-        fig = Figure(figsize=(12, 6.4))
-        ax = fig.add_subplot(1, 2, 1, projection="3d")
-        Xmm = traj.X * 1e3
-        ax.plot(Xmm[:, 0], Xmm[:, 1], Xmm[:, 2], lw=1.2)
-        ax.set_xlabel("x [mm]")
-        ax.set_ylabel("y [mm]")
-        ax.set_zlabel("z [mm]")
-        ax.set_title(traj.spec.get("name", "trajectory") + " (time-optimal)")
-        ax2 = fig.add_subplot(3, 2, 2)
-        ax2.plot(traj.t, np.linalg.norm(traj.Xd, axis=1) * 1e3)
-        ax2.set_ylabel("speed [mm/s]")
-        ax3 = fig.add_subplot(3, 2, 4, sharex=ax2)
-        ax3.plot(traj.t, np.linalg.norm(traj.Xdd, axis=1) / G0)
-        ax3.set_ylabel("|acc.| [G]")
-        ax4 = fig.add_subplot(3, 2, 6, sharex=ax2)
-        for name, frac in constraints.items():
-            ax4.plot(traj.t, frac, lw=0.9, label=name)
-        ax4.axhline(1.0, color="k", lw=0.6, ls=":")
-        ax4.set_ylabel("fraction of limit")
-        ax4.set_xlabel("t [s]")
-        ax4.legend(fontsize=7, ncol=4)
-        fig.tight_layout()
-        return save_figure(fig, path)
-    fig = Figure(figsize=(12, 4.6))
+    rows = 2 if constraints is None else 3
+    fig = Figure(figsize=(12, 4.6 if constraints is None else 6.4))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     Xmm = traj.X * 1e3
     ax.plot(Xmm[:, 0], Xmm[:, 1], Xmm[:, 2], lw=1.2)
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_zlabel("z [mm]")
-    ax.set_title(traj.spec.get("name", "trajectory"))
-    ax2 = fig.add_subplot(2, 2, 2)
+    ax.set_title(traj.spec.get("name", "trajectory")
+                 + ("" if constraints is None else " (time-optimal)"))
+    ax2 = fig.add_subplot(rows, 2, 2)
     ax2.plot(traj.t, np.linalg.norm(traj.Xd, axis=1) * 1e3)
     ax2.set_ylabel("speed [mm/s]")
-    ax3 = fig.add_subplot(2, 2, 4, sharex=ax2)
+    ax3 = fig.add_subplot(rows, 2, 4, sharex=ax2)
     ax3.plot(traj.t, np.linalg.norm(traj.Xdd, axis=1) / G0)
     ax3.set_ylabel("|acceleration| [G]")
-    ax3.set_xlabel("t [s]")
+    last = ax3
+    if constraints is not None:
+        last = fig.add_subplot(rows, 2, 6, sharex=ax2)
+        for name, frac in constraints.items():
+            last.plot(traj.t, frac, lw=0.9, label=name)
+        last.axhline(1.0, color="k", lw=0.6, ls=":")
+        last.set_ylabel("fraction of limit")
+        last.legend(fontsize=7, ncol=4)
+    last.set_xlabel("t [s]")
     fig.tight_layout()
     return save_figure(fig, path)
 
