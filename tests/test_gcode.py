@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.integrate import quad
 
 from pkm_pin.exceptions import GCodeError, ParameterError, UnknownNameError
 from pkm_pin.reference.gcode import (
@@ -17,7 +18,7 @@ from pkm_pin.reference.gcode import (
     program_path,
 )
 from pkm_pin.reference.motion import G0
-from pkm_pin.reference.paths import Arc, Line
+from pkm_pin.reference.paths import Arc, Line, Spiral
 from pkm_pin.reference.trajectory import Plan
 from pkm_pin.ui.cli import main
 
@@ -33,7 +34,9 @@ def test_lines_arcs_planes_units_and_modes():
                            "G2 X20 Y0 R5\nG91 G1 Z2\nG20 G90 G1 X1\nG18 G3 X1.2 Z0.0787402 I0.1"
                            " K0\nM2\nG1 X99\n", "t.ngc")
     kinds = [type(b.segment).__name__ for b in blocks]
-    assert kinds == ["Line", "Arc", "Arc", "Line", "Line", "Arc"]
+    # The last arc's end is ~1 µm off its circle (0.0787402 in): within the tolerance, a spiral
+    # that ends at the programmed point.
+    assert kinds == ["Line", "Arc", "Arc", "Line", "Line", "Spiral"]
     full = blocks[1].segment
     assert isinstance(full, Arc) and full.angle == pytest.approx(2 * np.pi)
     assert full.length == pytest.approx(2 * np.pi * 5e-3, abs=1e-15)
@@ -58,8 +61,22 @@ def test_r_form_major_and_minor_arcs():
     ("program", "line", "col", "text", "message"),
     [
         ("G0 X0 Y0\nG1 X1 Q5 F100\n", 2, 7, "Q5", "unknown word"),
-        ("G0 X0\nG4 P1\n", 2, 1, "G4", "unsupported G-code"),
-        ("G0 X0\nM3\n", 2, 1, "M3", "unsupported M-code"),
+        ("G0 X0\nG5.1 X1\n", 2, 1, "G5.1", "unsupported: splines"),
+        ("G0 X0\nG12 X1\n", 2, 1, "G12", "unsupported G-code"),
+        ("G0 X0\nM100\n", 2, 1, "M100", "unsupported M-code"),
+        ("G0 X0\no100 sub\n", 2, 1, "o100 sub",
+         "unsupported: O-word subroutines (NGC macro language)"),
+        ("G0 X0\nG1 X[1+2] F100\n", 2, 4, "X[1+2]", "unsupported: [...] expressions"),
+        ("G0 X0\no<drill> call\n", 2, 1, "o<drill> call", "unsupported: O-word"),
+        ("G0 X0\n#1 = 5\n", 2, 1, "#1", "unsupported: # parameters"),
+        ("G0 X0\nG41 D1\n", 2, 1, "G41", "unsupported: cutter radius compensation"),
+        ("G0 X0\nG81 X1 Z-1 R1\n", 2, 1, "G81", "unsupported: canned cycles"),
+        ("G0 X0\nG16\n", 2, 1, "G16", "unsupported: polar coordinates"),
+        ("G0 X0\nG1 X1 A90 F100\n", 2, 7, "A90", "unsupported: rotary axis A"),
+        ("G0 X0\nG55 G0 X1\n", 2, 1, "G55", "work offset G55 is not given"),
+        ("G0 X0\nG43 H1\n", 2, 1, "G43", "unsupported: tool length offset G43 (no tool table"),
+        ("G0 X0\nG28\n", 2, 1, "G28", "unsupported: G28 return with no stored position"),
+        ("G0 X0\nG4\n", 2, 1, "G4", "G4 needs P"),
         ("G0 X0 Y0\nG2 X10 Y0 F100\n", 2, 4, "X10", "arc with no centre"),
         ("G0 X0 Y0\nG3 X10 Y0 I6 F100\n", 2, 4, "X10", "from the centre"),
         ("G0 X0 Y0\nG3 X10 Y0 R2 F100\n", 2, 11, "R2", "smaller than half the chord"),
@@ -67,7 +84,7 @@ def test_r_form_major_and_minor_arcs():
         ("G0 X0\nG1 X1 F-5\n", 2, 7, "F-5", "feed must be > 0"),
         ("G0 X0\nG1 X1\n", 2, 4, "X1", "motion with no feed"),
         ("G0 X0\nG1 X1 (oops F100\n", 2, 7, "(oops F100", "unclosed comment"),
-        ("G0 X0\nG1 X1 #5\n", 2, 7, "#5", "not a G-code word"),
+        ("G0 X0\nG1 X1 #5\n", 2, 7, "#5", "unsupported: # parameters"),
         ("G0 X0 Y0\nG3 X0 Y0 R5 F100\n", 2, 10, "R5", "cannot make a full circle"),
     ],
 )
@@ -157,6 +174,11 @@ def _geometric_length(blocks):
         seg = b.segment
         if isinstance(seg, Line):
             total += np.linalg.norm(seg.b - seg.a)
+        elif isinstance(seg, Spiral):  # ∫ |dp/du| du, r = r0 + (r1 - r0) u, θ = angle u
+            dr, A = seg.r1 - seg.r0, seg.angle
+            total += quad(lambda u, s=seg, dr=dr, A=A: np.sqrt(((s.r0 + dr * u) * A) ** 2
+                                                             + dr**2 + s.rise**2),
+                          0.0, 1.0, epsabs=0, epsrel=1e-13)[0]
         else:  # arc: radius x |sweep| (planar here)
             total += seg.radius * abs(seg.angle)
     return total
@@ -251,13 +273,16 @@ def test_moves_whose_length_overflows_are_located():
 
 def test_non_utf8_file_names_the_line_and_column_of_the_bad_byte(tmp_path):
     path = tmp_path / "bin.ngc"
-    path.write_bytes(b"G0 X0\n(\xff)\n")
+    # In a comment (a latin-1 'é' of a French CAM, say): accepted.
+    path.write_bytes(b"G0 X0\n(\xe9bauche \xff)\nG1 X1 F100\n")
+    assert load_gcode(path, LIMITS).length == pytest.approx(1e-3, abs=1e-15)
+    # Outside a comment: the line and the column of the byte (one byte = one column here).
+    path.write_bytes(b"G0 X0\nG1 X1 F100 \xff\n")
     with pytest.raises(GCodeError) as err:
         load_gcode(path, LIMITS)
     e = err.value
-    # The bad byte is the 2nd character of line 2; offset 7 in the file (6 bytes of line 1).
-    assert (e.file, e.line, e.column, e.text) == (str(path), 2, 2, "ff")
-    assert "not UTF-8" in str(e) and "offset 7" in str(e)
+    assert (e.file, e.line, e.column, e.text) == (str(path), 2, 12, "ff")
+    assert "not UTF-8" in str(e) and "outside a comment" in str(e)
 
 
 def test_huge_arc_centre_offset_is_located_not_an_infinite_arc():

@@ -212,3 +212,44 @@ def test_ten_thousand_line_program_is_parsed_checked_and_planned(delta):
     np.testing.assert_allclose(end, [*xy[-1], -0.46], atol=1e-12)  # 1e-12 m: round-off
     t0 = np.array([plan.pieces[k].t0 for k in (0, 1, n // 2, n - 1)])
     assert t0[0] == 0.0 and np.all(np.diff(t0) > 0)
+
+
+# -- the CAM subset: events, offsets, dwells, G64 blends -----------------------------------------
+
+CAM_WORDS = ["G0", "G1", "G2", "G3", "G4 P0.1", "G64", "G64 P0.05", "G61", "G92 X0", "G92.1",
+             "G53 G0", "G28", "G30", "G43 H1", "G49", "G55", "G54", "G20", "G21", "G91",
+             "G90", "M3", "M5", "M8", "M9", "T1 M6", "S1000", "M0", "G40", "G80", "G18",
+             "G17", "%", "(c)", "#1", "o1", "G81", "A1", "[1]"]
+
+
+@st.composite
+def cam_programs(draw):
+    lines = ["G21 G90 G64", "G0 X0 Y0 Z0", "F3000"]
+    for _ in range(draw(st.integers(1, 12))):
+        head = draw(st.sampled_from(CAM_WORDS))
+        args = draw(st.lists(st.tuples(st.sampled_from(list("XYZIJR")),
+                                       st.floats(-20, 20, allow_nan=False).map(
+                                           lambda v: f"{v:.3f}")), max_size=3))
+        lines.append(head + " " + " ".join(f"{k}{v}" for k, v in args))
+    return "\n".join(lines) + "\n"
+
+
+@settings(FUZZ, max_examples=300)
+@given(text=cam_programs())
+def test_cam_programs_plan_or_fail_located(text):
+    from pkm_pin.reference.gcode import plan_text
+
+    try:
+        plan = plan_text(text, LIMITS, "fuzz.ngc", work_offsets={"G55": [0.01, 0, 0]},
+                         g28_position=[0, 0, 0.01], g30_position=[0.01, 0, 0],
+                         tool_lengths={1: 0.005})
+    except GCodeError as exc:
+        _assert_located(exc, "fuzz.ngc", text)
+        return
+    assert np.isfinite(plan.duration) and plan.duration > 0 and np.isfinite(plan.length)
+    t = np.linspace(0.0, plan.duration, 3001)
+    X, _, Xdd, _ = plan.sample_many(t)
+    assert np.all(np.isfinite(X))
+    # Within the limits, to round-off (1e-9 relative).
+    assert np.linalg.norm(Xdd, axis=1).max() <= LIMITS.accel * (1 + 1e-9)
+    assert all(0.0 <= e["time_s"] <= plan.duration + 1e-12 for e in plan.events)

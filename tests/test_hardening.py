@@ -283,13 +283,13 @@ def test_atomic_write_fsyncs_and_removes_stale_temps(tmp_path, monkeypatch):
         (["model-error", "delta", "--accel", "-1"], r"accels_g"),
         (["trajectory", "--gcode", "delta_demo.ngc", "--origin", "nan", "0", "-450"],
          r"parameter 'origin' = \[nan, 0\.0, -0\.45\]"),
-        (["trajectory", "--gcode", "{tmp}/bin.ngc"], r"bin\.ngc:2:2: not UTF-8"),
+        (["trajectory", "--gcode", "{tmp}/bin.ngc"], r"bin\.ngc:2:2: .*0xff|bin\.ngc:2:2: .*UTF-8"),
     ],
 )
 def test_cli_errors_are_one_line_exit_2(tmp_path, capsys, argv, message):
     (tmp_path / "bad.json").write_text("{not json")
     (tmp_path / "list.json").write_text("[1, 2]")
-    (tmp_path / "bin.ngc").write_bytes(b"G0 X0\n(\xff)\n")
+    (tmp_path / "bin.ngc").write_bytes(b"G0 X0\nX\xff1\n")  # outside a comment
     rc = main([a.replace("{tmp}", str(tmp_path)) for a in argv])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1, err

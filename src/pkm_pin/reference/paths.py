@@ -225,3 +225,144 @@ class Chunk:
 
     def max_curvature(self) -> float:
         return max(seg.max_curvature() for seg in self.segments)
+
+
+@dataclass(eq=False)
+class Spiral(Segment):
+    """An arc whose radius goes linearly from ``r0`` to ``r1`` with the angle (a G2/G3 whose
+    end point is not on the circle of its start, within the controller's tolerance): centre c,
+    in the plane of orthonormal (e1, e2), from c + r0 e1 sweeping ``angle`` [rad] (> 0
+    counter-clockwise about e1 × e2) to c + r1 (cos angle e1 + sin angle e2), plus a linear
+    ``rise`` [m] along e1 × e2. It ends at the programmed point, so the path is continuous.
+
+    Parameter u = θ/angle in [0, 1]; p(u) = c + r(u)(cos θ e1 + sin θ e2) + rise u n. Arc
+    length s(u) is tabulated (Simpson, 65 points) and inverted by a Hermite spline with the
+    exact derivative 1/|p'(u)| (relative error ~1e-12 for the mismatches a tolerance allows).
+    """
+
+    center: np.ndarray
+    r0: float
+    r1: float
+    e1: np.ndarray
+    e2: np.ndarray
+    angle: float
+    rise: float = 0.0
+    length: float = field(init=False)
+
+    def __post_init__(self):
+        self.center = np.asarray(self.center, dtype=float)
+        self.e1 = np.asarray(self.e1, dtype=float)
+        self.e2 = np.asarray(self.e2, dtype=float)
+        if not (self.r0 > 0 and self.r1 > 0) or self.angle == 0:
+            raise ParameterError("spiral", (self.r0, self.r1, self.angle),
+                                 "needs radii > 0 and a sweep")
+        self._n = np.cross(self.e1, self.e2)
+        from scipy.integrate import cumulative_simpson
+
+        u = np.linspace(0.0, 1.0, 65)
+        g = np.linalg.norm(self._derivs(u)[1], axis=1)
+        s_of_u = cumulative_simpson(g, x=u, initial=0.0)
+        self.length = float(s_of_u[-1])
+        self._u_of_s = CubicHermiteSpline(s_of_u, u, 1.0 / g)
+
+    def _derivs(self, u):
+        A, dr = self.angle, self.r1 - self.r0
+        th = A * np.asarray(u, dtype=float)
+        c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
+        C = c * self.e1 + sn * self.e2
+        D = -sn * self.e1 + c * self.e2
+        r = (self.r0 + dr * np.asarray(u, dtype=float))[:, None]
+        p = self.center + r * C + self.rise * np.asarray(u, dtype=float)[:, None] * self._n
+        d1 = dr * C + r * A * D + self.rise * self._n
+        d2 = 2.0 * dr * A * D - r * A * A * C
+        d3 = -3.0 * dr * A * A * C - r * A**3 * D
+        return p, d1, d2, d3
+
+    def eval_many(self, s):
+        s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
+        u = np.clip(self._u_of_s(s), 0.0, 1.0)
+        u[s >= self.length] = 1.0  # the programmed end point, exactly as tabulated
+        p, d1, d2, d3 = self._derivs(u)
+        # u increases along s: u_s = 1/g, u_ss = -g'/g³, u_sss = -g''/g⁴ + 3 g'²/g⁵.
+        g = np.linalg.norm(d1, axis=1)
+        d12 = np.einsum("ij,ij->i", d1, d2)
+        gp = d12 / g
+        gpp = ((np.einsum("ij,ij->i", d2, d2) + np.einsum("ij,ij->i", d1, d3)) * g
+               - d12 * gp) / g**2
+        us = 1.0 / g
+        uss = -gp / g**3
+        usss = -gpp / g**4 + 3.0 * gp**2 / g**5
+        ps = d1 * us[:, None]
+        pss = d2 * (us**2)[:, None] + d1 * uss[:, None]
+        psss = d3 * (us**3)[:, None] + 3.0 * d2 * (us * uss)[:, None] + d1 * usss[:, None]
+        return p, ps, pss, psss
+
+
+@dataclass(eq=False)
+class ClothoidBlend(Segment):
+    """Corner rounding between two lines (G64): two clothoids, the curvature rising linearly
+    from 0 to ``delta/ell`` over ``ell`` and back to 0 over ``ell``, so the path stays G²
+    (point, tangent, curvature) with the lines. The corner is ``corner``, the lines' unit
+    directions ``u1`` (in) and ``u2`` (out), ``delta`` the angle between them (0 < delta < π).
+    The blend leaves the first line at ``corner - T u1`` and joins the second at
+    ``corner + T u2`` (T: :meth:`tangent_length`); its largest distance to the corner is
+    :meth:`deviation`. Exact in arc length (Fresnel integrals)."""
+
+    corner: np.ndarray
+    u1: np.ndarray
+    u2: np.ndarray
+    delta: float
+    ell: float
+    length: float = field(init=False)
+
+    def __post_init__(self):
+        self.corner = np.asarray(self.corner, dtype=float)
+        self.u1 = np.asarray(self.u1, dtype=float)
+        self.u2 = np.asarray(self.u2, dtype=float)
+        if not (0.0 < self.delta < np.pi and self.ell > 0):
+            raise ParameterError("clothoid blend", (self.delta, self.ell),
+                                 "needs 0 < delta < pi and ell > 0")
+        w1 = self.u2 - (self.u2 @ self.u1) * self.u1
+        self._w1 = w1 / np.linalg.norm(w1)
+        self._w2 = -np.sin(self.delta) * self.u1 + np.cos(self.delta) * self._w1
+        self._c = self.delta / self.ell**2  # dκ/ds on the first half
+        x, y = clothoid_xy(np.array([self.ell]), self._c)
+        self._T = float(x[0] + y[0] * np.tan(0.5 * self.delta))
+        self.length = 2.0 * self.ell
+
+    def tangent_length(self) -> float:
+        return self._T
+
+    def deviation(self) -> float:
+        """Distance from the corner to the blend's midpoint (its farthest point) [m]."""
+        return float(clothoid_xy(np.array([self.ell]), self._c)[1][0]
+                     / np.cos(0.5 * self.delta))
+
+    def eval_many(self, s):
+        s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
+        first = s <= self.ell
+        sig = np.where(first, s, self.length - s)
+        x, y = clothoid_xy(sig, self._c)
+        th = 0.5 * self._c * sig**2
+        k = self._c * sig
+        c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
+        x, y, k, f = x[:, None], y[:, None], k[:, None], first[:, None]
+        T, cr, c3 = self._T, self.corner, self._c
+        u1, w1, u2, w2 = self.u1, self._w1, self.u2, self._w2
+        a_pt, b_pt = cr - T * u1, cr + T * u2
+        p = np.where(f, a_pt + x * u1 + y * w1, b_pt - x * u2 + y * w2)
+        ps = np.where(f, c * u1 + sn * w1, c * u2 - sn * w2)
+        pss = np.where(f, k * (-sn * u1 + c * w1), k * (sn * u2 + c * w2))
+        psss = np.where(f, c3 * (-sn * u1 + c * w1) - k * k * (c * u1 + sn * w1),
+                        -(c3 * (sn * u2 + c * w2) + k * k * (c * u2 - sn * w2)))
+        return p, ps, pss, psss
+
+
+def clothoid_xy(s: np.ndarray, c) -> tuple[np.ndarray, np.ndarray]:
+    """x(s) = ∫cos(c σ²/2), y(s) = ∫sin(c σ²/2) over [0, s] (c > 0): the clothoid from the
+    origin along x with curvature c s; via scipy's Fresnel integrals."""
+    from scipy.special import fresnel
+
+    k = np.sqrt(np.pi / np.asarray(c, dtype=float))
+    S, C = fresnel(np.asarray(s, dtype=float) / k)
+    return k * C, k * S

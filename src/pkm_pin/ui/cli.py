@@ -324,6 +324,96 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_work_offsets(items: list[str] | None) -> dict:
+    """``G55=X,Y,Z`` (mm) items as {"G55": [x, y, z] m}."""
+    out = {}
+    for item in items or []:
+        name, sep, vals = item.partition("=")
+        try:
+            xyz = [float(v) * 1e-3 for v in vals.split(",")]
+        except ValueError:
+            xyz = []
+        if not sep or len(xyz) != 3:
+            raise _UserError(f"--work-offset {item!r}: expected G55=X,Y,Z (mm)")
+        out[name.strip()] = xyz
+    return out
+
+
+def _cmd_gcode(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from ..exceptions import GCodeError
+    from ..io import atomic_write_text
+    from ..reference.gcode import MachineLimits, load_gcode, program_path, scan_unsupported
+    from ..robot import load_robot
+
+    path = Path(args.file)
+    if not path.exists():
+        path = program_path(args.file)
+    for out in (args.json, args.plot):
+        if out:
+            _check_output(out, inputs=[str(path)])
+    lim = MachineLimits.from_setup(load_robot(args.robot).require_setup("pkm-pin gcode"))
+    limits = MachineLimits(speed=lim.speed if args.speed is None else args.speed,
+                           accel=lim.accel if args.accel is None else args.accel,
+                           jerk=lim.jerk if args.jerk is None else args.jerk)
+    text = path.read_bytes().decode("utf-8", errors="replace")
+    unsupported = scan_unsupported(text, str(path))
+    kw = {"work_offsets": _parse_work_offsets(args.work_offset)}
+    if args.start is not None:
+        kw["start"] = np.array(args.start) * 1e-3
+    if args.origin is not None:
+        kw["origin"] = np.array(args.origin) * 1e-3
+    if args.g28 is not None:
+        kw["g28_position"] = np.array(args.g28) * 1e-3
+    if args.g30 is not None:
+        kw["g30_position"] = np.array(args.g30) * 1e-3
+    if args.tool_length:
+        try:
+            kw["tool_lengths"] = {int(h): float(v) * 1e-3 for h, v in
+                                  (t.split("=", 1) for t in args.tool_length)}
+        except ValueError:
+            raise _UserError(f"--tool-length {args.tool_length}: expected H=MM") from None
+    try:
+        plan = load_gcode(path, limits, feed_override=args.feed_override, **kw)
+    except GCodeError as exc:
+        report = {"file": str(path), "plans": False, "error": str(exc),
+                  "unsupported": unsupported}
+        if args.json:
+            atomic_write_text(args.json, json.dumps(report, indent=2) + "\n")
+        for u in unsupported:
+            print(f"{u['where']}: unsupported: {u['feature']}: '{u['text']}'", file=sys.stderr)
+        raise
+    stats = plan.program_stats()
+    report = {"file": str(path), "plans": True, **stats, "events": plan.events,
+              "unsupported": unsupported,
+              "limits": {"speed_m_s": limits.speed, "accel_m_s2": limits.accel,
+                         "jerk_m_s3": limits.jerk}}
+    if args.json:
+        atomic_write_text(args.json, json.dumps(report, indent=2) + "\n")
+    if args.plot:
+        from .plots import plot_program
+
+        plot_program(plan, path.name, args.plot)
+    if not args.quiet:
+        lo, hi = (np.array(v) * 1e3 for v in stats["bbox_m"])
+        print(f"{path}: {stats['blocks']} blocks, path {stats['path_length_m'] * 1e3:.3f} mm, "
+              f"planned {stats['duration_s']:.4f} s = {stats['duration_over_length_feed']:.3f}"
+              f" x length/feed ({stats['length_over_feed_s']:.4f} s)")
+        print("bounding box [mm]: " + " ".join(f"{a:.3f}..{b:.3f}" for a, b in zip(lo, hi,
+                                                                                 strict=True)))
+        for e in plan.events:
+            extra = {k: v for k, v in e.items() if k not in ("kind", "line", "time_s")}
+            print(f"  event line {e['line']} t={e['time_s']:.4f} s: {e['kind']}"
+                  + (f" {extra}" if extra else ""))
+        for u in unsupported:
+            print(f"  {u['where']}: unsupported: {u['feature']}: '{u['text']}'")
+    return 0
+
+
 def _cmd_replay(args: argparse.Namespace) -> int:
     import time
 
@@ -488,6 +578,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the figures and the grid as JSON")
     p.add_argument("--plot", metavar="PATH", help="write a PNG of cond(A) slices")
     p.set_defaults(func=_cmd_workspace)
+
+    p = sub.add_parser(
+        "gcode", help="check and plan a G-code file with no robot attached",
+        epilog="example:\n  pkm-pin gcode part.ngc --work-offset G55=0,0,-450 --json g.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", help="G-code file (or a shipped program's name)")
+    p.add_argument("--json", metavar="OUT", help="write the report as JSON")
+    p.add_argument("--plot", metavar="OUT.png", help="write the XY path and the speed")
+    p.add_argument("--work-offset", action="append", metavar="G55=X,Y,Z",
+                   help="a work offset [mm], base frame (repeatable)")
+    p.add_argument("--origin", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="the G54 offset [mm]")
+    p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="tool position before the program [mm] (default: the first move's)")
+    p.add_argument("--g28", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="stored G28 position [mm]")
+    p.add_argument("--g30", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="stored G30 position [mm]")
+    p.add_argument("--tool-length", action="append", metavar="H=MM",
+                   help="tool length of H [mm] for G43 (repeatable)")
+    p.add_argument("--robot", default="delta", help="robot whose [gcode] limits are used")
+    p.add_argument("--speed", type=float, help="top speed [m/s]")
+    p.add_argument("--accel", type=float, help="acceleration limit [m/s^2]")
+    p.add_argument("--jerk", type=float, help="jerk limit [m/s^3]")
+    p.add_argument("--feed-override", type=float, default=1.0)
+    p.set_defaults(func=_cmd_gcode)
 
     p = sub.add_parser(
         "replay", help="a run file as one self-contained offline HTML (meshcat)",

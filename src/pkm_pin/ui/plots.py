@@ -260,3 +260,17 @@ def plot_workspace(report, path: str | Path | None = None) -> Figure:
             ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def plot_program(plan, title: str, path: str | Path | None = None) -> Figure:
+    """A G-code program's planned path in its XY plane (mm) and its speed against time."""
+    t = np.linspace(0.0, plan.duration, 4000)
+    X, Xd, _, _ = plan.sample_many(t)
+    fig = Figure(figsize=(10, 4))
+    ax1, ax2 = fig.subplots(1, 2)
+    ax1.plot(X[:, 0] * 1e3, X[:, 1] * 1e3)
+    ax1.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal", title=title)
+    ax2.plot(t, np.linalg.norm(Xd, axis=1) * 1e3)
+    ax2.set(xlabel="t [s]", ylabel="speed [mm/s]")
+    fig.tight_layout()
+    return save_figure(fig, path)
