@@ -225,16 +225,38 @@ def retime_chunk(robot, chunk: Chunk, lim: RetimeLimits, inv_dyn: Callable, n_gr
     sd = _topp(s, a, b, c, ps, pss, qs, lim)
     t_topp = float(np.sum(2.0 * np.diff(s) / np.maximum(sd[:-1] + sd[1:], 1e-300)))
 
-    def law_for(k):
-        law = _smooth(s, k * sd, smoothing, n_time)
-        return law, _check(robot, chunk, law, inv_dyn, lim, n_check)
+    def fast_peaks(law):
+        # The same quantities from the grid's coefficients (τ = a s̈ + b ṡ² + c, q̇ = q' ṡ)
+        # interpolated at the samples: no kinematics or dynamics per sample.
+        ss, sd_, sdd_, _ = law.sample(np.linspace(0.0, law.duration, n_check))
+
+        def lerp(f):
+            return np.column_stack([np.interp(ss, s, f[:, j]) for j in range(f.shape[1])])
+
+        tau = lerp(a) * sdd_[:, None] + lerp(b) * (sd_**2)[:, None] + lerp(c)
+        _, ps_, pss_, _ = chunk.eval_many(ss)
+        return {"torque": float(np.max(np.abs(tau))) / lim.torque,
+                "joint_speed": float(np.max(np.abs(lerp(qs)) * sd_[:, None])) / lim.joint_speed,
+                "speed": float(np.max(sd_)) / lim.speed,
+                "accel": float(np.max(np.linalg.norm(pss_ * (sd_**2)[:, None]
+                                                     + ps_ * sdd_[:, None], axis=1))) / lim.accel}
+
+    def worst_of(peaks):
+        return max(peaks[key] for key in ("torque", "joint_speed", "speed", "accel"))
 
     # The inertial part of every limited quantity scales with k² (speeds with k): shrink k by
-    # the square root of the worst overshoot until every limit holds (2-4 rounds in practice).
+    # the square root of the worst overshoot until every limit holds, first on the grid's
+    # interpolated coefficients (cheap), then on the exact kinematics and dynamics at every
+    # sample (the verification that counts; 1-2 rounds in practice).
     k = 1.0
     for _ in range(12):
-        law, peaks = law_for(k)
-        worst = max(peaks[key] for key in ("torque", "joint_speed", "speed", "accel"))
+        law = _smooth(s, k * sd, smoothing, n_time)
+        worst = worst_of(fast_peaks(law))
+        if worst > VERIFY_TARGET:
+            k *= np.sqrt(0.999 * VERIFY_TARGET / worst)
+            continue
+        peaks = _check(robot, chunk, law, inv_dyn, lim, n_check)
+        worst = worst_of(peaks)
         if worst <= VERIFY_TARGET:
             break
         k *= np.sqrt(0.999 * VERIFY_TARGET / worst)
