@@ -714,6 +714,13 @@ def _move_to(st: _State, target: list[float], file, lineno, prog: _Program, w: W
     if motion == 1 and st.feed is None:
         raise GCodeError(file, lineno, w.column, w.text,
                          "motion with no feed: program F (units per minute) first")
+    _add_line(st, target, file, lineno, prog, w, w.column, motion)
+
+
+def _add_line(st: _State, target: list[float], file, lineno, prog: _Program, w: Word,
+              column: int, motion: int) -> None:
+    """Append the straight move from the current position to ``target`` (nothing if it has no
+    length; a located error if its length overflows) and move there."""
     a, b = st.pos, target
     st.pos = target
     dx, dy, dz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
@@ -723,7 +730,7 @@ def _move_to(st: _State, target: list[float], file, lineno, prog: _Program, w: W
     if not math.isfinite(length):
         raise GCodeError(file, lineno, w.column, w.text,
                          "move length out of range (not a finite number)")
-    prog.add(a, b, st.feed, lineno, w.column, motion == 0,
+    prog.add(a, b, st.feed, lineno, column, motion == 0,
              tol=st.blend if motion == 1 else math.nan)
 
 
@@ -756,16 +763,7 @@ def _motion(st: _State, axes, params, file, lineno, prog: _Program,
             w = next(iter(params.values()))
             raise GCodeError(file, lineno, w.column, w.text, f"'{w.letter}' is not allowed "
                              f"with G{motion}")
-        st.pos = target
-        dx, dy, dz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-        length = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if length < 1e-12:
-            return
-        if not math.isfinite(length):
-            raise GCodeError(file, lineno, first.column, first.text,
-                             "move length out of range (not a finite number)")
-        prog.add(a, b, st.feed, lineno, col, motion == 0,
-                 tol=st.blend if motion == 1 else math.nan)
+        _add_line(st, target, file, lineno, prog, first, col, motion)
         return
     with np.errstate(all="ignore"):  # overflows are reported as out-of-range errors
         seg = _arc(st, np.array(a), np.array(b), params, first, file, lineno, prog.arc_tol)
