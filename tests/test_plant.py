@@ -35,8 +35,8 @@ def test_closure_residual_below_1um_on_a_30g_cycle(delta):
     assert np.ptp(rec["q"][:, 0]) > 0.1  # the arms moved through > 0.1 rad
 
 
-def _open_loop(robot, taus, dt, max_step):
-    plant = pkm_pin.load_robot("delta", max_step=max_step).plant
+def _open_loop(robot, taus, dt, max_step, integrator="rk4"):
+    plant = pkm_pin.load_robot("delta", max_step=max_step, integrator=integrator).plant
     X0, Xd0, _ = CYCLE_30G.sample(0.0)
     q0, qd0, _ = robot.kin.joint_motion(X0, Xd0, np.zeros(3))
     plant.reset_actuated(q0, qd0)
@@ -212,3 +212,20 @@ def test_four_leg_variant_closes_and_simulates(delta4_params):
     Jinv = robot.kin.inverse_jacobian(q)
     internal = np.linalg.svd(Jinv.T)[2][-1]
     assert abs(internal @ tau) < 1e-10 * np.linalg.norm(tau)
+
+
+def test_rk2_is_second_order_and_rk4_fourth(delta):
+    """The integrator registry's two schemes on 0.2 s of the 30 G cycle against RK4 at
+    h = 0.0625 ms: halving the step divides RK2's error by ~4 and RK4's by ~16 (their orders;
+    measured 4.14 and 15.94, the bounds leave the leading-term estimate its spread)."""
+    dt = 1e-3
+    taus = [delta.plant.inverse_dynamics(*delta.kin.joint_motion(*CYCLE_30G.sample((k + .5) * dt)))
+            for k in range(200)]
+    ref = _open_loop(delta, taus, dt, max_step=0.0625e-3)
+    err = {(name, h): np.abs(_open_loop(delta, taus, dt, h, name) - ref).max()
+           for name in ("rk2", "rk4") for h in (0.5e-3, 0.25e-3)}
+    assert 3.0 < err[("rk2", 0.5e-3)] / err[("rk2", 0.25e-3)] < 5.0
+    assert 10.0 < err[("rk4", 0.5e-3)] / err[("rk4", 0.25e-3)] < 20.0
+    from pkm_pin.dynamics.integrators import INTEGRATORS
+
+    assert INTEGRATORS.names() == ["rk4", "rk2"]

@@ -28,8 +28,8 @@ from pkm_pin.robot import setup_friction
 from pkm_pin.studies.scenarios import scenario_plan
 
 
-def run(max_step, taus, q0, qd0, dt):
-    plant = pkm_pin.load_robot("spider4", max_step=max_step).plant
+def run(max_step, taus, q0, qd0, dt, integrator="rk4"):
+    plant = pkm_pin.load_robot("spider4", max_step=max_step, integrator=integrator).plant
     plant.reset_actuated(q0, qd0)
     qs, drift = [], 0.0
     t0 = time.perf_counter()
@@ -56,12 +56,12 @@ def main(argv=None):
     _, q_ref, _ = run(0.1e-3, taus, q0, qd0, dt)
     print(f"SPIDER4 plant alone, scenario 1 path, {args.seconds:g} s simulated, ZOH {dt * 1e3:g} ms"
           f", best of {args.repeat}:")
-    print(f"{'RK4 step':>9} {'wall [s]':>9} {'x real time':>12} {'max drift [m]':>14} "
+    print(f"{'integrator, step':>15} {'wall [s]':>9} {'x real time':>12} {'max drift [m]':>14} "
           f"{'err vs h=0.1ms [rad]':>21}")
-    for h in (0.4e-3, 0.2e-3):
-        wall = min(run(h, taus, q0, qd0, dt)[0] for _ in range(args.repeat))
-        _, q, drift = run(h, taus, q0, qd0, dt)
-        print(f"{h * 1e3:7.3f}ms {wall:9.3f} {n * dt / wall:12.2f} {drift:14.2e} "
+    for integrator, h in (("rk4", 0.4e-3), ("rk4", 0.2e-3), ("rk2", 0.4e-3), ("rk2", 0.2e-3)):
+        wall = min(run(h, taus, q0, qd0, dt, integrator)[0] for _ in range(args.repeat))
+        _, q, drift = run(h, taus, q0, qd0, dt, integrator)
+        print(f"{integrator} {h * 1e3:5.3f}ms {wall:9.3f} {n * dt / wall:12.2f} {drift:14.2e} "
               f"{np.abs(q - q_ref).max():21.2e}")
     fr_robot = pkm_pin.load_robot("spider4", friction=setup_friction(setup))
     tr = plan.discretize(dt)

@@ -39,3 +39,16 @@ def rk4(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray, tau: 
     qn = integ(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
     vn = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     return qn, vn
+
+
+@INTEGRATORS.register("rk2")
+def rk2(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+        h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Explicit midpoint rule on (q, v): order 2, two dynamics calls per step (half of RK4's).
+    Cheaper when the step is short compared with the motion (tools/bench_spider4.py compares
+    its error with RK4's)."""
+    a1 = acc(q, v, tau)
+    vm = v + 0.5 * h * a1
+    qm = integ(q, 0.5 * h * v)
+    am = acc(qm, vm, tau)
+    return integ(q, h * vm), v + h * am
