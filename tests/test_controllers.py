@@ -275,3 +275,25 @@ def test_closure_residual_below_1um_on_the_paper_30g_cycle(monkeypatch):
     raw = np.array(raw)
     assert np.abs(raw).max() > 23.0
     np.testing.assert_array_equal(run.tau, np.clip(raw, -23.0, 23.0))
+
+
+def test_cli_plot_writes_figures_into_a_new_directory(short_run, tmp_path, capsys):
+    """Runs and a reproduce JSON through `pkm-pin plot`, into a directory that does not exist
+    yet: the three PNGs are written there."""
+    from pkm_pin.studies.scenarios import write_results_json
+
+    run_file = short_run.save(tmp_path / "run.npz")
+    rows = [r for ctl in ("pidff", "ff-st-smc") for r in results_for(short_run, ctl)]
+    write_results_json(rows, tmp_path / "rep.json")
+    out = tmp_path / "figs" / "new"
+    assert main(["plot", str(run_file), "--reproduce", str(tmp_path / "rep.json"),
+                 "--out", str(out)]) == 0
+    for name in ("tracking.png", "torques.png", "rmse_sweep.png"):
+        assert (out / name).read_bytes()[:4] == b"\x89PNG", name
+
+
+def results_for(run, ctl):
+    """Two sweep rows of a controller built from one run (the sweep's scenario labels)."""
+    from pkm_pin.studies.scenarios import _result
+
+    return [_result(f"4 ({a:g} G, 0 g)", f"{a:g} G", ctl, run) for a in (2.5, 30.0)]

@@ -435,6 +435,9 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from .plots import plot_rmse_sweep, plot_runs
 
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise _UserError(f"--out {out}: not a directory")
+    out.mkdir(parents=True, exist_ok=True)
     for p in args.runs:
         for name in ("tracking.png", "torques.png", "rmse_sweep.png"):
             _check_output(out / name, inputs=[p] + ([args.reproduce] if args.reproduce else []))
