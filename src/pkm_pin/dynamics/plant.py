@@ -1,7 +1,8 @@
 """The high-fidelity plant: a Pinocchio tree with loop closures, integrated in time.
 
 State: the whole tree configuration q (nq) and velocity v (nv); the plate, every rod and every arm
-are bodies of the tree, and the loops are closed by constraints (:class:`~pkm_pin.mechanism.Mechanism`).
+are bodies of the tree, and the loops are closed by constraints
+(:class:`~pkm_pin.dynamics.mechanism.Mechanism`).
 
 Forward dynamics: ``pin.constraintDynamics`` (proximal KKT solver, mu > 0 so that redundant
 closure rows, e.g. with 4 legs, stay well posed) with Baumgarte stabilisation.

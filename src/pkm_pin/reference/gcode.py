@@ -887,7 +887,7 @@ def _arc_radius(st, a, b, wr, idx, file, lineno, tol) -> Segment:
 
 def _joins(prog: _Program, tol: float = 1e-9) -> np.ndarray:
     """joins[k]: block k continues block k-1 in the same chunk (same feed, not rapid, and
-    :func:`~pkm_pin.paths.g2_continuous`); vectorised for two lines (same end point and
+    :func:`~pkm_pin.reference.paths.g2_continuous`); vectorised for two lines (same end point and
     tangent, no curvature), the function itself where an arc is involved."""
     n = prog.n
     joins = np.zeros(n, dtype=bool)
@@ -1341,7 +1341,7 @@ def _event_times(prog: _Program, starts: np.ndarray, t1: np.ndarray) -> list[dic
 
 def plan_program(blocks: list[Block], limits: MachineLimits, spec: dict | None = None,
                  file: str = "<gcode>", text: str | None = None) -> Plan:
-    """The time-parametrised :class:`~pkm_pin.trajectory.Plan` of a parsed program.
+    """The time-parametrised :class:`~pkm_pin.reference.trajectory.Plan` of a parsed program.
 
     ``file`` (and the program's ``text``) locate the errors.
 

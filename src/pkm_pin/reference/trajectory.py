@@ -1,7 +1,7 @@
 """Reference trajectories: a planned Cartesian path + time law, sampled into the joint space.
 
-* :class:`Plan` — pieces (a G²-continuous :class:`~pkm_pin.paths.Chunk` and its rest-to-rest
-  :class:`~pkm_pin.timelaw.DoubleS` law), continuous in time: X, Ẋ, Ẍ, X⃛ at any t.
+* :class:`Plan` — pieces (a G²-continuous :class:`~pkm_pin.reference.paths.Chunk` and its rest-to-rest
+  :class:`~pkm_pin.reference.timelaw.DoubleS` law), continuous in time: X, Ẋ, Ẍ, X⃛ at any t.
 * :class:`Trajectory` — the plan sampled at a period, with q_d, q̇_d = J⁻¹Ẋ, q̈_d = J⁻¹(Ẍ − J̇q̇) and
   a feasibility check against the robot.
 * :func:`pick_and_place` — the cycle of Fig. 8 (semi-elliptic arcs through the robot's pick and
