@@ -81,3 +81,21 @@ def test_impossible_limits_are_refused(delta):
         pick_and_place(1.0, 0.3, delta.setup).retime_time_optimal(delta, model="guess")
     with pytest.raises(ParameterError, match="speed"):
         pick_and_place(1.0, 0.3, delta.setup).retime_time_optimal(delta, speed=-1.0)
+
+
+def test_cli_time_optimal_reports_the_cycle_and_the_torque(tmp_path, capsys):
+    from pkm_pin.ui.cli import main
+
+    out, png = tmp_path / "t.json", tmp_path / "t.png"
+    rc = main(["trajectory", "--robot", "delta", "--cycle", "pick-place", "--time-optimal",
+               "--json", str(out), "--plot", str(png)])
+    import json
+
+    data = json.loads(out.read_text())
+    to = data["feasibility"]["time_optimal"]
+    assert rc == 0 and data["feasibility"]["feasible"]
+    # 4 picks per cycle: picks/min = 240 / cycle time.
+    assert to["picks_per_min"] == pytest.approx(240.0 / to["cycle_time_s"], rel=1e-12)
+    assert max(to["peak_torque_per_joint_nm"]) <= to["torque_limit_nm"] == 23.0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert "picks/min" in capsys.readouterr().out
