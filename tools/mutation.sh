@@ -29,11 +29,13 @@ JOBS="${MUTATION_JOBS:-1}"
 # Per-package test selection: the tests that exercise each package's behaviour.
 tests_for() {
     case "$1" in
-        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py" ;;
-        models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py" ;;
-        control*)   echo "tests/test_controllers.py tests/test_behaviour.py" ;;
-        sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py" ;;
-        reference*) echo "tests/test_gcode.py tests/test_trajectory.py tests/test_behaviour.py" ;;
+        # Validation branches are tested in test_hardening/test_robots: without them every
+        # check of an input is a "survivor" (control scored 62 % with the behaviour tests only).
+        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py" ;;
+        models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py tests/test_spider4.py tests/test_robots.py" ;;
+        control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py" ;;
+        sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py tests/test_hardening.py" ;;
+        reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py" ;;
         *) echo "unknown target '$1': one of dynamics models control sim reference, or a module" \
                "under src/pkm_pin of them (e.g. control/laws.py)" >&2; return 2 ;;
     esac
