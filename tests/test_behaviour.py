@@ -12,6 +12,7 @@ import pytest
 import pkm_pin
 from pkm_pin.control import CTSTSMC, FFSTSMC, PIDFF, JointReference, controller_for
 from pkm_pin.description import naming as nm
+from pkm_pin.exceptions import ParameterError
 from pkm_pin.models.simplified import SimplifiedModel
 from pkm_pin.reference.gcode import MachineLimits, parse_program, plan_program
 from pkm_pin.reference.motion import G0
@@ -263,3 +264,92 @@ def test_urdf_rod_inertias_match_generated(delta, delta_params):
             assert a.mass == b.mass
             np.testing.assert_array_equal(a.lever, b.lever)
             np.testing.assert_allclose(a.inertia, b.inertia, rtol=1e-12)  # URDF text: 12 digits
+
+
+# -- eq. 11 and det Q~ (the super-twisting conditions), against the matrices written out ------
+
+@pytest.mark.parametrize("k1, k2, eps", [(1.5, 2.0, 0.1), (0.1, 2.0, 0.1), (1.5, 0.01, 0.5),
+                                         (3.0, 50.0, 0.2), (0.4, 0.3, 0.2), (2.0, 1.0, 0.0)])
+def test_super_twisting_conditions_against_eq11_and_the_matrix(k1, k2, eps):
+    from pkm_pin.control import check_super_twisting
+
+    c = check_super_twisting(k1, k2, eps)
+    # eq. 11 written out; k2's bound is infinite when k1 <= 2 eps (no k2 can do).
+    k2_bound = np.inf if k1 <= 2 * eps else k1 * (5 * eps * k1 + 4 * eps**2) / (2 * (k1 - 2 * eps))
+    Q = k1 / 2 * np.array([[2 * k2 + k1**2 - (4 * k2 / k1 + k1) * eps, -k1 + 2 * eps],
+                           [-k1 + 2 * eps, 1.0]])
+    assert (c.k1, c.k2, c.eps, c.k1_bound) == (k1, k2, eps, 2 * eps)
+    assert c.k2_bound == pytest.approx(k2_bound, rel=1e-12)
+    assert c.det_Q == pytest.approx(np.linalg.det(Q), rel=1e-9, abs=1e-12)  # LU round-off
+    ok = k1 > 2 * eps and k2 > k2_bound and np.linalg.det(Q) > 0
+    assert c.ok is bool(ok)
+    fails = c.failures()
+    assert (len(fails) == 0) == ok
+    assert any(f.startswith("k1 =") for f in fails) == (not k1 > 2 * eps)
+    assert any(f.startswith("k2 =") for f in fails) == (not k2 > k2_bound)
+    assert any("det Q~" in f for f in fails) == (not np.linalg.det(Q) > 0)
+
+
+@pytest.mark.parametrize("k1, k2, eps", [(0.0, 1.0, 0.1), (1.0, 0.0, 0.1), (1.0, 1.0, -0.1),
+                                         (-1.0, 1.0, 0.0), (float("nan"), 1.0, 0.1)])
+def test_super_twisting_conditions_refuse_bad_gains(k1, k2, eps):
+    from pkm_pin.control import check_super_twisting
+
+    with pytest.raises(ParameterError, match=r"super-twisting gains.*k1 > 0, k2 > 0, eps >= 0"):
+        check_super_twisting(k1, k2, eps)
+
+
+# -- the sensor model's and the gains' input checks ---------------------------------------------
+
+@pytest.mark.parametrize(
+    ("kwargs", "key"),
+    [({"counts_per_rev": 0}, "counts_per_rev"), ({"counts_per_rev": 2.5}, "counts_per_rev"),
+     ({"counts_per_rev": True}, "counts_per_rev"), ({"noise_std": -1e-3}, "noise_std"),
+     ({"noise_std": float("nan")}, "noise_std"), ({"noise_std": "x"}, "noise_std"),
+     ({"velocity_cutoff_hz": 0.0}, "velocity_cutoff_hz"),
+     ({"velocity_cutoff_hz": float("inf")}, "velocity_cutoff_hz"),
+     ({"seed": -1}, "seed"), ({"seed": 1.5}, "seed"), ({"seed": True}, "seed")],
+)
+def test_sensor_model_refuses_each_bad_setting(kwargs, key):
+    from pkm_pin.control import SensorModel
+
+    base = {"counts_per_rev": 1000, "velocity_cutoff_hz": 50.0}
+    with pytest.raises(ParameterError, match=rf"parameter '{key}'"):
+        SensorModel(**{**base, **kwargs})
+    SensorModel(**base)  # the base is valid: the error is the setting's
+    SensorModel(counts_per_rev=None, velocity_cutoff_hz=None)  # ideal encoder, no filter
+
+
+def test_ideal_sensors_return_the_true_angle_and_the_raw_difference():
+    from pkm_pin.control import SensorModel, Sensors
+
+    s = Sensors(SensorModel(counts_per_rev=None, velocity_cutoff_hz=None), 1e-3)
+    s.reset(np.zeros(3))
+    q, qd = s.measure(np.array([1e-3, -2e-3, 0.5e-3]))
+    np.testing.assert_array_equal(q, [1e-3, -2e-3, 0.5e-3])  # no quantisation, no noise
+    np.testing.assert_allclose(qd, [1.0, -2.0, 0.5], rtol=1e-12)  # (q - q0) / dt, unfiltered
+    # A 1000-count encoder rounds to 2 pi / 1000 steps; the filter's first step is alpha.
+    f = Sensors(SensorModel(counts_per_rev=1000, velocity_cutoff_hz=50.0), 1e-3)
+    f.reset(np.zeros(1))
+    step = 2 * np.pi / 1000
+    q, qd = f.measure(np.array([1.4 * step]))
+    alpha = 1.0 - np.exp(-2.0 * np.pi * 50.0 * 1e-3)
+    np.testing.assert_allclose(q, [step], rtol=1e-12)
+    np.testing.assert_allclose(qd, [alpha * step / 1e-3], rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [(-1.0, "finite and > 0"), (0.0, "finite and > 0"), (float("inf"), "finite and > 0"),
+     ("abc", "a number or a list"), ([[1.0]], "scalar or a vector")],
+)
+def test_gains_refuse_bad_values_and_name_the_gain(value, message):
+    from pkm_pin.control import PIDGains
+
+    with pytest.raises(ParameterError, match=rf"PIDGains\.Kp.*{message}"):
+        PIDGains(Kp=value, Kd=1.0, Ki=0.0)
+    g = PIDGains(Kp=[1.0, 2.0, 3.0], Kd=0.0, Ki=0.0)  # zero allowed for Kd, Ki
+    np.testing.assert_array_equal(g.for_joints(3)["Kp"], [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(g.for_joints(3)["Kd"], [0.0, 0.0, 0.0])
+    with pytest.raises(ParameterError, match=r"PIDGains\.Kd.*finite and >= 0"):
+        PIDGains(Kp=1.0, Kd=-1.0, Ki=0.0)
