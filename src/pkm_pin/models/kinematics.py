@@ -289,3 +289,142 @@ class DeltaKinematics:
         th2 = np.arcsin(np.clip(dl[:, 1], -1.0, 1.0))
         th1 = np.arctan2(-dl[:, 0], -dl[:, 2])
         return np.stack([th1, th2], axis=1)
+
+    # -- batched (N samples at once) ------------------------------------------------------------
+    # The reference of a run has 10^4-10^5 samples: one call per sample costs ~160 us of Python
+    # overhead, the batched forms below a few us per sample. Each validates all samples and, on a
+    # failure, re-runs the scalar method on the first failing sample so that the error (and its
+    # message) is exactly the scalar one.
+
+    def ik_many(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`ik` of each row of X (N, 3) [m]: q (N, n) [rad]."""
+        X = np.asarray(X, dtype=float).reshape(-1, 3)
+        if not np.all(np.isfinite(X)) or np.max(np.abs(X), initial=0.0) > MAX_COORDINATE:
+            bad = int(np.argmax(~np.all(np.isfinite(X), axis=1)
+                                | (np.max(np.abs(np.nan_to_num(X)), axis=1) > MAX_COORDINATE)))
+            self.ik(X[bad])
+        D = X[:, None, :] + (self.r - self.R) * self.u[None]  # (N, n, 3)
+        a = np.einsum("kij,ij->ki", D, self.u)
+        b = np.einsum("kij,ij->ki", D, self.t)
+        c = D[..., 2]
+        A, B = -2.0 * self.L * a, 2.0 * self.L * c
+        K = self.l**2 - self.L**2 - a * a - b * b - c * c
+        rho = np.hypot(A, B)
+        ok = (rho > 0.0) & (np.abs(K) <= rho)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            q = np.arctan2(B, A) + np.arccos(K / rho)
+        q = (q + np.pi) % (2.0 * np.pi) - np.pi
+        dE, _ = self.elbow_derivatives_many(q)
+        s = X[:, None, :] + self.r * self.u[None] - self.elbows_many(q)
+        serial = np.abs(np.einsum("kij,kij->ki", s, dE)) / (self.L * self.l)
+        bad = ~np.all(ok, axis=1) | np.any(~(serial >= SINGULAR_TOL), axis=1)
+        if np.any(bad):
+            self.ik(X[int(np.argmax(bad))])  # raises the scalar error
+        return q
+
+    def elbows_many(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`elbows` of each row of q (N, n): (N, n, 3) [m]."""
+        c, s = np.cos(q)[..., None], np.sin(q)[..., None]
+        return (self.R + self.L * c) * self.u[None] - self.L * s * self.ez
+
+    def elbow_derivatives_many(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`elbow_derivatives` of each row of q (N, n): two (N, n, 3) arrays."""
+        c, s = np.cos(q)[..., None], np.sin(q)[..., None]
+        u = self.u[None]
+        return -self.L * s * u - self.L * c * self.ez, -self.L * c * u + self.L * s * self.ez
+
+    def _context_many(self, q: np.ndarray, X: np.ndarray):
+        """Batched :meth:`_context`: s, B, dE, d²E, A⁺ and σ_min/σ_max, with its checks."""
+        s = X[:, None, :] + self.r * self.u[None] - self.elbows_many(q)
+        d1, d2 = self.elbow_derivatives_many(q)
+        B = np.einsum("kij,kij->ki", s, d1)
+        U, sv, Vt = np.linalg.svd(s, full_matrices=False)
+        parallel = sv[:, -1] / sv[:, 0]
+        serial = np.min(np.abs(B), axis=1) / (self.L * self.l)
+        bad = ~(parallel >= SINGULAR_TOL) | ~(serial >= SINGULAR_TOL)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            self._context(q[k], X[k])  # raises the scalar error
+        Ainv = np.einsum("kji,kj,klj->kil", Vt, 1.0 / sv, U)
+        return s, B, d1, d2, Ainv, parallel, serial
+
+    def fk_many(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+        """:meth:`fk` of each row of q (N, n) [rad]: X (N, 3) [m] (same closed form and
+        Gauss-Newton refinement, all samples at once)."""
+        q = np.asarray(q, dtype=float).reshape(-1, self.n)
+        if not np.all(np.isfinite(q)):
+            self.fk(q[int(np.argmax(~np.all(np.isfinite(q), axis=1)))])
+        C = self.elbows_many(q) - self.r * self.u[None]
+        p1, p2, p3 = C[:, 0], C[:, 1], C[:, 2]
+        ex = p2 - p1
+        d = np.linalg.norm(ex, axis=1)
+        ex = ex / d[:, None]
+        i_ = np.einsum("ki,ki->k", ex, p3 - p1)
+        ey = p3 - p1 - i_[:, None] * ex
+        j_ = np.linalg.norm(ey, axis=1)
+        x = d / 2.0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ey = ey / j_[:, None]
+            y = (i_**2 + j_**2 - 2.0 * i_ * x) / (2.0 * j_)
+        ez = np.cross(ex, ey)
+        z2 = self.l**2 - x * x - y * y
+        bad = ~(j_ >= SINGULAR_TOL * self.L) | ~(z2 >= 0.0)
+        if np.any(bad):
+            self.fk(q[int(np.argmax(bad))], tol)  # raises the scalar error
+        z = np.sqrt(z2)
+        base = p1 + x[:, None] * ex + y[:, None] * ey
+        c1, c2 = base + z[:, None] * ez, base - z[:, None] * ez
+        X = np.where((c1[:, 2] <= c2[:, 2])[:, None], c1, c2)
+        if self.n > 3:
+            active = np.ones(len(q), dtype=bool)
+            for _ in range(20):
+                s = X[:, None, :] - C
+                res = np.einsum("kij,kij->ki", s, s) - self.l**2
+                N = np.einsum("kij,kil->kjl", s, s)
+                step = np.linalg.solve(N, -0.5 * np.einsum("kij,ki->kj", s, res)[..., None])[..., 0]
+                step[~active] = 0.0
+                X = X + step
+                active &= np.einsum("ki,ki->k", step, step) >= 1e-26
+                if not np.any(active):
+                    break
+            s = X[:, None, :] + self.r * self.u[None] - self.elbows_many(q)
+            err = np.max(np.abs(np.linalg.norm(s, axis=2) - self.l), axis=1)
+            if np.any(~(err <= tol)):
+                self.fk(q[int(np.argmax(~(err <= tol)))], tol)
+        return X
+
+    def joint_motion_many(self, X: np.ndarray, Xd: np.ndarray, Xdd: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`joint_motion` of each row of X, Ẋ, Ẍ (N, 3): q, q̇, q̈ (N, n)."""
+        X, Xd, Xdd = (np.asarray(a, dtype=float).reshape(-1, 3) for a in (X, Xd, Xdd))
+        q = self.ik_many(X)
+        s, B, d1, _, _, _, _ = self._context_many(q, X)
+        d2 = self.elbow_derivatives_many(q)[1]
+        qd = np.einsum("kij,kj->ki", s, Xd) / B
+        sdot = Xd[:, None, :] - d1 * qd[..., None]
+        Bdot = np.einsum("kij,kij->ki", sdot, d1) + np.einsum("kij,kij->ki", s, d2) * qd
+        qdd = (np.einsum("kij,kj->ki", s, Xdd) + np.einsum("kij,kj->ki", sdot, Xd)
+               - Bdot * qd) / B
+        return q, qd, qdd
+
+    def jacobian_and_jdot_many(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray
+                               ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`jacobian_and_jdot` of each sample: J and J̇, each (N, 3, n)."""
+        s, B, d1, d2, Ainv, _, _ = self._context_many(q, X)
+        J = Ainv * B[:, None, :]
+        Xd = np.einsum("kij,kj->ki", J, qd)
+        sdot = Xd[:, None, :] - d1 * qd[..., None]
+        Bdot = np.einsum("kij,kij->ki", sdot, d1) + np.einsum("kij,kij->ki", s, d2) * qd
+        inner = -np.einsum("kij,kjl->kil", sdot, J)
+        idx = np.arange(self.n)
+        inner[:, idx, idx] += Bdot
+        return J, np.einsum("kij,kjl->kil", Ainv, inner)
+
+    def singularity_measures_many(self, q: np.ndarray, X: np.ndarray
+                                  ) -> tuple[np.ndarray, np.ndarray]:
+        """(parallel, serial) measures of :meth:`singularity_measures` per sample, each (N,)."""
+        s = X[:, None, :] + self.r * self.u[None] - self.elbows_many(q)
+        d1, _ = self.elbow_derivatives_many(q)
+        B = np.einsum("kij,kij->ki", s, d1)
+        sv = np.linalg.svd(s, compute_uv=False)
+        return sv[:, -1] / sv[:, 0], np.min(np.abs(B), axis=1) / (self.L * self.l)

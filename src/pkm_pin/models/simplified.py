@@ -100,3 +100,20 @@ class SimplifiedModel:
         J, Jd = self.kin.jacobian_and_jdot(q, qd, X)
         Xdd = J @ qdd + Jd @ qd
         return self.I_arm * qdd + self.m_tp * J.T @ Xdd + self._gravity(q, J)
+
+    def inverse_dynamics_many(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                              X: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`inverse_dynamics` of N samples at once (rows of q, q̇, q̈; X = fk(q) when not
+        given): Γ (N, n) [N m]."""
+        k = self.kin
+        q, qd, qdd = (np.asarray(a, dtype=float).reshape(-1, k.n) for a in (q, qd, qdd))
+        X = k.fk_many(q) if X is None else np.asarray(X, dtype=float).reshape(-1, 3)
+        J, Jd = k.jacobian_and_jdot_many(q, qd, X)
+        Xdd = np.einsum("kij,kj->ki", J, qdd) + np.einsum("kij,kj->ki", Jd, qd)
+        p = self.params
+        dE, _ = k.elbow_derivatives_many(q)
+        s, c = np.sin(q)[..., None], np.cos(q)[..., None]
+        dcom = p.arm_com * (-s * k.u[None] - c * k.ez)
+        arm = -(p.arm_mass * dcom + self.split * p.forearm_mass * dE) @ self.g
+        grav = arm - self.m_tp * np.einsum("kij,i->kj", J, self.g)
+        return self.I_arm * qdd + self.m_tp * np.einsum("kij,ki->kj", J, Xdd) + grav

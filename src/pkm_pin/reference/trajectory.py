@@ -99,9 +99,12 @@ class Plan:
                 o[m] = val
         return tuple(out)
 
-    def discretize(self, period: float, robot=None, n_cycles: int = 1) -> Trajectory:
+    def discretize(self, period: float, robot=None, n_cycles: int = 1,
+                   offset: float = 0.0) -> Trajectory:
         """Sample every ``period`` [s] from 0 until at or just past n_cycles x duration (the
-        last sample is at rest); with a robot, also the joint-space reference."""
+        last sample is at rest); with a robot, also the joint-space reference. ``offset`` [s]
+        shifts every sample time (the reference at t_k + offset, e.g. within a hold period);
+        ``t`` keeps the unshifted times."""
         if isinstance(period, bool) or not isinstance(period, int | float | np.floating) or \
                 not (np.isfinite(period) and period > 0):
             raise ParameterError("period", period, "must be a finite number > 0 [s]")
@@ -119,10 +122,12 @@ class Plan:
                                  "cycles")
         n = int(np.ceil(n_float - 1e-9)) + 1
         t = np.arange(n) * period
-        X, Xd, Xdd, Xddd = self.sample_many(t - T * np.minimum(np.floor(t / T), n_cycles - 1))
+        ts = t + float(offset)
+        X, Xd, Xdd, Xddd = self.sample_many(ts - T * np.minimum(np.floor(ts / T), n_cycles - 1))
         traj = Trajectory(t=t, X=X, Xd=Xd, Xdd=Xdd, Xddd=Xddd,
                           spec={**self.spec, "period_s": period, "n_cycles": n_cycles,
-                                "cycle_duration_s": T, "path_length_m": self.length})
+                                "cycle_duration_s": T, "path_length_m": self.length},
+                          plan=self)
         if robot is not None:
             traj.to_joint_space(robot)
         return traj
@@ -142,6 +147,8 @@ class Trajectory:
     q: np.ndarray | None = None
     qd: np.ndarray | None = None
     qdd: np.ndarray | None = None
+    #: The plan it was sampled from (None: built from arrays).
+    plan: Plan | None = field(default=None, repr=False, compare=False)
 
     @property
     def duration(self) -> float:
@@ -163,18 +170,18 @@ class Trajectory:
         Raises:
             TrajectoryInfeasible: a sample is unreachable or singular (names its time).
         """
-        qs, qds, qdds = [], [], []
+        try:  # all samples at once; on a failure, the loop below names the first failing time
+            self.q, self.qd, self.qdd = robot.kin.joint_motion_many(self.X, self.Xd, self.Xdd)
+            return self
+        except KinematicsError:
+            pass
         for k in range(len(self.t)):
             try:
-                q, qd, qdd = robot.kin.joint_motion(self.X[k], self.Xd[k], self.Xdd[k])
+                robot.kin.joint_motion(self.X[k], self.Xd[k], self.Xdd[k])
             except KinematicsError as exc:
                 raise TrajectoryInfeasible(self.t[k], "reach", float("nan"), float("nan"),
                                            str(exc)) from exc
-            qs.append(q)
-            qds.append(qd)
-            qdds.append(qdd)
-        self.q, self.qd, self.qdd = np.array(qs), np.array(qds), np.array(qdds)
-        return self
+        raise AssertionError("joint_motion_many failed where joint_motion succeeds")  # pragma: no cover
 
     def check(self, robot, joint_speed_limit: float | None = None,
               parallel_min: float | None = None, torque_limit: float | None = None) -> dict:
@@ -196,30 +203,28 @@ class Trajectory:
         if self.q is None:
             self.to_joint_space(robot)
         tau_lim = robot.params.torque_limit if torque_limit is None else torque_limit
-        worst = {"parallel_measure_min": np.inf, "joint_speed_max": 0.0, "torque_max": 0.0}
-        for k in range(len(self.t)):
-            q, qd, qdd = self.q[k], self.qd[k], self.qdd[k]
-            meas = robot.kin.singularity_measures(q, self.X[k])
-            if meas.parallel < parallel_min:
+        parallel, _ = robot.kin.singularity_measures_many(self.q, self.X)
+        vmax = np.max(np.abs(self.qd), axis=1)
+        if np.isfinite(tau_lim):
+            tau = robot.simplified.inverse_dynamics_many(self.q, self.qd, self.qdd, X=self.X)
+            tmax = np.max(np.abs(tau), axis=1)
+        else:  # torque not checked
+            tau, tmax = None, np.full(len(self.t), np.nan)
+        bad = ~(parallel >= parallel_min) | (vmax > joint_speed_limit) | (tmax > tau_lim)
+        if np.any(bad):  # the first violating sample, its first violated check
+            k = int(np.argmax(bad))
+            if not parallel[k] >= parallel_min:
                 raise TrajectoryInfeasible(self.t[k], "singularity (parallel measure)",
-                                           meas.parallel, parallel_min, "below the bound")
-            vmax = float(np.max(np.abs(qd)))
-            if vmax > joint_speed_limit:
-                raise TrajectoryInfeasible(self.t[k], "joint speed [rad/s]", vmax,
+                                           float(parallel[k]), parallel_min, "below the bound")
+            if vmax[k] > joint_speed_limit:
+                raise TrajectoryInfeasible(self.t[k], "joint speed [rad/s]", float(vmax[k]),
                                            joint_speed_limit)
-            if not np.isfinite(tau_lim):  # torque not checked
-                tmax = float("nan")
-            else:
-                tau = robot.simplified.inverse_dynamics(q, qd, qdd, X=self.X[k])
-                tmax = float(np.max(np.abs(tau)))
-            if tmax > tau_lim:
-                raise TrajectoryInfeasible(self.t[k], "torque [N m]", tmax, tau_lim,
-                                           f"joint {int(np.argmax(np.abs(tau))) + 1}, simplified "
-                                           "model")
-            worst["parallel_measure_min"] = min(worst["parallel_measure_min"], meas.parallel)
-            worst["joint_speed_max"] = max(worst["joint_speed_max"], vmax)
-            worst["torque_max"] = max(worst["torque_max"], tmax) if np.isfinite(tmax) \
-                else tmax
+            raise TrajectoryInfeasible(self.t[k], "torque [N m]", float(tmax[k]), tau_lim,
+                                       f"joint {int(np.argmax(np.abs(tau[k]))) + 1}, simplified "
+                                       "model")
+        worst = {"parallel_measure_min": float(np.min(parallel)),
+                 "joint_speed_max": float(np.max(vmax)),
+                 "torque_max": float(np.max(tmax)) if tau is not None else float("nan")}
         return {k: float(v) for k, v in worst.items()}
 
     def summary(self) -> dict:
