@@ -27,7 +27,8 @@ from pkm_pin.reference.trajectory import pick_and_place
 from pkm_pin.robot import setup_friction
 from pkm_pin.sim.closed_loop import simulate
 from pkm_pin.sim.runs import FORMAT_VERSION, Run, RunFileError
-from pkm_pin.studies.scenarios import reproduce, results_table, run_case
+from pkm_pin.studies.reproduce import reproduce
+from pkm_pin.studies.scenarios import results_table, run_case
 from pkm_pin.ui.cli import main
 
 
@@ -260,8 +261,8 @@ def test_closure_residual_below_1um_on_the_paper_30g_cycle(monkeypatch):
 
     raw = []
 
-    def recording(robot, name, model=None):
-        ctl = controller_for(robot, name, model)
+    def recording(robot, name, model=None, anti_windup="off"):
+        ctl = controller_for(robot, name, model, anti_windup)
         law = ctl.torque
         ctl.torque = lambda k, q, qd: raw.append(law(k, q, qd)) or raw[-1]
         return ctl
@@ -294,6 +295,10 @@ def test_cli_plot_writes_figures_into_a_new_directory(short_run, tmp_path, capsy
 
 def results_for(run, ctl):
     """Two sweep rows of a controller built from one run (the sweep's scenario labels)."""
-    from pkm_pin.studies.scenarios import _result
+    from pkm_pin.studies.scenarios import ScenarioResult
 
-    return [_result(f"4 ({a:g} G, 0 g)", f"{a:g} G", ctl, run) for a in (2.5, 30.0)]
+    m = run.metrics()
+    return [ScenarioResult(f"4 ({a:g} G, 0 g)", f"{a:g} G", ctl, m.rmse_T_mm, m.rmse_J_deg,
+                           m.E_tau, m.max_T_mm, m.tau_max, m.saturated_fraction,
+                           run.meta.reference_peak_torque_nm, m.joint_speed_max,
+                           run.wall_time_s, run.complete) for a in (2.5, 30.0)]

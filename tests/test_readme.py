@@ -52,7 +52,7 @@ def test_readme_spider4_model_error_table_is_current():
 @pytest.mark.slow
 def test_readme_scenario_3_rows_are_current():
     """The reproduced table in the README is what the code computes (scenario 3, 2 cycles)."""
-    from pkm_pin.studies.scenarios import reproduce
+    from pkm_pin.studies.reproduce import reproduce
 
     results = reproduce("delta", scenarios=(3,))
     for r in results:

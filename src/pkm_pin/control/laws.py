@@ -33,22 +33,29 @@ class PIDFF(Controller):
     name = "pidff"
     gains_type = PIDGains
 
-    def __init__(self, model: SimplifiedModel, gains: PIDGains, feedforward: bool = True):
-        super().__init__(model, gains)
-        self.use_ff = feedforward
+    def __init__(self, model: SimplifiedModel, gains: PIDGains, feedforward: bool = True,
+                 anti_windup: str = "off"):
+        super().__init__(model, gains, anti_windup)
+        self.use_ff = self.has_feedforward = feedforward
         if not feedforward:
             self.name = "pid"
 
     def _reset_states(self):
-        self.ff = self._feedforward(self.ref) if self.use_ff else np.zeros_like(self.ref.q)
+        self.ff = self._model_feedforward() if self.use_ff else np.zeros_like(self.ref.q)
         self.integral = np.zeros(self.model.kin.n)
 
     def torque(self, k, q, qd):
         e = self.ref.q[k] - q
         ed = self.ref.qd[k] - qd
-        self.integral += e * self.dt
+        inc = e * self.dt
+        self.integral += inc
         g = self.g
-        return self.ff[k] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * self.integral
+        out = self.ff[k] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * self.integral
+        wound = self._windup(out, g["Ki"] * inc)
+        if np.any(wound):  # conditional integration: this period's increment is undone
+            self.integral[wound] -= inc[wound]
+            out = self.ff[k] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * self.integral
+        return out
 
 
 class _SuperTwisting(Controller):
@@ -63,22 +70,32 @@ class _SuperTwisting(Controller):
         s = ed + self.g["Lambda"] * e
         sg = np.sign(s)
         u = self.g["K1"] * s + self.g["K2"] * np.sqrt(np.abs(s)) * sg + self.w
-        self.w = self.w + self.dt * self.g["K3"] * sg
+        self._inc = self.dt * self.g["K3"] * sg
+        self.w = self.w + self._inc
         return u, ed
+
+    def _clamp(self, out: np.ndarray) -> None:
+        """Anti-windup: undo this period's increment of w where the output winds up."""
+        wound = self._windup(out, self._inc)
+        if np.any(wound):
+            self.w[wound] -= self._inc[wound]
 
 
 class FFSTSMC(_SuperTwisting):
     """The proposed feedforward super-twisting SMC, eq. 20."""
 
     name = "ff-st-smc"
+    has_feedforward = True
 
     def _reset_states(self):
         super()._reset_states()
-        self.ff = self._feedforward(self.ref)
+        self.ff = self._model_feedforward()
 
     def torque(self, k, q, qd):
         u, _ = self._st(k, q, qd)
-        return self.ff[k] + u
+        out = self.ff[k] + u
+        self._clamp(out)
+        return out
 
 
 class CTSTSMC(_SuperTwisting):
@@ -91,4 +108,6 @@ class CTSTSMC(_SuperTwisting):
         rdd = self.ref.qdd[k] + self.g["Lambda"] * ed
         m = self.model
         M, C, G = m.M_C_G(q, qd, m.kin.fk(q, tol=MEASURED_FK_TOL))
-        return M @ (rdd + u) + C @ qd + G
+        out = M @ (rdd + u) + C @ qd + G
+        self._clamp(out)
+        return out

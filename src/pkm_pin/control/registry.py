@@ -17,14 +17,16 @@ for _cls in (PIDFF, CTSTSMC, FFSTSMC):
     CONTROLLERS.register(_cls.name, _cls)
 
 
-def make_controller(name: str, model: SimplifiedModel, gains: Gains) -> Controller:
-    """A controller by name with explicit gains.
+def make_controller(name: str, model: SimplifiedModel, gains: Gains,
+                    anti_windup: str = "off") -> Controller:
+    """A controller by name with explicit gains (and anti-windup, see
+    :mod:`pkm_pin.control.base`).
 
     Raises:
         UnknownNameError: unknown name (lists the nearest and the valid ones).
         ParameterError: gains of the wrong class.
     """
-    return CONTROLLERS.get(name)(model, gains)
+    return CONTROLLERS.get(name)(model, gains, anti_windup=anti_windup)
 
 
 def setup_gains(robot, name: str) -> Gains:
@@ -51,8 +53,9 @@ def setup_gains(robot, name: str) -> Gains:
     return gains
 
 
-def controller_for(robot, name: str, model: SimplifiedModel | None = None) -> Controller:
+def controller_for(robot, name: str, model: SimplifiedModel | None = None,
+                   anti_windup: str = "off") -> Controller:
     """Controller ``name`` with the robot's gains (its setup file) on ``model`` (default: the
     robot's simplified model)."""
     return make_controller(name, robot.simplified if model is None else model,
-                           setup_gains(robot, name))
+                           setup_gains(robot, name), anti_windup)

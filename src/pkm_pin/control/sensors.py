@@ -6,7 +6,10 @@
 * Velocity: an estimator of :data:`VELOCITY_ESTIMATORS` on the measured angles —
   ``"lowpass-difference"``: backward difference through a first-order low-pass filter of cut-off
   ``velocity_cutoff_hz``, discretised exactly (exponential smoothing with
-  α = 1 − exp(−2π f_c dt)); ``"difference"``: the raw backward difference.
+  α = 1 − exp(−2π f_c dt)); ``"difference"``: the raw backward difference; ``"alpha-beta"``: the
+  steady-state Kalman filter of a constant-velocity model on the encoder (an alpha-beta filter,
+  gains from Kalata's tracking index λ = σ_a dt²/σ_v with σ_v the quantisation and noise std and
+  σ_a ``observer_accel_std``); ``"exact"``: the true velocity (an oracle, for studies).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from ..registry import Registry
 class VelocityEstimator:
     """Velocity from successive measured angles: ``reset(q0, qd0)``, then ``update(q)``."""
 
-    def __init__(self, dt: float, cutoff_hz: float | None):
+    def __init__(self, dt: float, cutoff_hz: float | None, sensors: SensorModel | None = None):
         self.dt = float(dt)
         self.q_prev: np.ndarray | None = None
         self.qd: np.ndarray | None = None
@@ -32,8 +35,9 @@ class VelocityEstimator:
         self.q_prev = np.array(q0, dtype=float)
         self.qd = np.zeros_like(self.q_prev) if qd0 is None else np.array(qd0, dtype=float)
 
-    def update(self, q: np.ndarray) -> np.ndarray:
-        """The estimate [rad/s] after the measured angles q [rad]."""
+    def update(self, q: np.ndarray, qd_true: np.ndarray | None = None) -> np.ndarray:
+        """The estimate [rad/s] after the measured angles q [rad] (``qd_true`` [rad/s]: the
+        plant's velocity, used only by the oracle)."""
         raw = (q - self.q_prev) / self.dt
         self.qd = self._filter(raw)
         self.q_prev = q
@@ -53,12 +57,64 @@ VELOCITY_ESTIMATORS.register("difference", VelocityEstimator)
 class LowPassDifference(VelocityEstimator):
     """Backward difference through a first-order low-pass filter (exact discretisation)."""
 
-    def __init__(self, dt: float, cutoff_hz: float | None):
+    def __init__(self, dt: float, cutoff_hz: float | None, sensors: SensorModel | None = None):
         super().__init__(dt, cutoff_hz)
         self.alpha = 1.0 if cutoff_hz is None else 1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt)
 
     def _filter(self, raw: np.ndarray) -> np.ndarray:
         return self.qd + self.alpha * (raw - self.qd)
+
+
+@VELOCITY_ESTIMATORS.register("exact")
+class ExactVelocity(VelocityEstimator):
+    """The plant's true velocity (an oracle: no lag, no quantisation noise)."""
+
+    def update(self, q: np.ndarray, qd_true: np.ndarray | None = None) -> np.ndarray:
+        if qd_true is None:
+            raise ParameterError("velocity_estimator", "exact", "needs the true velocity: "
+                                 "Sensors.measure(q_true, qd_true)")
+        self.q_prev = q
+        self.qd = np.array(qd_true, dtype=float)
+        return self.qd.copy()
+
+
+def alpha_beta_gains(tracking_index: float) -> tuple[float, float]:
+    """Steady-state Kalman gains (α, β) of the constant-velocity model with white acceleration
+    (Kalata 1984): λ = σ_a dt²/σ_v, r = √(λ² + 8λ)."""
+    lam = float(tracking_index)
+    r = np.sqrt(lam * lam + 8.0 * lam)
+    return (-(lam * lam + 8.0 * lam - (lam + 4.0) * r) / 8.0,
+            (lam * lam + 4.0 * lam - lam * r) / 4.0)
+
+
+@VELOCITY_ESTIMATORS.register("alpha-beta")
+class AlphaBeta(VelocityEstimator):
+    """Alpha-beta observer on the encoder: predict x̂⁻ = x̂ + dt v̂, correct with the residual
+    r = q − x̂⁻: x̂ = x̂⁻ + α r, v̂ = v̂ + (β/dt) r (the steady-state Kalman filter of the
+    constant-velocity model; see the module docstring for the gains)."""
+
+    def __init__(self, dt: float, cutoff_hz: float | None, sensors: SensorModel | None = None):
+        super().__init__(dt, cutoff_hz)
+        if sensors is None or sensors.observer_accel_std is None:
+            raise ParameterError("observer_accel_std", None,
+                                 "the alpha-beta observer needs it [rad/s²]")
+        sigma_v = np.hypot(sensors.resolution / np.sqrt(12.0), sensors.noise_std)
+        lam = np.inf if sigma_v == 0 else sensors.observer_accel_std * self.dt**2 / sigma_v
+        # An ideal, noise-free encoder: the filter trusts the measurement (the raw difference).
+        self.alpha, self.beta = (1.0, 1.0) if not np.isfinite(lam) else alpha_beta_gains(lam)
+        self.x: np.ndarray | None = None
+
+    def reset(self, q0: np.ndarray, qd0: np.ndarray | None = None) -> None:
+        super().reset(q0, qd0)
+        self.x = self.q_prev.copy()
+
+    def update(self, q: np.ndarray, qd_true: np.ndarray | None = None) -> np.ndarray:
+        pred = self.x + self.dt * self.qd
+        r = q - pred
+        self.x = pred + self.alpha * r
+        self.qd = self.qd + (self.beta / self.dt) * r
+        self.q_prev = q
+        return self.qd.copy()
 
 
 @dataclass(frozen=True)
@@ -71,6 +127,8 @@ class SensorModel:
         velocity_estimator: a name of :data:`VELOCITY_ESTIMATORS`.
         noise_std: Gaussian position noise [rad].
         seed: seed of the noise.
+        observer_accel_std: white-acceleration std of the alpha-beta observer [rad/s²] (None:
+            that estimator is unavailable).
     """
 
     counts_per_rev: int | None
@@ -78,6 +136,7 @@ class SensorModel:
     velocity_estimator: str = "lowpass-difference"
     noise_std: float = 0.0
     seed: int = 0
+    observer_accel_std: float | None = None
 
     def __post_init__(self):
         if self.counts_per_rev is not None and not (
@@ -95,16 +154,25 @@ class SensorModel:
                                  "must be a finite number > 0 [Hz] or None (no filter)")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError("seed", self.seed, "must be an integer >= 0")
+        if self.observer_accel_std is not None and not (
+                isinstance(self.observer_accel_std, int | float)
+                and not isinstance(self.observer_accel_std, bool)
+                and np.isfinite(self.observer_accel_std) and self.observer_accel_std > 0):
+            raise ParameterError("observer_accel_std", self.observer_accel_std,
+                                 "must be a finite number > 0 [rad/s²] or None")
         VELOCITY_ESTIMATORS.get(self.velocity_estimator)
 
     @classmethod
-    def from_setup(cls, setup: RobotSetup, noise_std: float = 0.0, seed: int = 0) -> SensorModel:
-        """The robot's sensors (``[sensors]`` of its setup file), with optional noise."""
+    def from_setup(cls, setup: RobotSetup, noise_std: float = 0.0, seed: int = 0,
+                   velocity_estimator: str | None = None) -> SensorModel:
+        """The robot's sensors (``[sensors]`` of its setup file), with optional noise and
+        another velocity estimator than the file's."""
         try:
             return cls(counts_per_rev=setup.counts_per_rev,
                        velocity_cutoff_hz=setup.velocity_cutoff_hz,
-                       velocity_estimator=setup.velocity_estimator, noise_std=noise_std,
-                       seed=seed)
+                       velocity_estimator=setup.velocity_estimator if velocity_estimator is None
+                       else velocity_estimator, noise_std=noise_std,
+                       seed=seed, observer_accel_std=setup.observer_accel_std)
         except ParameterError:
             raise
         except KeyError as exc:  # unknown estimator: say which file and key
@@ -128,7 +196,7 @@ class Sensors:
         self.dt = float(dt)
         self.rng = np.random.default_rng(model.seed)
         self.estimator = VELOCITY_ESTIMATORS.get(model.velocity_estimator)(
-            dt, model.velocity_cutoff_hz)
+            dt, model.velocity_cutoff_hz, model)
 
     def _quantise(self, q: np.ndarray) -> np.ndarray:
         res = self.model.resolution
@@ -140,7 +208,8 @@ class Sensors:
         self.rng = np.random.default_rng(self.model.seed)
         self.estimator.reset(self._quantise(np.asarray(q0, dtype=float)), qd0)
 
-    def measure(self, q_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(q_meas [rad], q̇_est [rad/s]) from the true angles."""
+    def measure(self, q_true: np.ndarray, qd_true: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """(q_meas [rad], q̇_est [rad/s]) from the true angles (and velocity, for the oracle)."""
         q = self._quantise(np.asarray(q_true, dtype=float))
-        return q, self.estimator.update(q)
+        return q, self.estimator.update(q, qd_true)

@@ -8,7 +8,8 @@ Sections (every physical value a ``{value, unit, source}`` table, converted to S
 * ``[gains.<controller>]`` one table per controller: its gains (a number, or one per actuated
   joint) and their ``source``;
 * ``[friction]`` viscous and Coulomb friction per actuated joint (lengths checked against n);
-* ``[sensors]`` encoder resolution, velocity estimator and its cut-off;
+* ``[sensors]`` encoder resolution, velocity estimator and its cut-off, the alpha-beta
+  observer's process noise;
 * ``[workspace]`` the box of the model-error grid and of the checks, and the "up" direction of
   the cycles; ``[model_error]`` the grid counts, the cycle and its accelerations;
 * ``[pick_and_place]``, ``[adept]`` (both optional), ``[gcode]`` the default reference cycles and
@@ -129,6 +130,7 @@ class RobotSetup:
         counts_per_rev: encoder counts per revolution (None: ideal).
         velocity_estimator: name of the velocity estimator.
         velocity_cutoff_hz: its cut-off [Hz] (None: no filter).
+        observer_accel_std: the alpha-beta observer's white-acceleration std [rad/s²].
         workspace_low, workspace_high: the workspace box [m], (3,) each.
         up: unit "up" vector of the cycles (arcs rise along it).
         grid_counts: points per axis of the model-error grid.
@@ -138,6 +140,8 @@ class RobotSetup:
         model_error_feed_overrides: the program's feed overrides.
         model_error_origin: the program's work offset [m] (3,), or None.
         picks, places: pick-and-place points [m], (k, 3) each (None: no such cycle).
+        paper_picks, paper_places: the paper's own points where the file's differ (the "fig8"
+            cycle of a :class:`~pkm_pin.sim.reading.Reading`), or None.
         arc_height: rise of the pick-and-place arcs [m] (None: no such cycle).
         adept_center: centre of the 25-305-25 cycle [m]; adept_across: its unit direction (None:
             no such cycle).
@@ -161,6 +165,7 @@ class RobotSetup:
     counts_per_rev: int | None
     velocity_estimator: str
     velocity_cutoff_hz: float | None
+    observer_accel_std: float
     workspace_low: np.ndarray
     workspace_high: np.ndarray
     up: np.ndarray
@@ -172,6 +177,8 @@ class RobotSetup:
     model_error_origin: np.ndarray | None
     picks: np.ndarray | None
     places: np.ndarray | None
+    paper_picks: np.ndarray | None
+    paper_places: np.ndarray | None
     arc_height: float | None
     adept_center: np.ndarray | None
     adept_across: np.ndarray | None
@@ -383,14 +390,16 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
                                 source)}
 
     sen = _section(data, "sensors", source)
-    _unknown_keys(sen, "sensors", ("counts_per_rev", "velocity_estimator", "velocity_cutoff"),
-                  source)
+    _unknown_keys(sen, "sensors", ("counts_per_rev", "velocity_estimator", "velocity_cutoff",
+                                   "observer_accel_std"), source)
     counts = _q(sen, "sensors", "counts_per_rev", "count", None, "count>=1", source)
     est = _get(sen, "sensors", "velocity_estimator", source)
     if not isinstance(est, str) or not est:
         raise ParameterError("sensors.velocity_estimator", est, "must be an estimator name",
                              source)
     cutoff = _q(sen, "sensors", "velocity_cutoff", "frequency", None, "positive", source)
+    observer_accel = _q(sen, "sensors", "observer_accel_std", "angular_acceleration", None,
+                        "positive", source)
 
     ws = _section(data, "workspace", source)
     _unknown_keys(ws, "workspace", ("x", "y", "z", "up"), source)
@@ -419,10 +428,11 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
     me_accels = _numbers(_get(me, "model_error", "accelerations_g", source),
                          "model_error.accelerations_g", source)
 
-    picks = places = arc_height = None
+    picks = places = arc_height = paper_picks = paper_places = None
     if "pick_and_place" in data:
         pp = _section(data, "pick_and_place", source)
-        _unknown_keys(pp, "pick_and_place", ("picks", "places", "arc_height"), source)
+        _unknown_keys(pp, "pick_and_place", ("picks", "places", "arc_height", "paper_picks",
+                                             "paper_places"), source)
         picks = points(_get(pp, "pick_and_place", "picks", source), "pick_and_place.picks",
                        source)
         places = points(_get(pp, "pick_and_place", "places", source), "pick_and_place.places",
@@ -431,6 +441,19 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
             raise ParameterError("pick_and_place.places", len(places),
                                  f"needs as many places as picks ({len(picks)})", source)
         arc_height = _q(pp, "pick_and_place", "arc_height", "length", None, "positive", source)
+        if ("paper_picks" in pp) != ("paper_places" in pp):
+            raise ParameterError("pick_and_place.paper_places" if "paper_picks" in pp
+                                 else "pick_and_place.paper_picks", None,
+                                 "paper_picks and paper_places go together", source)
+        if "paper_picks" in pp:
+            paper_picks = points(pp["paper_picks"], "pick_and_place.paper_picks",
+                                 source).reshape(-1, 3)
+            paper_places = points(pp["paper_places"], "pick_and_place.paper_places",
+                                  source).reshape(-1, 3)
+            if paper_picks.shape != picks.shape or paper_places.shape != picks.shape:
+                raise ParameterError("pick_and_place.paper_picks", len(paper_picks),
+                                     f"needs as many paper picks and places as picks "
+                                     f"({len(picks)})", source)
 
     adept_center = adept_across = None
     if "adept" in data:
@@ -505,6 +528,7 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
         counts_per_rev=counts,
         velocity_estimator=est,
         velocity_cutoff_hz=cutoff,
+        observer_accel_std=observer_accel,
         workspace_low=np.array([b[0] for b in box]),
         workspace_high=np.array([b[1] for b in box]),
         up=up,
@@ -516,6 +540,8 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
         model_error_origin=me_origin,
         picks=picks,
         places=places,
+        paper_picks=paper_picks,
+        paper_places=paper_places,
         arc_height=arc_height,
         adept_center=adept_center,
         adept_across=adept_across,

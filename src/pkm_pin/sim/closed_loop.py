@@ -18,6 +18,7 @@ from ..exceptions import DivergenceError, ParameterError
 from ..models.kinematics import MEASURED_FK_TOL
 from ..reference.trajectory import Trajectory
 from ..robot import Robot
+from .reading import Reading
 from .runs import ARRAYS, Run, RunMeta
 
 #: progress(done, total): called after each control period.
@@ -35,7 +36,8 @@ def _params_dict(robot: Robot) -> dict:
 def simulate(robot: Robot, controller: Controller, traj: Trajectory,
              sensors: SensorModel | None = None, torque_limit: float | None = None,
              progress: Progress | None = None, scenario: dict | None = None,
-             project_redundancy: bool | None = None) -> Run:
+             project_redundancy: bool | None = None, reading: Reading | None = None,
+             feedforward: np.ndarray | None = None) -> Run:
     """Run ``controller`` on ``robot``'s plant along ``traj`` (sampled at the control period).
 
     The plant starts at rest (q_d(0), q̇_d(0)) with its loops closed. At each period k the
@@ -46,6 +48,13 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     With more actuators than platform DOF (``project_redundancy`` None: automatic), Γ_k is first
     projected by eq. 52 at the measured configuration, as the paper does on the SPIDER4.
 
+    ``reading`` (:class:`~pkm_pin.sim.reading.Reading`, default: the default reading) sets the
+    torque limit (``"unlimited"``: no saturation, unless ``torque_limit`` is given) and the
+    computation delay (1 period: Γ_k is applied on [t_k+1, t_k+2), Γ_0 also on [t_0, t_1)); it
+    is recorded in the metadata. Its other fields act where the run is set up
+    (:func:`pkm_pin.studies.scenarios.run_scenario`): the controller, its model, the sensors,
+    the reference and ``feedforward``.
+
     If the plant diverges (:class:`~pkm_pin.exceptions.DivergenceError`), the run stops there and
     is returned marked incomplete (``meta.complete`` False, with the error); nothing raises.
 
@@ -53,6 +62,8 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
         sensors: the sensor model (default: the robot's setup file's, noise-free).
         progress: optional callback ``progress(done, total)`` after each period.
         scenario: the paper's scenario this run reproduces, recorded in the metadata.
+        feedforward: the controller's feedforward per sample (N, n) [N m] instead of the model
+            at the samples (see :meth:`~pkm_pin.control.base.Controller.reset`).
 
     Returns:
         the recorded :class:`~pkm_pin.sim.runs.Run`.
@@ -65,10 +76,16 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     dt = float(traj.t[1] - traj.t[0])
     if sensors is None:
         sensors = SensorModel.from_setup(robot.require_setup("the default sensor model"))
-    lim = robot.params.torque_limit if torque_limit is None else float(torque_limit)
+    reading = Reading() if reading is None else reading
+    if not isinstance(reading, Reading):
+        raise ParameterError("reading", type(reading).__name__, "needs a pkm_pin.sim.Reading")
+    if torque_limit is None:
+        lim = np.inf if reading.torque_limit == "unlimited" else robot.params.torque_limit
+    else:
+        lim = float(torque_limit)
     ref = JointReference(traj.q, traj.qd, traj.qdd)
     t_start = time.perf_counter()
-    controller.reset(ref, dt)
+    controller.reset(ref, dt, feedforward=feedforward, torque_limit=lim)
     sens = Sensors(sensors, dt)
     plant = robot.plant
     plant.reset_actuated(traj.q[0], traj.qd[0])
@@ -92,9 +109,10 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     error = None
     residual = robot.mechanism.residual_norm(plant.q)
     k_done = 0
+    tau_prev = None  # the command of the previous period (computation delay)
     for k in range(n_samples):
         q_true, qd_true = plant.q_act, plant.qd_act
-        q_m, qd_m = sens.measure(q_true)
+        q_m, qd_m = sens.measure(q_true, qd_true)
         tau = controller.torque(k, q_m, qd_m)
         if not np.all(np.isfinite(tau)):
             error = (f"controller {controller.name} returned a non-finite torque "
@@ -106,6 +124,8 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
             if project_redundancy:
                 tau = redundancy_projection(Jinv) @ tau
         tau = np.clip(tau, -lim, lim)
+        if reading.delay:
+            tau, tau_prev = (tau if tau_prev is None else tau_prev), tau
         rod = robot.rod_forces(plant.q, plant.v, tau)
         rec["rod_force"][k] = rod
         if redundant:
@@ -165,5 +185,6 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
         versions=VERSIONS,
         complete=error is None,
         error=error,
+        reading=reading.to_dict(),
     )
     return Run(**{name: arrays[name] for name in ARRAYS}, meta=meta, wall_time_s=wall)

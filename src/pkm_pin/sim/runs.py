@@ -77,7 +77,9 @@ _NAME_RE = re.compile(NAME_PATTERN)
 #: Fields of RunMeta that must be JSON objects (or, for the second set, null).
 _DICT_FIELDS = ("robot_params", "gains", "controller_model", "trajectory", "sensors", "seeds",
                 "plant", "versions")
-_OPTIONAL_DICT_FIELDS = ("scenario", "friction", "replay")
+_OPTIONAL_DICT_FIELDS = ("scenario", "friction", "replay", "reading")
+#: Fields added after files were written: absent in older files, None when read back.
+_LATER_FIELDS = ("reading",)
 
 
 def short_repr(value: Any, limit: int = 80) -> str:
@@ -133,6 +135,8 @@ class RunMeta:
         replay: the replay camera ({"scene_offset_m", "camera_position_m"}) or None.
         versions: package versions.
         complete: False if the plant diverged; error: its message.
+        reading: the reading of the paper's unstated settings
+            (:class:`~pkm_pin.sim.reading.Reading` as a dict), or None (not recorded).
         schema_version: :data:`META_SCHEMA_VERSION`.
     """
 
@@ -156,6 +160,7 @@ class RunMeta:
     versions: dict
     complete: bool
     error: str | None
+    reading: dict | None = None
     schema_version: int = META_SCHEMA_VERSION
 
     def to_dict(self) -> dict:
@@ -179,10 +184,10 @@ class RunMeta:
             raise RunFileError(f"{where}: meta schema version {version} is {rel} than the one "
                                f"this pkm_pin reads ({META_SCHEMA_VERSION})")
         names = [f.name for f in fields(cls)]
-        missing = [n for n in names if n not in data]
+        missing = [n for n in names if n not in data and n not in _LATER_FIELDS]
         if missing:
             raise RunFileError(f"{where}: meta lacks {missing}")
-        meta = cls(**{n: data[n] for n in names})
+        meta = cls(**{n: data[n] for n in names if n in data})
         meta.validate(where)
         return meta
 
@@ -258,6 +263,10 @@ class Metrics:
         rmse_T_mm: Cartesian RMSE from the FK of the measured joints [mm] (eq. 53).
         rmse_J_deg: joint RMSE [deg] (eq. 53).
         E_tau: sum over samples and joints of |Γ| [N m] (eq. 54).
+        E_tau_per_cycle: E_tau over the run's reference cycles [N m] (compares runs whatever
+            the number of cycles; nan when the reference does not say).
+        E_tau_per_s: E_tau over the run's duration, N samples x period [N m/s] (compares runs
+            whatever the cycle length; at 1 kHz the mean sum over joints of |Γ| x 1000).
         max_T_mm: largest Cartesian error [mm].
         max_J_deg: largest joint error [deg].
         tv_tau: total variation of the torque, sum |Γ(i+1) − Γ(i)| [N m] (chattering).
@@ -275,6 +284,8 @@ class Metrics:
     rmse_T_mm: float
     rmse_J_deg: float
     E_tau: float
+    E_tau_per_cycle: float
+    E_tau_per_s: float
     max_T_mm: float
     max_J_deg: float
     tv_tau: float
@@ -386,10 +397,16 @@ class Run:
         ej = self.q_d - self.q_meas
         tau = self.tau
         lim = self.meta.torque_limit
+        cycles = self.meta.trajectory.get("n_cycles") if isinstance(self.meta.trajectory, dict) \
+            else None
+        cycles = cycles if isinstance(cycles, int) and not isinstance(cycles, bool) \
+            and cycles > 0 else None
         return Metrics(
             rmse_T_mm=float(np.sqrt(np.mean(np.sum(ex**2, axis=1))) * 1e3),
             rmse_J_deg=float(np.rad2deg(np.sqrt(np.mean(np.sum(ej**2, axis=1))))),
             E_tau=float(np.sum(np.abs(tau))),
+            E_tau_per_cycle=float(np.sum(np.abs(tau))) / cycles if cycles else float("nan"),
+            E_tau_per_s=float(np.sum(np.abs(tau))) / (len(tau) * self.meta.control_period_s),
             max_T_mm=float(np.max(np.linalg.norm(ex, axis=1)) * 1e3),
             max_J_deg=float(np.rad2deg(np.max(np.abs(ej)))),
             tv_tau=float(np.sum(np.abs(np.diff(tau, axis=0)))),

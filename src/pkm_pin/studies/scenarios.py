@@ -12,8 +12,7 @@ estimator of ``[sensors]``, the motor torque saturation. Controller period and g
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,7 @@ import numpy as np
 from ..control.registry import controller_for
 from ..control.sensors import SensorModel
 from ..description.setup import RobotSetup, Scenario
-from ..exceptions import ParameterError
+from ..exceptions import ParameterError, TrajectoryError
 from ..io import atomic_write_text
 from ..models.simplified import SimplifiedModel
 from ..reference.gcode import MachineLimits, load_gcode, program_path
@@ -29,10 +28,8 @@ from ..reference.motion import G0
 from ..reference.trajectory import Plan, Trajectory, pick_and_place
 from ..robot import load_robot, robot_setup, setup_friction
 from ..sim.closed_loop import Progress, simulate
+from ..sim.reading import Reading
 from ..sim.runs import Run
-
-#: progress_factory(label) -> a progress callback for that run (or None).
-ProgressFactory = Callable[[str], Progress | None]
 
 
 def _scenarios(setup: RobotSetup) -> dict[int, Scenario]:
@@ -55,18 +52,68 @@ def get_scenario(setup: RobotSetup, scenario: int) -> Scenario:
     return scs[scenario]
 
 
-def scenario_plan(robot, setup: RobotSetup, sc: Scenario) -> Plan:
-    """The scenario's continuous-time reference: the pick-and-place cycle at its peaks, or its
-    G-code program at its feed override and work offset (checked against the workspace first,
-    naming the line)."""
+def _pick_and_place_for(setup: RobotSetup, sc: Scenario, cycle: str) -> Plan:
+    """The scenario's pick-and-place cycle under a reading's ``cycle`` (see
+    :mod:`pkm_pin.sim.reading`)."""
+    if cycle == "widened":
+        return pick_and_place(sc.accel_g, sc.speed, setup)
+    if cycle == "fig8":
+        if setup.paper_picks is None:
+            raise ParameterError("reading.cycle", cycle, f"robot '{setup.name}' has no "
+                                 "pick_and_place.paper_picks in its setup file", setup.file)
+        paper = replace(setup, picks=setup.paper_picks, places=setup.paper_places)
+        return pick_and_place(sc.accel_g, reachable_speed(paper, sc.accel_g, sc.speed), paper)
+    # "1s": the leading pairs whose cycle lasts closest to 1 s (the peaks unchanged).
+    best = None
+    for m in range(1, len(setup.picks) + 1):
+        part = replace(setup, picks=setup.picks[:m], places=setup.places[:m])
+        plan = pick_and_place(sc.accel_g, sc.speed, part)
+        if best is None or abs(plan.duration - 1.0) < abs(best.duration - 1.0):
+            best = plan
+    return best
+
+
+_REACHABLE: dict[tuple, float] = {}
+
+
+def reachable_speed(setup: RobotSetup, accel_g: float, speed: float) -> float:
+    """The fastest peak speed [m/s], at most ``speed``, that every move of the setup's
+    pick-and-place cycle reaches within the peak acceleration ``accel_g`` [G] (bisection to
+    1e-9 of ``speed``; memoised per points, peak and speed)."""
+    key = (setup.picks.tobytes(), setup.places.tobytes(), setup.arc_height, float(accel_g),
+           float(speed))
+    if key not in _REACHABLE:
+        try:
+            pick_and_place(accel_g, speed, setup)
+            _REACHABLE[key] = float(speed)
+        except TrajectoryError:
+            lo, hi = 0.0, float(speed)
+            for _ in range(30):
+                mid = 0.5 * (lo + hi)
+                try:
+                    pick_and_place(accel_g, mid, setup)
+                    lo = mid
+                except TrajectoryError:
+                    hi = mid
+            _REACHABLE[key] = lo
+    return _REACHABLE[key]
+
+
+def scenario_plan(robot, setup: RobotSetup, sc: Scenario, cycle: str = "widened") -> Plan:
+    """The scenario's continuous-time reference: the pick-and-place cycle at its peaks (under a
+    reading's ``cycle``), or its G-code program at its feed override and work offset (checked
+    against the workspace first, naming the line)."""
     if sc.kind == "gcode":
+        if cycle != "widened":
+            raise ParameterError("reading.cycle", cycle, "applies to pick-and-place scenarios "
+                                 f"only: scenario {sc.id} runs a G-code program", setup.file)
         plan = load_gcode(program_path(sc.program), MachineLimits.from_setup(setup), robot=robot,
                           origin=None if sc.origin is None else np.array(sc.origin),
                           feed_override=sc.feed_override)
     elif sc.timing == "time-optimal":  # only the path matters: any feasible timing carries it
-        plan = pick_and_place(1.0, 0.3, setup)
+        plan = _pick_and_place_for(setup, replace(sc, accel_g=1.0, speed=0.3), cycle)
     else:
-        plan = pick_and_place(sc.accel_g, sc.speed, setup)
+        plan = _pick_and_place_for(setup, sc, cycle)
     if sc.timing == "time-optimal":
         # The fastest motion on this path within the motors' torque and joint-speed limits
         # through the controllers' model, the scenario's peaks as Cartesian caps.
@@ -75,50 +122,92 @@ def scenario_plan(robot, setup: RobotSetup, sc: Scenario) -> Plan:
     return plan
 
 
-def scenario_reference(robot, setup: RobotSetup, sc: Scenario, cycles: int | None = None
-                       ) -> Trajectory:
+def scenario_reference(robot, setup: RobotSetup, sc: Scenario, cycles: int | None = None,
+                       cycle: str = "widened") -> Trajectory:
     """The scenario's reference sampled at the control period into the robot's joint space, and
     checked: reach, singularity and joint speed must hold (raises TrajectoryInfeasible); the
     torque may exceed the motors: it is saturated, as on the drives, and the run reports by how
     much."""
-    traj = scenario_plan(robot, setup, sc).discretize(
-        setup.control_period, robot, n_cycles=sc.cycles if cycles is None else cycles)
+    plan = scenario_plan(robot, setup, sc, cycle)
+    traj = plan.discretize(setup.control_period, robot,
+                           n_cycles=sc.cycles if cycles is None else cycles)
     traj.check(robot, torque_limit=np.inf)
     return traj
 
 
+#: 3-point Gauss-Legendre nodes on [0, 1] and weights: the mean over a hold period of a smooth
+#: torque to O(T^6).
+_GAUSS3 = ((0.5 - np.sqrt(15.0) / 10.0, 5.0 / 18.0), (0.5, 8.0 / 18.0),
+           (0.5 + np.sqrt(15.0) / 10.0, 5.0 / 18.0))
+
+
+def hold_feedforward(model: SimplifiedModel, traj: Trajectory, robot, timing: str
+                     ) -> np.ndarray | None:
+    """The feedforward per sample under a reading's ``feedforward`` timing: None for
+    ``"sample"`` (the model at t_k, computed by the controller), the model at t_k + T/2 for
+    ``"hold-mid"``, its mean over [t_k, t_k+1) for ``"hold-mean"``."""
+    if timing == "sample":
+        return None
+    dt = float(traj.t[1] - traj.t[0])
+    n_cycles = int(traj.spec["n_cycles"])
+    nodes = ((0.5, 1.0),) if timing == "hold-mid" else _GAUSS3
+    ff = np.zeros_like(traj.q)
+    for frac, w in nodes:
+        tr = traj.plan.discretize(dt, robot, n_cycles=n_cycles, offset=frac * dt)
+        ff += w * model.inverse_dynamics_many(tr.q, tr.qd, tr.qdd, X=tr.X)
+    return ff
+
+
 def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
-         sensors: SensorModel | None, progress: Progress | None, record: bool) -> Run:
+         sensors: SensorModel | None, progress: Progress | None, record: bool,
+         reading: Reading | None = None) -> Run:
+    reading = Reading() if reading is None else reading
     setup = robot_setup(robot_name)
     robot = load_robot(robot_name, payload=sc.payload, friction=setup_friction(setup))
-    model = SimplifiedModel(robot.params, robot.kin, split=setup.model_split,
-                            payload=setup.model_payload)
-    ctl = controller_for(robot, controller, model)
-    traj = scenario_reference(robot, setup, sc, cycles)
+    model = SimplifiedModel(robot.params, robot.kin, split=reading.split_value(setup.model_split),
+                            payload=sc.payload if reading.payload_known else setup.model_payload)
+    ctl = controller_for(robot, controller, model, anti_windup=reading.anti_windup)
+    traj = scenario_reference(robot, setup, sc, cycles, reading.cycle)
+    if sensors is None:
+        counts = setup.counts_per_rev
+        if reading.encoder_noise > 0 and counts is None:
+            raise ParameterError("reading.encoder_noise", reading.encoder_noise,
+                                 "is in encoder counts: needs sensors.counts_per_rev",
+                                 setup.file)
+        sensors = SensorModel.from_setup(
+            setup, noise_std=0.0 if counts is None else reading.encoder_noise * 2 * np.pi / counts,
+            seed=reading.noise_seed, velocity_estimator=reading.velocity)
+    ff = hold_feedforward(model, traj, robot, reading.feedforward) if ctl.has_feedforward \
+        else None
     return simulate(robot, ctl, traj, sensors=sensors, progress=progress,
-                    scenario=asdict(sc) if record else None)
+                    scenario=asdict(sc) if record else None, reading=reading, feedforward=ff)
 
 
 def run_case(robot_name: str, controller: str, accel_g: float, speed: float, payload: float,
              cycles: int, sensors: SensorModel | None = None,
-             progress: Progress | None = None) -> Run:
+             progress: Progress | None = None, reading: Reading | None = None) -> Run:
     """One closed-loop run on the robot's plant under the scenario conditions above, on its
     pick-and-place cycle at ``accel_g`` [G] and ``speed`` [m/s] with ``payload`` [kg]."""
     sc = Scenario(id=0, payload=payload, cycles=cycles, table="", accel_g=accel_g, speed=speed)
-    return _run(robot_name, controller, sc, None, sensors, progress, record=False)
+    return _run(robot_name, controller, sc, None, sensors, progress, record=False,
+                reading=reading)
 
 
 def run_scenario(robot_name: str, scenario: int, controller: str,
                  sensors: SensorModel | None = None, progress: Progress | None = None,
-                 cycles: int | None = None) -> Run:
+                 cycles: int | None = None, reading: Reading | None = None) -> Run:
     """Scenario ``scenario`` of the robot's setup file with one controller (``cycles``
-    overrides the scenario's number of cycles)."""
+    overrides the scenario's number of cycles), under ``reading`` (default: the default
+    reading; :class:`~pkm_pin.sim.reading.Reading`): the controllers' model (payload known,
+    split), anti-windup, the velocity estimator and encoder noise (unless ``sensors`` is
+    given), the cycle, the feedforward's timing in the hold, the torque limit and the delay."""
     setup = robot_setup(robot_name)
     sc = get_scenario(setup, scenario)
     if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int)
                                or cycles < 1):
         raise ParameterError("cycles", cycles, "must be an integer >= 1")
-    return _run(robot_name, controller, sc, cycles, sensors, progress, record=True)
+    return _run(robot_name, controller, sc, cycles, sensors, progress, record=True,
+                reading=reading)
 
 
 def scenario_controllers(setup: RobotSetup, sc: Scenario) -> tuple[str, ...]:
@@ -142,67 +231,14 @@ class ScenarioResult:
     wall_s: float
     complete: bool
     paper: tuple[float, float, float] | None = None
-
-
-def _result(sc_id, label, ctl, run: Run, paper=None) -> ScenarioResult:
-    m = run.metrics()
-    return ScenarioResult(sc_id, label, ctl, m.rmse_T_mm, m.rmse_J_deg, m.E_tau, m.max_T_mm,
-                          m.tau_max, m.saturated_fraction, run.meta.reference_peak_torque_nm,
-                          m.joint_speed_max,
-                          run.wall_time_s, run.complete, paper)
+    E_tau_per_cycle: float = float("nan")
+    E_tau_per_s: float = float("nan")
 
 
 def sweep_id(setup: RobotSetup) -> int:
     """The scenario number of the sweep: the one after the robot's last scenario (4 for the
     Delta, as the paper numbers it)."""
     return max(setup.scenarios, default=0) + 1
-
-
-def reproduce(robot_name: str, scenarios=None, controllers=None, sweep_accels=None,
-              cycles_override: int | None = None,
-              progress: ProgressFactory | None = None) -> list[ScenarioResult]:
-    """Run the paper's scenarios of a robot, each with every compared controller; the number
-    after the last scenario is the acceleration sweep (with and without payload).
-
-    Args:
-        scenarios: scenario numbers (default: all, and the sweep if the robot has one).
-        controllers: default: the setup's ``scenarios.controllers``.
-        sweep_accels: accelerations of the sweep [G] (default: the setup's).
-        cycles_override: cycles of every run instead of the setup's.
-        progress: ``progress(label)`` returns the progress callback of each run.
-    """
-    setup = robot_setup(robot_name)
-    sweep_no = sweep_id(setup) if setup.sweep is not None else None
-    if scenarios is None:
-        scenarios = (*sorted(_scenarios(setup)), *(() if sweep_no is None else (sweep_no,)))
-    allowed = sorted(_scenarios(setup)) + ([] if sweep_no is None else [sweep_no])
-    for sc_id in scenarios:
-        if sc_id not in allowed:
-            raise ParameterError("scenario", sc_id, f"allowed: {allowed}", setup.file)
-
-    def cb(label):
-        return None if progress is None else progress(label)
-
-    out = []
-    for sc_id in scenarios:
-        if sc_id != sweep_no:
-            sc = setup.scenarios[sc_id]
-            for ctl in (scenario_controllers(setup, sc) if controllers is None else controllers):
-                run = _run(robot_name, ctl, sc, cycles_override, None, cb(f"{ctl} {sc_id}"),
-                           record=True)
-                out.append(_result(sc_id, sc.label, ctl, run, sc.paper.get(ctl)))
-            continue
-        sw = setup.sweep
-        for payload in sw.payloads:
-            for a in (sw.accels_g if sweep_accels is None else sweep_accels):
-                for ctl in (setup.scenario_controllers if controllers is None else controllers):
-                    run = run_case(robot_name, ctl, a, sw.speed(a), payload,
-                                   cycles_override or sw.cycles,
-                                   progress=cb(f"{ctl} {a:g} G {payload * 1e3:.0f} g"))
-                    out.append(_result(f"{sc_id} ({a:g} G, {payload * 1e3:.0f} g)",
-                                       f"{a:g} G, {sw.speed(a) * 1e3:.0f} mm/s, payload "
-                                       f"{payload * 1e3:.0f} g", ctl, run))
-    return out
 
 
 def _improvement(a: float, b: float) -> float:
@@ -223,14 +259,15 @@ def results_table(results: list[ScenarioResult], markdown: bool = False,
         by.setdefault(r.scenario, {})[r.controller] = r
     rows = []
     head = ["scenario", "controller", "RMSE_T [mm]", "RMSE_J [deg]", "E_Γ [N m]",
-            "paper RMSE_T", "paper RMSE_J", "paper E_Γ", "peak |Γ| / ref. peak [N m]",
-            "saturated", "peak |q̇| [rad/s]", "wall [s]"]
+            "paper RMSE_T", "paper RMSE_J", "paper E_Γ", "E_Γ per cycle", "E_Γ per s",
+            "peak |Γ| / ref. peak [N m]", "saturated", "peak |q̇| [rad/s]", "wall [s]"]
     for sc, ctls in by.items():
         for name, r in ctls.items():
             p = r.paper
             rows.append([str(sc), name, f"{r.rmse_T_mm:.4f}", f"{r.rmse_J_deg:.4f}",
                          f"{r.E_tau:.4g}", *(("—",) * 3 if p is None else
                                              (f"{p[0]:.4f}", f"{p[1]:.4f}", _fmt(p[2], ".4g"))),
+                         _fmt(r.E_tau_per_cycle, ".4g"), _fmt(r.E_tau_per_s, ".4g"),
                          f"{r.tau_max:.1f} / {r.reference_peak_torque_nm:.1f}",
                          f"{100 * r.saturated_fraction:.1f} %", f"{r.joint_speed_max:.2f}",
                          f"{r.wall_s:.1f}"])
@@ -246,7 +283,7 @@ def results_table(results: list[ScenarioResult], markdown: bool = False,
             rows.append([str(sc), label, *(f"{x:+.1f} %" for x in imp),
                          *(("—",) * 3 if pimp is None else
                            (f"{x:+.1f} %" if np.isfinite(x) else "—" for x in pimp)),
-                         "", "", "", ""])
+                         "", "", "", "", "", ""])
     if markdown:
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
