@@ -164,3 +164,12 @@ class GCodeError(PkmError, ValueError):
 
 class RunFileError(PkmError, ValueError):
     """A run file is missing, corrupt, or of an unsupported format version."""
+
+
+class SchedulerUnreachableError(PkmError, ConnectionError):
+    """The Dask scheduler of a study does not answer (names the address)."""
+
+    def __init__(self, address: str, reason: str, timeout_s: float = 10.0):
+        self.address = address
+        super().__init__(f"Dask scheduler {address} unreachable within {timeout_s:g} s: "
+                         f"{reason}")

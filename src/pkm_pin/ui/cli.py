@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from ..exceptions import PkmError
 
@@ -268,19 +269,186 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from ..studies.scenarios import reproduce, results_table, write_results_json
+def _case_bar(args: argparse.Namespace, desc: str):
+    """An ``on_done(done, total, row)`` that draws a tqdm bar of cases with its ETA (stderr;
+    silent off a terminal or with -q)."""
+    if args.quiet:
+        return None, lambda: None
+    from tqdm import tqdm
 
+    state = {"bar": None}
+
+    def on_done(done: int, total: int, row: dict) -> None:
+        if state["bar"] is None:
+            state["bar"] = tqdm(total=total, desc=desc, unit="case", file=sys.stderr,
+                                mininterval=0.5, disable=None, smoothing=0.05)
+        state["bar"].update(done - state["bar"].n)
+
+    def close() -> None:
+        if state["bar"] is not None:
+            state["bar"].close()
+
+    return on_done, close
+
+
+def _workers(args: argparse.Namespace) -> int:
+    from ..studies.executor import default_workers
+
+    w = default_workers() if args.workers is None else args.workers
+    if w < 0 or w > 1024:
+        raise _UserError(f"--workers {w}: must be in 0..1024 (0: in this process)")
+    return w
+
+
+def _run_study_cases(args, cases, cache, desc):
+    from ..studies.executor import run_cases
+
+    on_done, close = _case_bar(args, desc)
+    try:
+        return run_cases(cases, cache=cache, workers=_workers(args), scheduler=args.scheduler,
+                         keep_runs=getattr(args, "keep_runs", False), on_done=on_done)
+    finally:
+        close()
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from ..studies.executor import CaseCache
+    from ..studies.reproduce import default_cases, results_of, robustness_studies
+    from ..studies.scenarios import results_table, write_results_json
+
+    for name in ("json", "figure"):
+        if getattr(args, name):
+            _check_output(getattr(args, name))
     kw = {"sweep_accels": (2.5, 30.0), "cycles_override": 1} if args.quick else {}
-    results = reproduce(args.robot, scenarios=None if args.scenarios is None
-                        else tuple(args.scenarios), progress=_progress_factory(args), **kw)
+    studies = [] if args.default_only or args.quick else robustness_studies(args.robot)
+    cache = None if args.out is None and not studies else CaseCache(
+        Path(args.out or f"pkm-pin-{args.robot}-studies"))
+    cases = default_cases(args.robot, scenarios=None if args.scenarios is None
+                          else tuple(args.scenarios), **kw)
+    rows = _run_study_cases(args, cases, cache, "default reading")
+    results = results_of(rows, args.robot)
     if not args.quiet:
         print(results_table(results, markdown=args.markdown))
     if args.json:
         write_results_json(results, args.json)
         if not args.quiet:
             print(f"wrote {args.json}")
-    return 0 if all(r.complete for r in results) else 1
+    ok = all(r.complete for r in results)
+    if studies:
+        from ..studies.robustness import oat_table, robustness_table, summarize
+        from ..studies.study import write_table
+
+        all_rows = []
+        for st in studies:
+            cases = [c for c in st.cases if args.scenarios is None or c.scenario in args.scenarios]
+            st_rows = _run_study_cases(args, cases, cache, st.name)
+            write_table(st_rows, cache.root / f"{st.name}.parquet")
+            all_rows += st_rows
+        summary = summarize(all_rows)
+        n_read = len({tuple(sorted(r.items())) for st in studies for r in
+                      (x.to_dict() for x in st.readings)})
+        if not args.quiet:
+            print(f"\nRobustness over {n_read} readings of the unstated settings "
+                  f"({len(all_rows)} runs: {', '.join(st.name for st in studies)}; tables in "
+                  f"{cache.root}):")
+            print(robustness_table(summary, markdown=args.markdown))
+            print("\nOne factor at a time (improvement of FF-ST-SMC on PIDFF in RMSE_T; ⇄: the "
+                  "ranking flips):")
+            print(oat_table(summary, markdown=args.markdown))
+        from .plots import plot_robustness
+
+        fig_path = args.figure or cache.root / "robustness.png"
+        plot_robustness(summary, fig_path)
+        if not args.quiet:
+            print(f"wrote {fig_path}")
+    return 0 if ok else 1
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    import time
+
+    from ..studies.executor import CaseCache, case_keys
+    from ..studies.study import load_study, write_table
+
+    st = load_study(args.file)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise _UserError(f"--out {out}: not a directory")
+    cache = CaseCache(out)
+    if args.dry_run:
+        keys = case_keys(st.cases)
+        missing = [c for c, k in zip(st.cases, keys, strict=True) if cache.get(k) is None]
+        est = _estimate(st, missing, _workers(args) if args.scheduler is None else None)
+        print(f"{st.name}: {len(st.cases)} cases ({len(st.readings)} readings), "
+              f"{len(st.cases) - len(missing)} cached, {len(missing)} to run; estimate "
+              f"{est['cpu_s']:.0f} s of one core"
+              + (f", about {est['wall_s']:.0f} s on {est['workers']} workers"
+                 if est["workers"] else ""))
+        return 0
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    try:
+        rows = _run_study_cases(args, st.cases, cache, st.name)
+    except KeyboardInterrupt:
+        done = sum(cache.get(k) is not None for k in case_keys(st.cases))
+        print(f"pkm-pin study: interrupted: {done} of {len(st.cases)} cases are kept in "
+              f"{cache.cases}; run the same command again to compute the rest", file=sys.stderr)
+        return 130
+    paths = write_table(rows, out / f"{st.name}.parquet", csv=args.csv)
+    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "incomplete", "error",
+                                                                "lost")}
+    if not args.quiet:
+        print(f"{st.name}: {len(rows)} cases in {time.perf_counter() - t0:.1f} s: "
+              + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
+              + f"; wrote {', '.join(str(p) for p in paths)}")
+        for r in rows:
+            if r["status"] in ("error", "lost"):
+                print(f"  {r['label']} {r['controller']} [{r['key']}]: {r['error']}",
+                      file=sys.stderr)
+    return 0 if counts["ok"] == len(rows) else 1
+
+
+def _estimate(st, cases, workers: int | None) -> dict:
+    """Time of the missing cases: their samples (one plan per distinct reference) times the
+    cost per sample measured on a short run here."""
+    import time
+
+    from ..studies.study import CaseSpec, run_case_spec
+
+    if not cases:
+        return {"cpu_s": 0.0, "wall_s": 0.0, "workers": workers}
+    from ..description.setup import Scenario
+    from ..robot import load_robot, robot_setup
+    from ..studies.scenarios import scenario_plan
+
+    setup = robot_setup(st.robot)
+    robot = load_robot(st.robot)
+    durations: dict[tuple, float] = {}
+    samples = 0.0
+    for c in cases:
+        cycle = c.reading["cycle"]
+        if c.accel_g is not None:
+            sc = Scenario(id=0, payload=c.payload_kg, cycles=c.cycles, table="",
+                          accel_g=c.accel_g, speed=c.speed_m_s)
+        else:
+            sc = setup.scenarios[c.scenario]
+        k = (c.scenario, c.accel_g, cycle)
+        if k not in durations:
+            try:
+                durations[k] = scenario_plan(robot, setup, sc, cycle).duration
+            except Exception:  # a failing case costs its set-up only
+                durations[k] = 0.0
+        samples += durations[k] * (c.cycles or sc.cycles) / setup.control_period
+    # Calibrate: the first case on a short reference (its set-up plus 1 cycle).
+    first = cases[0]
+    probe = CaseSpec(**{**first.to_dict(), "cycles": 1})
+    t0 = time.perf_counter()
+    row = run_case_spec(probe)
+    per = (time.perf_counter() - t0) / max(row.get("duration_s") or 1e-3, 1e-3) \
+        * setup.control_period
+    cpu = samples * per
+    return {"cpu_s": cpu, "wall_s": None if workers is None else cpu / max(workers, 1) + 3.0,
+            "workers": workers}
 
 
 def _cmd_workspace(args: argparse.Namespace) -> int:
@@ -555,16 +723,52 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser(
-        "reproduce", help="all the paper's Delta scenarios, simulated beside its tables",
-        epilog="example:\n  pkm-pin reproduce delta --json reproduce.json",
+        "reproduce", help="the paper's scenarios beside its tables, and their robustness",
+        description="The paper's scenarios at the default reading of its unstated settings, "
+        "beside its tables; then (unless --default-only) the shipped robustness studies of the "
+        "robot over every reading: in how many FF-ST-SMC beats PIDFF, by how much, and which "
+        "factor alone flips the ranking. Runs on a local Dask cluster (one worker per core), "
+        "cached in --out: a rerun computes only what is missing.",
+        epilog="example:\n  pkm-pin reproduce delta --default-only --json reproduce.json",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("robot", help=f"robot name ({robots})")
     p.add_argument("--scenarios", type=int, nargs="+",
                    help="scenario numbers (default: all, and the sweep)")
-    p.add_argument("--json", metavar="PATH", help="write the figures as JSON")
-    p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
-    p.add_argument("--quick", action="store_true", help="1 cycle each, 2-point sweep (tests)")
+    p.add_argument("--json", metavar="PATH", help="write the default-reading figures as JSON")
+    p.add_argument("--markdown", action="store_true", help="print the tables as Markdown")
+    p.add_argument("--quick", action="store_true",
+                   help="1 cycle each, 2-point sweep, no robustness (tests)")
+    p.add_argument("--default-only", action="store_true",
+                   help="the default reading only (no robustness studies)")
+    p.add_argument("--out", metavar="DIR", help="cache and tables (default with the studies: "
+                   "./pkm-pin-ROBOT-studies; without: no cache)")
+    p.add_argument("--figure", metavar="PNG", help="the robustness figure (default: in --out)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core; "
+                   "0: in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, "
+                   "tcp://HOST:PORT")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser(
+        "study", help="run a study file (factors x scenarios x controllers) on Dask",
+        description="Run the cases of a study file (see pkm_pin.studies.study), cached under "
+        "their content hash in DIR/cases; the table, one row per run, goes to "
+        "DIR/<name>.parquet. Interrupting keeps every finished case.",
+        epilog="example:\n  pkm-pin study src/pkm_pin/studies/files/delta-oat.toml --out oat "
+        "--dry-run",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", help="study file (TOML)")
+    p.add_argument("--out", required=True, metavar="DIR", help="cache and table directory")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, help="local worker processes (default: one per core; "
+                   "0: in this process)")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, "
+                   "tcp://HOST:PORT")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the number of cases and an estimate of the time, run nothing")
+    p.add_argument("--csv", action="store_true", help="also write the table as CSV")
+    p.add_argument("--keep-runs", action="store_true", help="also keep each run file in DIR/runs")
+    p.set_defaults(func=_cmd_study)
 
     p = sub.add_parser(
         "workspace", help="reachability, cond(A), the largest well-conditioned box",

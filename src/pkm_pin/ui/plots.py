@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from ..exceptions import PkmError
 from ..io import atomic_write
@@ -272,5 +273,54 @@ def plot_program(plan, title: str, path: str | Path | None = None) -> Figure:
     ax1.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal", title=title)
     ax2.plot(t, np.linalg.norm(Xd, axis=1) * 1e3)
     ax2.set(xlabel="t [s]", ylabel="speed [mm/s]")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_robustness(summary, path: str | Path | None = None):
+    """The improvement of FF-ST-SMC on PIDFF in RMSE_T [%] per scenario point, one dot per
+    reading of the study, coloured by the level of the factor that moves that point most when
+    changed alone; the default reading is a black diamond. ``summary``: the list of
+    :func:`pkm_pin.studies.robustness.summarize`."""
+    fig = Figure(figsize=(max(7.0, 0.75 * len(summary) + 3.0), 5.2))
+    ax = fig.subplots()
+    cmap = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
+    legend = {}
+    for x, s in enumerate(summary):
+        n = len(s.per_reading)
+        # A deterministic spread of the dots (no random jitter: same input, same bytes).
+        offs = np.linspace(-0.3, 0.3, n) if n > 1 else np.zeros(n)
+        order = sorted(range(n), key=lambda i: s.per_reading[i][1])
+        for j, i in enumerate(order):
+            rd, v = s.per_reading[i]
+            if not np.isfinite(v):
+                continue
+            if s.key_factor is None:
+                color, lab = "tab:gray", "reading"
+            else:
+                lv = getattr(rd, s.key_factor)
+                levels = list(dict.fromkeys(
+                    str(getattr(r, s.key_factor)) for r, _ in s.per_reading))
+                color = cmap[levels.index(str(lv)) % len(cmap)]
+                lab = f"{s.key_factor}={lv}"
+            ax.scatter(x + offs[j], v, s=12, color=color, alpha=0.75, linewidths=0)
+            legend.setdefault(lab, color)
+        if np.isfinite(s.default):
+            ax.scatter(x, s.default, marker="D", s=40, color="black", zorder=3)
+        if s.key_factor is not None:
+            ax.annotate(s.key_factor, (x, s.high), textcoords="offset points", xytext=(0, 6),
+                        ha="center", fontsize=7, rotation=90, va="bottom")
+    ax.axhline(0.0, color="0.3", lw=0.8)
+    ax.set_xticks(range(len(summary)))
+    ax.set_xticklabels([s.label.replace("$", r"\$") for s in summary], rotation=45, ha="right",
+                       fontsize=8)
+    ax.set_ylabel("RMSE_T improvement of FF-ST-SMC on PIDFF [%]")
+    ax.set_title("Over the readings of the unstated settings (diamond: default reading; colour: "
+                 "level of the factor that moves the point most)", fontsize=9)
+    handles = [Line2D([], [], marker="o", ls="", color=c, label=lab.replace("$", r"\$"))
+               for lab, c in sorted(legend.items())]
+    handles.append(Line2D([], [], marker="D", ls="", color="black", label="default reading"))
+    ax.legend(handles=handles, fontsize=7, loc="lower left", ncol=2)
+    ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     return save_figure(fig, path)
