@@ -16,6 +16,7 @@ EXPECTED_OUTPUT = {
     "01_model_error.ipynb": [r"plant +\[N m\]: \[", r"simplified \[N m\]: \[", r"cycle",
                              r"grid", r"30\.0G"],
     "02_pidff_vs_ffstsmc.ipynb": [r"pidff +RMSE_T \d", r"ff-st-smc +RMSE_T \d"],
+    "04_studies.ipynb": [r"10 cases, 5 readings", r"FF-ST-SMC better", r"change \(alone\)"],
 }
 
 
