@@ -282,7 +282,7 @@ def plot_robustness(summary, path: str | Path | None = None):
     reading of the study, coloured by the level of the factor that moves that point most when
     changed alone; the default reading is a black diamond. ``summary``: the list of
     :func:`pkm_pin.studies.robustness.summarize`."""
-    fig = Figure(figsize=(max(7.0, 0.75 * len(summary) + 3.0), 5.2))
+    fig = Figure(figsize=(max(8.0, 0.75 * len(summary) + 5.0), 5.2))
     ax = fig.subplots()
     cmap = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
     legend = {}
@@ -308,19 +308,23 @@ def plot_robustness(summary, path: str | Path | None = None):
         if np.isfinite(s.default):
             ax.scatter(x, s.default, marker="D", s=40, color="black", zorder=3)
         if s.key_factor is not None:
-            ax.annotate(s.key_factor, (x, s.high), textcoords="offset points", xytext=(0, 6),
-                        ha="center", fontsize=7, rotation=90, va="bottom")
+            ax.annotate(s.key_factor, (x, 1.0), xycoords=("data", "axes fraction"),
+                        textcoords="offset points", xytext=(0, -4), ha="center", va="top",
+                        fontsize=7, rotation=90)
     ax.axhline(0.0, color="0.3", lw=0.8)
+    # Linear within ±100 % (the claims), logarithmic beyond (a controller that loses the path).
+    ax.set_yscale("symlog", linthresh=100.0)
     ax.set_xticks(range(len(summary)))
     ax.set_xticklabels([s.label.replace("$", r"\$") for s in summary], rotation=45, ha="right",
                        fontsize=8)
     ax.set_ylabel("RMSE_T improvement of FF-ST-SMC on PIDFF [%]")
-    ax.set_title("Over the readings of the unstated settings (diamond: default reading; colour: "
-                 "level of the factor that moves the point most)", fontsize=9)
+    ax.set_title("FF-ST-SMC against PIDFF over the readings of the unstated settings\n(diamond: "
+                 "default reading; colour: the level of the factor, named at the top, that moves "
+                 "the point most when changed alone)", fontsize=9)
     handles = [Line2D([], [], marker="o", ls="", color=c, label=lab.replace("$", r"\$"))
                for lab, c in sorted(legend.items())]
     handles.append(Line2D([], [], marker="D", ls="", color="black", label="default reading"))
-    ax.legend(handles=handles, fontsize=7, loc="lower left", ncol=2)
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     return save_figure(fig, path)
