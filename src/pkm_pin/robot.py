@@ -15,11 +15,12 @@ from .description.setup import RobotSetup, load_setup
 from .description.sidefile import parse_side_file, read_side_file
 from .description.urdfgen import generate_closures
 from .dynamics.mechanism import Mechanism
-from .dynamics.plant import Friction, Plant
+from .dynamics.plant import Friction, Plant, Springs
 from .exceptions import ClosureFileError, KinematicsError, ParameterError
+from .models.beam import TubeArm, hinge_damping, hinge_stiffness
 from .models.kinematics import SINGULAR_TOL, DeltaKinematics
 from .models.simplified import SimplifiedModel
-from .models.tree import TreeLayout, build_tree
+from .models.tree import TreeLayout, build_tree, flex_joint_indices
 
 
 class Robot:
@@ -48,7 +49,11 @@ class Robot:
         self.mechanism = mechanism
         self.payload = payload
         self.layout = TreeLayout(mechanism.model, self.kin, mechanism.idx_q_act, mechanism.source)
-        self.plant = Plant(mechanism, assemble=self.layout.from_q, **(plant_options or {}))
+        options = dict(plant_options or {})
+        springs = arm_springs(params, mechanism.model, mechanism.source)
+        if springs is not None:
+            options["springs"] = springs
+        self.plant = Plant(mechanism, assemble=self.layout.from_q, **options)
         self.simplified = SimplifiedModel(
             params, self.kin, split=split,
             payload=payload if simplified_payload is None else simplified_payload)
@@ -110,6 +115,36 @@ class Robot:
         m, d = self.mechanism.model, self.mechanism.data
         pin.framesForwardKinematics(m, d, q_tree)
         return d.oMf[self.mechanism.ee_frame].copy()
+
+
+def arm_tube(params: RobotParams) -> TubeArm | None:
+    """The compliant rear arm's beam (None: rigid arms)."""
+    c = params.compliance
+    if c is None:
+        return None
+    return TubeArm(length=params.arm_length, mass=params.arm_mass,
+                   outer_diameter=c.outer_diameter, wall=c.wall,
+                   youngs_modulus=c.youngs_modulus, density=c.density,
+                   loss_factor=c.loss_factor)
+
+
+def arm_tip_mass(params: RobotParams) -> float:
+    """The mass a rear arm's tip carries, for its beam's damping and frequency [kg]: half of
+    its forearm and a leg's share of the plate (the simplified model's lumping, split ½)."""
+    return 0.5 * params.forearm_mass + params.plate_mass / params.n_legs
+
+
+def arm_springs(params: RobotParams, model: pin.Model, source: str = "<tree>") -> Springs | None:
+    """The hinges' springs and dampers of compliant rear arms (None: rigid or welded arms):
+    :func:`~pkm_pin.models.beam.hinge_stiffness` and :func:`~pkm_pin.models.beam.hinge_damping`
+    of the arm's tube."""
+    idx_q, idx_v = flex_joint_indices(model, params, source)
+    if len(idx_v) == 0:
+        return None
+    tube, n = arm_tube(params), params.compliance.segments
+    k = hinge_stiffness(tube, n)
+    c = hinge_damping(tube, n, arm_tip_mass(params))
+    return Springs(idx_q, idx_v, np.full(len(idx_v), k), np.full(len(idx_v), c))
 
 
 def setup_friction(setup: RobotSetup) -> Friction:

@@ -26,6 +26,16 @@ def arm_link(leg: int) -> str:
     return f"leg{leg}_arm"
 
 
+def flex_joint(leg: int, k: int) -> str:
+    """Hinge ``k`` (1..N, from the motor) of a compliant rear arm, about the motor-axis direction."""
+    return f"leg{leg}_flex{k}"
+
+
+def arm_segment(leg: int, k: int) -> str:
+    """The segment of a compliant rear arm after hinge ``k`` (the first is :func:`arm_link`)."""
+    return f"leg{leg}_arm_s{k}"
+
+
 def rod_name(leg: int, rod: int) -> str:
     """Rod ``rod`` (0, 1) of the parallelogram of ``leg``; also its closure's name."""
     return f"leg{leg}_rod{rod}"

@@ -47,6 +47,33 @@ _SCHEMA: dict[tuple[str, str], tuple[str, Any, str]] = {
 }
 
 
+#: The optional ``[arm_compliance]`` section: a compliant rear arm in the plant only (the
+#: analytic kinematics and the simplified model stay rigid), see :mod:`pkm_pin.models.beam`.
+_COMPLIANCE_SCHEMA: dict[str, tuple[str, str]] = {
+    "segments": ("count", "count>=1"),
+    "outer_diameter": ("length", "positive"),
+    "wall": ("length", "positive"),
+    "youngs_modulus": ("pressure", "positive"),
+    "density": ("density", "positive"),
+    "loss_factor": ("count", "nonnegative"),
+}
+
+
+@dataclass(frozen=True)
+class ArmCompliance:
+    """A rear arm that bends (SI): N segments with spring-damper hinges from an Euler–Bernoulli
+    tube (outer diameter, wall, E, density) with a structural loss factor."""
+
+    segments: int
+    outer_diameter: float
+    wall: float
+    youngs_modulus: float
+    density: float
+    loss_factor: float
+    #: Hinges welded (fixed joints): the segmented tree as a rigid arm (a cross-check).
+    welded: bool = False
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """Geometric and inertial parameters of a Delta-like PKM, all SI.
@@ -72,6 +99,7 @@ class RobotParams:
         plate_radius: radius of the plate attachment points r [m].
         plate_inertia: principal inertia of the plate at its centre [kg m^2].
         payload_mass: nominal payload of the paper's payload scenario [kg].
+        compliance: the rear arms' compliance in the plant (None: rigid arms).
         sources: "section.key" -> source text from the file.
         file: the parameter file it was read from (None: built in memory), for messages.
     """
@@ -96,6 +124,7 @@ class RobotParams:
     plate_radius: float
     plate_inertia: np.ndarray
     payload_mass: float
+    compliance: ArmCompliance | None = None
     sources: dict[str, str] = field(default_factory=dict, compare=False)
     file: str | None = field(default=None, compare=False)
 
@@ -148,6 +177,24 @@ class RobotParams:
             raise ParameterError("forearm.rod_spacing", self.rod_spacing,
                                  f"must be smaller than the forearm length {self.forearm_length} m",
                                  src)
+        c = self.compliance
+        if c is not None:
+            if c.wall > c.outer_diameter / 2:
+                raise ParameterError("arm_compliance.wall", c.wall,
+                                     f"must be <= half the outer diameter ({c.outer_diameter / 2}"
+                                     " m): a wall cannot be thicker than the tube's radius", src)
+            if c.loss_factor >= 1:
+                raise ParameterError("arm_compliance.loss_factor", c.loss_factor,
+                                     "must be in [0, 1)", src)
+            if abs(self.arm_com - self.arm_length / 2) > 1e-9 * self.arm_length:
+                raise ParameterError("rear_arm.com_distance", self.arm_com,
+                                     f"a compliant arm is a uniform tube: must be L/2 = "
+                                     f"{self.arm_length / 2} m", src)
+            if self.arm_inertia_axis < self.arm_mass * self.arm_length**2 / 3:
+                raise ParameterError("rear_arm.inertia_motor_axis", self.arm_inertia_axis,
+                                     f"a compliant arm is a uniform tube (m L²/3 = "
+                                     f"{self.arm_mass * self.arm_length**2 / 3:.6g} kg m^2) plus "
+                                     "a hub: must be at least that", src)
         if not np.all(np.isfinite(self.gravity)):
             raise ParameterError("base.gravity", self.gravity.tolist(), "must be finite", src)
         # Coincident legs: the loop Jacobian loses rank and the kinematics cannot serve.
@@ -204,8 +251,25 @@ def parse_params(data: dict[str, Any], source: str = "<dict>") -> RobotParams:
             raise ParameterError(f"{section}.{key}", None,
                                  "is missing (no default for physical values)", source)
         values[(section, key)] = _convert(table[key], section, key, n_legs, source)
-    known = {s for s, _ in _SCHEMA} | {"robot"}
+    known = {s for s, _ in _SCHEMA} | {"robot", "arm_compliance"}
+    compliance = None
+    if "arm_compliance" in data:
+        tab = data["arm_compliance"]
+        for key in tab:
+            if key not in _COMPLIANCE_SCHEMA:
+                raise ParameterError(f"arm_compliance.{key}", tab[key], f"unknown key; known in "
+                                     f"[arm_compliance]: {sorted(_COMPLIANCE_SCHEMA)}", source)
+        vals = {}
+        for key, (dim, check) in _COMPLIANCE_SCHEMA.items():
+            if key not in tab:
+                raise ParameterError(f"arm_compliance.{key}", None,
+                                     "is missing (no default for physical values)", source)
+            vals[key] = quantity(tab[key], f"arm_compliance.{key}", dim, None, check, source)
+        compliance = ArmCompliance(segments=int(vals["segments"]), **{
+            k: float(v) for k, v in vals.items() if k != "segments"})
     for section, table in data.items():
+        if section == "arm_compliance":
+            continue
         if section not in known:
             raise ParameterError(section, "<table>", f"unknown section; known: {sorted(known)}",
                                  source)
@@ -216,6 +280,9 @@ def parse_params(data: dict[str, Any], source: str = "<dict>") -> RobotParams:
                     raise ParameterError(f"{section}.{key}", table[key],
                                          f"unknown key; known in [{section}]: {allowed}", source)
     sources = {f"{s}.{k}": str(data[s][k]["source"]) for s, k in _SCHEMA}
+    if compliance is not None:
+        sources.update({f"arm_compliance.{k}": str(data["arm_compliance"][k]["source"])
+                        for k in _COMPLIANCE_SCHEMA})
     p = RobotParams(
         name=name,
         n_legs=n_legs,
@@ -237,6 +304,7 @@ def parse_params(data: dict[str, Any], source: str = "<dict>") -> RobotParams:
         plate_radius=values[("plate", "attachment_radius")],
         plate_inertia=values[("plate", "inertia")],
         payload_mass=values[("plate", "payload_mass")],
+        compliance=compliance,
         sources=sources,
         file=None if source == "<dict>" else source,
     )

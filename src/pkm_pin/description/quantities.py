@@ -25,6 +25,8 @@ UNITS: dict[str, dict[str, float]] = {
     "frequency": {"Hz": 1.0},
     "angular_speed": {"rad/s": 1.0},
     "angular_acceleration": {"rad/s^2": 1.0},
+    "pressure": {"Pa": 1.0, "GPa": 1e9},
+    "density": {"kg/m^3": 1.0},
     "viscous": {"N m s/rad": 1.0},
     "speed": {"m/s": 1.0, "mm/s": 1e-3},
     "jerk": {"m/s^3": 1.0},
@@ -35,7 +37,7 @@ UNITS: dict[str, dict[str, float]] = {
 #: arithmetic of the models overflows or loses all precision.
 MAGNITUDE = {"length": 100.0, "mass": 1e5, "inertia": 1e5, "angle": 1e3, "acceleration": 1e4,
              "torque": 1e7, "count": 1e7, "time": 1e4, "frequency": 1e7, "angular_speed": 1e4,
-             "angular_acceleration": 1e7,
+             "angular_acceleration": 1e7, "pressure": 1e13, "density": 1e5,
              "viscous": 1e7, "speed": 1e3, "jerk": 1e9}
 
 

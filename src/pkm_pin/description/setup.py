@@ -37,7 +37,7 @@ from .quantities import number, points, quantity, read_toml
 TIMINGS = ("double-s", "time-optimal")
 SECTIONS = ("robot", "control", "limits", "gains", "friction", "sensors", "workspace",
             "model_error", "pick_and_place", "adept", "gcode", "scenarios", "scenario", "sweep",
-            "replay")
+            "replay", "plant")
 
 
 @dataclass(frozen=True)
@@ -153,6 +153,8 @@ class RobotSetup:
         scenarios: id -> :class:`Scenario`.
         sweep: the acceleration sweep, or None.
         scene_offset: translation of the robot in the replay [m]; camera_position [m].
+        plant_max_step: the plant integrator's largest step [s] (``[plant] max_step``, optional:
+            a stiff plant needs a shorter one than the default 1 ms), or None.
         file: the file it was read from.
     """
 
@@ -191,6 +193,7 @@ class RobotSetup:
     sweep: Sweep | None
     scene_offset: np.ndarray
     camera_position: np.ndarray
+    plant_max_step: float | None = None
     file: str | None = field(default=None, compare=False)
 
     def gain_table(self, controller: str) -> GainTable:
@@ -290,9 +293,9 @@ def _scenario(entry: Any, k: int, source: str) -> Scenario:
                              "RMSE_J deg, E_tau N m]", source)
     table = {}
     for ctl, vals in paper.items():
-        if not isinstance(vals, list) or len(vals) not in (2, 3):
-            raise ParameterError(f"{key}.paper.{ctl}", vals, "must be [RMSE_T mm, RMSE_J deg] or "
-                                 "[RMSE_T mm, RMSE_J deg, E_tau N m]", source)
+        if not isinstance(vals, list) or len(vals) not in (1, 2, 3):
+            raise ParameterError(f"{key}.paper.{ctl}", vals, "must be [RMSE_T mm], [RMSE_T mm, "
+                                 "RMSE_J deg] or [RMSE_T mm, RMSE_J deg, E_tau N m]", source)
         nums = [number(v, f"{key}.paper.{ctl}", source) for v in vals]
         table[ctl] = (*nums, *([float("nan")] * (3 - len(nums))))
     payload = number(_get(entry, key, "payload_kg", source), f"{key}.payload_kg", source)
@@ -517,6 +520,11 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
 
     rp = _section(data, "replay", source)
     _unknown_keys(rp, "replay", ("scene_offset", "camera_position"), source)
+    plant_max_step = None
+    if "plant" in data:
+        pl = _section(data, "plant", source)
+        _unknown_keys(pl, "plant", ("max_step",), source)
+        plant_max_step = _q(pl, "plant", "max_step", "time", None, "positive", source)
     return RobotSetup(
         name=name,
         control_period=_q(ctl, "control", "period", "time", None, "positive", source),
@@ -554,6 +562,7 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
         sweep=sweep,
         scene_offset=_q(rp, "replay", "scene_offset", "length", 3, "any", source),
         camera_position=_q(rp, "replay", "camera_position", "length", 3, "any", source),
+        plant_max_step=plant_max_step,
         file=None if source == "<dict>" else source,
     )
 

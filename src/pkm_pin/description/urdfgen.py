@@ -79,6 +79,43 @@ def _joint(name: str, kind: str, parent: str, child: str, xyz=(0.0, 0.0, 0.0), r
     return s + "  </joint>\n"
 
 
+def _segmented_arm(out: list[str], p: RobotParams, i: int) -> tuple[str, float]:
+    """A compliant rear arm: N hinges (about the motor-axis direction, y of the arm frame) at
+    x_k = (k - 1/2) L/N, the uniform tube cut into N + 1 pieces between them, the rest of the
+    inertia about the motor axis (the hub) on the first piece. As a rigid body the pieces have the
+    rigid arm's mass, COM and inertia about the motor axis. Returns the last piece and where the
+    elbow is in it [m]."""
+    c, L = p.compliance, p.arm_length
+    n = c.segments
+    x = [(k - 0.5) * L / n for k in range(1, n + 1)]
+    bounds = [0.0, *x, L]
+    hub = p.arm_inertia_axis - p.arm_mass * L**2 / 3.0
+    link = nm.arm_link(i)
+    for k in range(n + 1):
+        a, b = bounds[k], bounds[k + 1]
+        ln = b - a
+        m = p.arm_mass * ln / L
+        i_y = m * ln**2 / 12.0 + (hub if k == 0 else 0.0)
+        com = ln / 2.0
+        ixx = p.arm_inertia_long * ln / L
+        if k > 0:
+            parent = link
+            link = nm.arm_segment(i, k)
+            kind = "fixed" if c.welded else "revolute"
+            out.append(_joint(nm.flex_joint(i, k), kind, parent, link,
+                              xyz=(bounds[k] - bounds[k - 1], 0.0, 0.0),
+                              axis=None if c.welded else (0.0, 1.0, 0.0),
+                              limit=None if c.welded else (-0.5, 0.5, 0.0, 100.0)))
+        out.append(f'  <link name="{link}">\n')
+        # The hub is inertia without mass (a parallel-axis shift adds m d² = 0): the same value
+        # about the piece's COM as about the motor axis.
+        out.append(_inertial(m, (com, 0.0, 0.0), (ixx, i_y, i_y)))
+        out.append(_visual(f'<box size="{_v(ln, 0.02, 0.012)}"/>', (com, 0.0, 0.0),
+                           (0.0, 0.0, 0.0), "arm"))
+        out.append("  </link>\n")
+    return link, L - bounds[-2]
+
+
 def generate_urdf(p: RobotParams) -> str:
     """The URDF text of the robot's tree (deterministic: same parameters, same bytes)."""
     L, l_rod, d = p.arm_length, p.forearm_length, p.rod_spacing
@@ -103,15 +140,19 @@ def generate_urdf(p: RobotParams) -> str:
         out.append(_joint(nm.motor_joint(i), "revolute", nm.BASE, arm,
                           xyz=tuple(p.base_radius * u), rpy=(0.0, 0.0, phi), axis=(0.0, 1.0, 0.0),
                           limit=(-np.pi, np.pi, p.torque_limit, 100.0)))
-        out.append(f'  <link name="{arm}">\n')
-        out.append(_inertial(p.arm_mass, (p.arm_com, 0.0, 0.0), p.arm_inertia_com))
-        out.append(_visual(f'<box size="{_v(L, 0.02, 0.012)}"/>', (L / 2, 0.0, 0.0),
-                           (0.0, 0.0, 0.0), "arm"))
-        out.append("  </link>\n")
+        tip_link, tip_x = arm, L
+        if p.compliance is None:
+            out.append(f'  <link name="{arm}">\n')
+            out.append(_inertial(p.arm_mass, (p.arm_com, 0.0, 0.0), p.arm_inertia_com))
+            out.append(_visual(f'<box size="{_v(L, 0.02, 0.012)}"/>', (L / 2, 0.0, 0.0),
+                               (0.0, 0.0, 0.0), "arm"))
+            out.append("  </link>\n")
+        else:
+            tip_link, tip_x = _segmented_arm(out, p, i)
         for j, s in enumerate(ROD_SIGNS):
             cross, rod, end = nm.rod_cross(i, j), nm.rod_name(i, j), nm.rod_end(i, j)
-            out.append(_joint(nm.rod_joint(i, j, 1), "revolute", arm, cross,
-                              xyz=(L, s * d / 2, 0.0), axis=(0.0, 1.0, 0.0),
+            out.append(_joint(nm.rod_joint(i, j, 1), "revolute", tip_link, cross,
+                              xyz=(tip_x, s * d / 2, 0.0), axis=(0.0, 1.0, 0.0),
                               limit=(-big, big, 0.0, 100.0)))
             out.append(f'  <link name="{cross}"/>\n')
             out.append(_joint(nm.rod_joint(i, j, 2), "revolute", cross, rod, axis=(1.0, 0.0, 0.0),

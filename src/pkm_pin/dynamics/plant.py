@@ -24,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
-from ..exceptions import DivergenceError, ParameterError
+from ..exceptions import DivergenceError, KinematicsError, ParameterError
 from .integrators import INTEGRATORS
 from .mechanism import Mechanism
 
@@ -77,6 +78,41 @@ class Friction:
         return -(self.viscous * qd_act + self.coulomb * np.tanh(qd_act / self.smoothing))
 
 
+@dataclass(frozen=True)
+class Springs:
+    """Linear springs and dampers on passive joints (a compliant structure): at each joint,
+    τ = -(stiffness (q - rest) + damping q̇).
+
+    Attributes:
+        idx_q, idx_v: the joints' indices in q and v.
+        stiffness: [N m/rad] per joint; damping: [N m s/rad] per joint.
+    """
+
+    idx_q: np.ndarray
+    idx_v: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+
+    def __post_init__(self):
+        for name in ("stiffness", "damping"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != np.shape(self.idx_v) or np.any(arr < 0) or \
+                    not np.all(np.isfinite(arr)):
+                raise ParameterError(f"springs.{name}", arr.tolist(),
+                                     "must be finite, >= 0, one per joint")
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "idx_q", np.asarray(self.idx_q, dtype=int))
+        object.__setattr__(self, "idx_v", np.asarray(self.idx_v, dtype=int))
+
+    def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The springs' and dampers' torques on their joints [N m]."""
+        return -(self.stiffness * q[self.idx_q] + self.damping * v[self.idx_v])
+
+    def energy(self, q: np.ndarray) -> float:
+        """Elastic energy ½ Σ k q² [J]."""
+        return float(0.5 * np.sum(self.stiffness * q[self.idx_q] ** 2))
+
+
 class Plant:
     """Constrained rigid-body plant of a closed-loop mechanism.
 
@@ -86,6 +122,9 @@ class Plant:
             :meth:`inverse_dynamics` and :meth:`reset_actuated`. Default: Gauss-Newton from the
             current configuration with the actuated joints held.
         friction: optional friction at the actuated joints.
+        springs: optional springs and dampers on passive joints (a compliant arm, see
+            :class:`Springs`); such a plant has no inverse dynamics (it has more freedoms than
+            actuators).
         residual_bound: largest accepted closure drift per step [m].
         max_step: largest integrator step [s]; :meth:`step` splits its dt into equal substeps. 1 ms
             (the Delta's control period) changes a 30 G cycle by ~3e-8 rad against 0.5 ms.
@@ -104,7 +143,7 @@ class Plant:
 
     def __init__(self, mechanism: Mechanism, *,
                  assemble: Callable[[np.ndarray], np.ndarray] | None = None,
-                 friction: Friction | None = None,
+                 friction: Friction | None = None, springs: Springs | None = None,
                  residual_bound: float = 1e-6, max_step: float = 1e-3,
                  baumgarte: tuple[float, float] = (400.0, 40.0),
                  projection_threshold: float = 1e-8,
@@ -134,6 +173,7 @@ class Plant:
         self.data = mechanism.data
         self._assemble = assemble
         self.friction = friction
+        self.springs = springs
         self.residual_bound = float(residual_bound)
         self.max_step = float(max_step)
         self.projection_threshold = float(projection_threshold)
@@ -181,7 +221,81 @@ class Plant:
         """Reset from actuated joint angles [rad] and velocities [rad/s] (tree completed)."""
         q = self.assemble(q_act)
         qd = np.zeros(len(self._iv)) if qd_act is None else np.asarray(qd_act, dtype=float)
-        self.reset(q, self.mech.complete_velocity(q, qd), t)
+        if self.springs is None:
+            self.reset(q, self.mech.complete_velocity(q, qd), t)
+            return
+        # A compliant structure starts in its static equilibrium, its hinges at rest.
+        q = self.static_equilibrium(q_act)
+        Jc = self.mech.closure_jacobian(q)
+        v = np.zeros(self.model.nv)
+        v[self._iv] = qd
+        rest = np.setdiff1d(np.setdiff1d(np.arange(self.model.nv), self._iv), self.springs.idx_v)
+        v[rest] = -np.linalg.lstsq(Jc[:, rest], Jc[:, self._iv] @ qd, rcond=1e-12)[0]
+        self.reset(q, v, t)
+
+    def flex_basis(self, q: np.ndarray) -> np.ndarray:
+        """Orthonormal basis of the tree velocities that keep the loops closed with the actuated
+        joints still: the compliant structure's own freedoms (nv x n_springs)."""
+        Jc = self.mech.closure_jacobian(q)
+        E = np.zeros((len(self._iv), self.model.nv))
+        E[np.arange(len(self._iv)), self._iv] = 1.0
+        return self.mech.null_space(np.vstack([Jc, E]))
+
+    def _static_force(self, q: np.ndarray) -> np.ndarray:
+        """Generalised static force at rest: springs minus what holds the tree against gravity."""
+        f = -pin.computeGeneralizedGravity(self.model, self.data, q)
+        f[self.springs.idx_v] += self.springs.torque(q, np.zeros(self.model.nv))
+        return f
+
+    def static_equilibrium(self, q_act: np.ndarray, tol: float = 1e-10,
+                           max_iter: int = 50) -> np.ndarray:
+        """The closed tree configuration at rest under gravity with the actuated joints at
+        q_act [rad] and the springs deflected (Newton along :meth:`flex_basis` with the springs'
+        stiffness, the loops re-closed after each step).
+
+        Raises:
+            ParameterError: no springs; KinematicsError: no convergence.
+        """
+        if self.springs is None:
+            raise ParameterError("springs", None, "a static equilibrium needs springs")
+        q = self.mech.project_position(self._assemble_rigid(q_act), tol=1e-13, fixed=self._iv)
+        K = np.zeros((self.model.nv, self.model.nv))
+        K[self.springs.idx_v, self.springs.idx_v] = self.springs.stiffness
+        for _ in range(max_iter):
+            W = self.flex_basis(q)
+            r = W.T @ self._static_force(q)
+            if np.max(np.abs(r)) < tol:
+                return q
+            dy = np.linalg.solve(W.T @ K @ W, r)
+            q = self.mech.project_position(self._integrate(q, W @ dy), tol=1e-13, fixed=self._iv)
+        raise KinematicsError(f"static equilibrium of the compliant structure does not converge "
+                              f"(force residual {np.max(np.abs(r)):.3e})")
+
+    def stiffness_modes(self, q: np.ndarray, eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+        """Natural frequencies [Hz] and mode shapes of the compliant structure linearised at the
+        rest configuration q (actuated joints locked): the generalised eigenproblem of
+        Wᵀ M W and the stiffness -d(Wᵀ f)/dy by central differences (springs and gravity)."""
+        W = self.flex_basis(q)
+        M = pin.crba(self.model, self.data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        n = W.shape[1]
+        Kr = np.zeros((n, n))
+        for j in range(n):
+            fp = W.T @ self._static_force(self.mech.project_position(
+                self._integrate(q, eps * W[:, j]), tol=1e-14, fixed=self._iv))
+            fm = W.T @ self._static_force(self.mech.project_position(
+                self._integrate(q, -eps * W[:, j]), tol=1e-14, fixed=self._iv))
+            Kr[:, j] = -(fp - fm) / (2 * eps)
+        Kr = 0.5 * (Kr + Kr.T)
+        w2, modes = scipy.linalg.eigh(Kr, W.T @ M @ W)
+        return np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi), W @ modes
+
+    def _assemble_rigid(self, q_act: np.ndarray) -> np.ndarray:
+        if self._assemble is not None:
+            return self._assemble(np.asarray(q_act, dtype=float))
+        q = self.q.copy()
+        q[self._iq] = q_act
+        return q
 
     def assemble(self, q_act: np.ndarray) -> np.ndarray:
         """Closed tree configuration for actuated angles q_act [rad] (residual <= 1e-12 m)."""
@@ -204,16 +318,21 @@ class Plant:
         return self.v[self._iv].copy()
 
     # -- dynamics ---------------------------------------------------------------------------------
-    def joint_torque(self, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
-        """Tree torque vector: actuator torques plus actuated-joint friction [N m]."""
+    def joint_torque(self, v: np.ndarray, tau_act: np.ndarray,
+                     q: np.ndarray | None = None) -> np.ndarray:
+        """Tree torque vector: actuator torques plus actuated-joint friction plus the springs
+        (which need ``q``) [N m]."""
         tau = self._S @ tau_act
         if self.friction is not None:
             tau[self._iv] += self.friction.torque(v[self._iv])
+        if self.springs is not None:
+            tau[self.springs.idx_v] += self.springs.torque(q, v)
         return tau
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
         """Constrained forward dynamics: tree acceleration [rad/s², m/s²] under τ_act [N m]."""
-        return pin.constraintDynamics(self.model, self.data, q, v, self.joint_torque(v, tau_act),
+        return pin.constraintDynamics(self.model, self.data, q, v,
+                                      self.joint_torque(v, tau_act, q),
                                       self.cmodels, self.cdatas, self.prox)
 
     def closure_forces(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
@@ -302,6 +421,9 @@ class Plant:
                 [N m], added to the minimum-norm torque (it changes the closure forces, not the
                 motion).
         """
+        if self.springs is not None:
+            raise ParameterError("plant", "compliant", "a compliant plant has no inverse "
+                                 "dynamics (more freedoms than actuators): use the rigid robot")
         qt = self.assemble(q)
         qd = np.asarray(qd, dtype=float)
         extra = None
@@ -321,4 +443,4 @@ class Plant:
     def energy(self) -> float:
         """Total mechanical energy of the current state [J]."""
         k, p = self.mech.energy(self.q, self.v)
-        return k + p
+        return k + p + (0.0 if self.springs is None else self.springs.energy(self.q))

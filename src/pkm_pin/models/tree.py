@@ -55,6 +55,9 @@ def build_tree(params: RobotParams, urdf_path: Path | None = None, payload: floa
         raise ParameterError("forearm", forearm, f"allowed: {list(FOREARM_MODELS)}")
     if not payload >= 0:
         raise ParameterError("payload", payload, "must be >= 0 [kg]")
+    if forearm == "lumped" and params.compliance is not None:
+        raise ParameterError("forearm", forearm, "the lumped forearm model is for rigid arms: "
+                             f"{params.name} has [arm_compliance]")
     source = str(urdf_path) if urdf_path is not None else f"<generated from {params.name}>"
     try:
         if urdf_path is not None:
@@ -86,6 +89,19 @@ def build_tree(params: RobotParams, urdf_path: Path | None = None, payload: floa
                     (1.0 - split) * m_rod, att.placement.translation, np.zeros((3, 3)))
     model.gravity = pin.Motion(np.asarray(params.gravity, dtype=float), np.zeros(3))
     return model
+
+
+def flex_joint_indices(model: pin.Model, params: RobotParams, source: str = "<tree>"
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(idx_q, idx_v) of the compliant arms' hinges, leg by leg from the motor out (empty for
+    rigid or welded arms)."""
+    c = params.compliance
+    if c is None or c.welded:
+        return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    ids = [_joint_id(model, nm.flex_joint(i, k), source) for i in range(params.n_legs)
+           for k in range(1, c.segments + 1)]
+    return (np.array([model.joints[j].idx_q for j in ids]),
+            np.array([model.joints[j].idx_v for j in ids]))
 
 
 class TreeLayout:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import asdict
 
 import numpy as np
 import pinocchio as pin
@@ -29,8 +30,12 @@ VERSIONS = {"pkm-pin": __version__, "pin": pin.__version__, "numpy": np.__versio
 
 
 def _params_dict(robot: Robot) -> dict:
-    return {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-            for k, v in robot.params.__dict__.items() if k not in ("sources", "file")}
+    out = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+           for k, v in robot.params.__dict__.items()
+           if k not in ("sources", "file", "compliance")}
+    if robot.params.compliance is not None:  # rigid arms: no key (files as before)
+        out["compliance"] = asdict(robot.params.compliance)
+    return out
 
 
 def simulate(robot: Robot, controller: Controller, traj: Trajectory,

@@ -163,7 +163,8 @@ def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
          reading: Reading | None = None) -> Run:
     reading = Reading() if reading is None else reading
     setup = robot_setup(robot_name)
-    robot = load_robot(robot_name, payload=sc.payload, friction=setup_friction(setup))
+    plant = {} if setup.plant_max_step is None else {"max_step": setup.plant_max_step}
+    robot = load_robot(robot_name, payload=sc.payload, friction=setup_friction(setup), **plant)
     model = SimplifiedModel(robot.params, robot.kin, split=reading.split_value(setup.model_split),
                             payload=sc.payload if reading.payload_known else setup.model_payload)
     ctl = controller_for(robot, controller, model, anti_windup=reading.anti_windup)

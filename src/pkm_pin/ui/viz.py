@@ -39,7 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..description import naming
-from ..description.params import RobotParams
+from ..description.params import ArmCompliance, RobotParams
 from ..description.urdfgen import generate_urdf
 from ..exceptions import PkmError, RunFileError
 from ..io import atomic_write_text
@@ -198,12 +198,13 @@ def _params_from_run(run: Run) -> RobotParams:
     if not isinstance(raw, dict):
         raise RunFileError(f"{where}: meta 'robot_params' is {type(raw).__name__}: must be a "
                            "JSON object")
-    names = [f.name for f in fields(RobotParams) if f.name not in ("sources", "file")]
+    names = [f.name for f in fields(RobotParams)
+             if f.name not in ("sources", "file", "compliance")]
     missing = [k for k in names if k not in raw]
     if missing:
         raise RunFileError(f"{where}: meta 'robot_params' lacks {missing}: the replay rebuilds "
                            "the robot from them")
-    unknown = sorted(str(k) for k in raw if k not in names)
+    unknown = sorted(str(k) for k in raw if k not in names and k != "compliance")
     if unknown:
         raise RunFileError(f"{where}: meta 'robot_params' has unknown keys {unknown[:5]}; "
                            f"allowed: {names}")
@@ -227,6 +228,22 @@ def _params_from_run(run: Run) -> RobotParams:
             if not (is_real(value) and math.isfinite(float(value))):
                 raise bad(key, "must be a finite number (SI)")
             kw[key] = float(value)
+    comp = raw.get("compliance")
+    if comp is not None:
+        keys = [f.name for f in fields(ArmCompliance)]
+        if not (isinstance(comp, dict) and sorted(comp) == sorted(keys)):
+            raise bad("compliance", f"must be an object with exactly {keys}")
+        if not isinstance(comp["welded"], bool):
+            raise bad("compliance", "welded must be true or false")
+        seg = comp["segments"]
+        if isinstance(seg, bool) or not isinstance(seg, int) or not 1 <= seg <= 64:
+            raise bad("compliance", "segments must be an integer in [1, 64]")
+        for k in keys:
+            if k not in ("welded", "segments") and not (
+                    is_real(comp[k]) and math.isfinite(float(comp[k])) and float(comp[k]) >= 0):
+                raise bad("compliance", f"{k} must be a finite number >= 0 (SI)")
+        kw["compliance"] = ArmCompliance(**{k: (comp[k] if k in ("welded", "segments")
+                                                else float(comp[k])) for k in keys})
     params = RobotParams(**kw)
     try:
         params.validate()

@@ -1,0 +1,228 @@
+"""The compliant rear arm: its beam model, its segmented tree and its springs in the plant."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pkm_pin.description.params import ArmCompliance, parse_params
+from pkm_pin.description.quantities import read_toml
+from pkm_pin.description.urdfgen import generate_urdf
+from pkm_pin.exceptions import ParameterError
+from pkm_pin.models.beam import (
+    TubeArm,
+    beam_frequency,
+    beam_tip_deflection,
+    chain_frequency,
+    chain_tip_deflection,
+    hinge_positions,
+    hinge_stiffness,
+    segments_for,
+)
+from pkm_pin.robot import arm_springs, load_robot, robot_setup
+
+AL = TubeArm(length=0.24, mass=0.0653, outer_diameter=0.02, wall=0.0015, youngs_modulus=69e9,
+             density=2700.0, loss_factor=0.002)
+TABLE = {"segments": {"value": 3, "unit": "1", "source": "t"},
+         "outer_diameter": {"value": 20.0, "unit": "mm", "source": "t"},
+         "wall": {"value": 1.5, "unit": "mm", "source": "t"},
+         "youngs_modulus": {"value": 69.0, "unit": "GPa", "source": "t"},
+         "density": {"value": 2700.0, "unit": "kg/m^3", "source": "t"},
+         "loss_factor": {"value": 0.002, "unit": "1", "source": "t"}}
+
+
+def _params(**changes):
+    data = read_toml(load_robot("delta").params.file)
+    tab = {k: dict(v) for k, v in TABLE.items()}
+    for k, v in changes.items():
+        tab[k]["value"] = v
+    data["arm_compliance"] = tab
+    return parse_params(data, "arm.toml")
+
+
+@pytest.mark.parametrize("key, value, allowed", [
+    ("youngs_modulus", 0.0, "> 0"), ("youngs_modulus", -69.0, "> 0"),
+    ("wall", 10.5, "half the outer diameter"), ("segments", 0, "integer >= 1"),
+    ("segments", 2.5, "integer >= 1"), ("loss_factor", 1.5, "[0, 1)")])
+def test_bad_compliance_names_key_value_and_what_is_allowed(key, value, allowed):
+    with pytest.raises(ParameterError) as exc:
+        _params(**{key: value})
+    msg = str(exc.value)
+    assert f"arm_compliance.{key}" in msg and "arm.toml" in msg and allowed in msg, msg
+
+
+def test_tube_arm_refuses_a_wall_thicker_than_the_radius():
+    with pytest.raises(ParameterError, match=r"arm_compliance\.wall.*half the outer diameter"):
+        replace(AL, wall=0.011)
+    with pytest.raises(ParameterError, match=r"segments.*integer >= 1"):
+        hinge_stiffness(AL, 0)
+
+
+def test_parsed_compliance_is_si():
+    c = _params().compliance
+    assert c == ArmCompliance(3, 0.02, 0.0015, 69e9, 2700.0, 0.002)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 8])
+def test_chain_tip_deflection_is_the_beams(n):
+    """Each hinge at a segment's middle with k = (EI/h)(4N² − 1)/(4N²): the chain's tip
+    deflection under a tip load is P L³/(3 EI) exactly (round-off: 1e-12 relative)."""
+    P = 3.7
+    assert chain_tip_deflection(AL, n, P) == pytest.approx(P * AL.length**3 / (3 * AL.EI),
+                                                           rel=1e-12)
+    assert beam_tip_deflection(AL, P) == pytest.approx(P * 0.24**3 / (3 * 69e9 * AL.second_moment))
+    np.testing.assert_allclose(np.diff(hinge_positions(AL, n)), 0.24 / n)
+
+
+def test_beam_frequency_without_tip_mass_is_the_cantilevers():
+    """f1 = 1.87510² / (2π) √(EI/(μ L⁴)), the clamped-free beam's first root."""
+    mu = AL.mass / AL.length
+    f = 1.8751041**2 / (2 * math.pi) * math.sqrt(AL.EI / (mu * AL.length**4))
+    assert beam_frequency(AL, 0.0) == pytest.approx(f, rel=1e-6)
+    # With a tip mass M ≫ μL, the massless-beam spring-mass limit √(3EI/L³ / (M + 0.2357 μL)).
+    M = 50 * AL.mass
+    f_lim = math.sqrt(3 * AL.EI / AL.length**3 / (M + 0.2357 * AL.mass)) / (2 * math.pi)
+    assert beam_frequency(AL, M) == pytest.approx(f_lim, rel=1e-3)
+
+
+def test_chain_frequency_converges_to_the_beam_and_the_count_is_chosen_by_it():
+    fb = beam_frequency(AL, 0.0)
+    errs = [abs(chain_frequency(AL, n, 0.0) - fb) / fb for n in range(1, 9)]
+    assert all(a > b for a, b in itertools.pairwise(errs))  # monotone convergence
+    assert errs[2] < 0.02 < errs[1]  # N = 3 is the first within 2 % (bare arm)
+    assert segments_for(AL, 0.0) == 3 and segments_for(AL, 0.144) == 1
+
+
+def _tree(params):
+    model = pin.buildModelFromXML(generate_urdf(params))
+    return model, model.createData()
+
+
+def test_segmented_arm_has_the_rigid_arms_inertia():
+    """Welded (fixed hinges), the segmented tree is the rigid tree: the same mass matrix and
+    gravity torques at random configurations (1e-12: round-off of the sums over pieces)."""
+    p = load_robot("delta").params
+    rigid, rd = _tree(p)
+    welded, wd = _tree(p.with_(compliance=ArmCompliance(3, 0.02, 0.0015, 69e9, 2700, 0.0,
+                                                        welded=True)))
+    assert rigid.nv == welded.nv
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = rng.uniform(-1, 1, rigid.nq)
+        np.testing.assert_allclose(pin.crba(welded, wd, q), pin.crba(rigid, rd, q), atol=1e-12)
+        np.testing.assert_allclose(pin.computeGeneralizedGravity(welded, wd, q),
+                                   pin.computeGeneralizedGravity(rigid, rd, q), atol=1e-12)
+
+
+def _compliant_robot(E=69e9, **plant):
+    p = load_robot("delta").params
+    c = ArmCompliance(3, 0.02, 0.0015, E, 2700.0, 0.002)
+    return load_robot(params=p.with_(compliance=c), setup=robot_setup("delta"), **plant)
+
+
+def test_springs_are_the_beams_hinges_on_every_leg():
+    robot = _compliant_robot()
+    sp = robot.plant.springs
+    assert len(sp.idx_v) == 9  # 3 legs x 3 hinges
+    np.testing.assert_allclose(sp.stiffness, hinge_stiffness(AL, 3))
+    assert arm_springs(load_robot("delta").params, load_robot("delta").mechanism.model) is None
+
+
+def test_static_equilibrium_balances_springs_and_gravity():
+    robot = _compliant_robot()
+    qa = robot.ik([0.0, 0.0, -0.45])
+    q = robot.plant.static_equilibrium(qa)
+    W = robot.plant.flex_basis(q)
+    # Newton's residual is the projected static force; 1e-9 N m is far below the 1e-2 N m that
+    # a hinge of 4.2e3 N m/rad carries at its 1e-4 rad sag.
+    assert np.max(np.abs(W.T @ robot.plant._static_force(q))) < 1e-9
+    assert robot.mechanism.residual_norm(q) < 1e-12
+    np.testing.assert_array_equal(q[robot.mechanism.idx_q_act], qa)
+    theta = q[robot.plant.springs.idx_q]
+    # The arms sag downward (q > 0 rotates an arm down), by ~1e-4 rad at the root hinge.
+    assert np.all(theta > 0) and 5e-5 < np.max(theta) < 5e-4
+
+
+def test_natural_frequencies_scale_with_the_square_root_of_the_stiffness():
+    """The springs dominate gravity: E x 4 doubles every frequency (measured 2.000 to 1e-4)."""
+    soft, stiff = _compliant_robot(), _compliant_robot(E=4 * 69e9)
+    qa = soft.ik([0.0, 0.0, -0.45])
+    f1, _ = soft.plant.stiffness_modes(soft.plant.static_equilibrium(qa))
+    f4, _ = stiff.plant.stiffness_modes(stiff.plant.static_equilibrium(qa))
+    np.testing.assert_allclose(f4 / f1, 2.0, rtol=1e-3)
+    # Motors locked: two horizontal plate modes (equal by symmetry), then the vertical one.
+    assert f1[0] == pytest.approx(f1[1], rel=1e-6) and f1[2] > f1[1]
+
+
+def test_compliant_plant_has_no_inverse_dynamics():
+    robot = _compliant_robot()
+    with pytest.raises(ParameterError, match="compliant plant has no inverse dynamics"):
+        robot.plant.inverse_dynamics(np.full(3, 0.5), np.zeros(3), np.zeros(3))
+
+
+@pytest.mark.slow
+def test_welded_and_very_stiff_arms_reproduce_the_rigid_plant():
+    """The cross-check: the 2.5 G cycle's first 0.1 s with PIDFF on the rigid plant; its
+    torques, replayed open loop, drive the welded segmented plant (to 1e-9 m: the same tree) and
+    ever stiffer springs: the plate's deviation falls as 1/E (E x 100 -> x 400: 4x smaller,
+    within 5 %: the hinges deflect quasi-statically, ∝ load/k) and is <= 1 um at E x 400
+    (measured 0.17 um). Steps shrink as 1/√E with the hinges' highest mode (5 us, 2.5 us).
+    Open loop, because the closed loop is not a limit: at E x 100 the mechanism's modes sit
+    near the 500 Hz Nyquist frequency of the 1 kHz controller, and the loop parts from the rigid
+    one (see the README's Table X section)."""
+    from pkm_pin.control.registry import controller_for
+    from pkm_pin.sim.closed_loop import simulate
+    from pkm_pin.studies.scenarios import get_scenario, scenario_reference
+
+    setup = robot_setup("delta")
+    rigid = load_robot("delta")
+    traj = scenario_reference(rigid, setup, get_scenario(setup, 1), cycles=1)
+    n = 100
+    traj = replace(traj, t=traj.t[:n], X=traj.X[:n], Xd=traj.Xd[:n], Xdd=traj.Xdd[:n],
+                   Xddd=traj.Xddd[:n], q=traj.q[:n], qd=traj.qd[:n], qdd=traj.qdd[:n])
+    ref = simulate(rigid, controller_for(rigid, "pidff"), traj)
+
+    def replay(robot):
+        plant = robot.plant
+        plant.reset_actuated(traj.q[0], traj.qd[0])
+        X = []
+        for k in range(n):
+            X.append(robot.plate_pose(plant.q).translation)
+            if k < n - 1:
+                plant.step(ref.tau[k], 1e-3)
+        return np.max(np.linalg.norm(np.array(X) - ref.X, axis=1))
+
+    p = rigid.params
+    welded = load_robot(params=p.with_(compliance=ArmCompliance(3, 0.02, 0.0015, 69e9, 2700,
+                                                                0.002, welded=True)),
+                        setup=setup)
+    assert replay(welded) < 1e-9
+    dev = {f: replay(_compliant_robot(E=f * 69e9, max_step=h)) for f, h in ((100, 5e-6),
+                                                                            (400, 2.5e-6))}
+    assert dev[100] / dev[400] == pytest.approx(4.0, rel=0.05)
+    assert dev[400] <= 1e-6
+
+
+TOOL_ROBOTS = __import__("pathlib").Path(__file__).resolve().parent.parent / "tools" / "robots"
+
+
+@pytest.mark.parametrize("name", ["delta_flex", "delta_carbon_flex"])
+def test_compliant_robot_files_match_their_generator_and_set_the_step(name, monkeypatch):
+    """The Table X compliant variants (tools/robots, not shipped): URDF and closures are the
+    generator's; the setup's [plant] max_step reaches the plant."""
+    from pkm_pin.description.params import load_params
+    from pkm_pin.description.urdfgen import generate_closures
+
+    monkeypatch.setenv("PKM_PIN_ROBOT_PATH", str(TOOL_ROBOTS))
+    p = load_params(TOOL_ROBOTS / f"{name}.toml")
+    assert (TOOL_ROBOTS / f"{name}.urdf").read_text() == generate_urdf(p)
+    assert (TOOL_ROBOTS / f"{name}.closures.toml").read_text() == generate_closures(p) + "\n" \
+        or (TOOL_ROBOTS / f"{name}.closures.toml").read_text() == generate_closures(p)
+    assert robot_setup(name).plant_max_step == pytest.approx(5e-5)
+    assert robot_setup("delta").plant_max_step is None
+    assert p.compliance.segments == 3 and p.compliance.welded is False

@@ -1,0 +1,150 @@
+#!/usr/bin/env python3
+"""The compliant rear arm (Table X): the numbers behind its robot files (run on demand; the
+figures go in the README).
+
+1. Segment count: the hinge chain's first bending frequency against the Euler–Bernoulli beam's,
+   bare and with the tip mass, N = 1..8 (the static tip deflection matches for every N).
+2. The loaded mechanism's natural frequencies at the nominal pose (motors locked), per material.
+3. The closed loop on the 2.5 G cell's first 0.4 s with PIDFF, one factor at a time: the
+   velocity estimator (the setup's 200 Hz filtered difference, or exact), the loss factor, E x 100.
+4. The integrator step on the stable case (exact velocity): halved until the joints move
+   < 1e-6 rad and the plate < 1 um; the x real time of each step.
+
+Usage: python tools/arm_compliance.py [--skip-steps]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# The compliant variants are not shipped robots (their closed loop is not settled, see the
+# README): their files live beside this tool.
+os.environ["PKM_PIN_ROBOT_PATH"] = os.pathsep.join(
+    [os.path.join(os.path.dirname(os.path.abspath(__file__)), "robots"),
+     *filter(None, [os.environ.get("PKM_PIN_ROBOT_PATH")])])
+
+import numpy as np
+
+from pkm_pin.control.registry import controller_for
+from pkm_pin.models.beam import beam_frequency, chain_frequency
+from pkm_pin.robot import arm_tip_mass, arm_tube, load_robot, robot_setup, setup_friction
+from pkm_pin.sim.closed_loop import simulate
+from pkm_pin.studies.scenarios import get_scenario, scenario_reference
+
+ROBOTS = ("delta_flex", "delta_carbon_flex")
+
+
+def segment_table() -> None:
+    for name in ROBOTS:
+        robot = load_robot(name)
+        tube, tip = arm_tube(robot.params), arm_tip_mass(robot.params)
+        fb0, fb = beam_frequency(tube, 0.0), beam_frequency(tube, tip)
+        print(f"{name}: EI = {tube.EI:.1f} N m^2, tube {tube.tube_mass * 1e3:.1f} g of the arm's "
+              f"{tube.mass * 1e3:.1f} g; beam f1 bare {fb0:.2f} Hz, with the {tip * 1e3:.0f} g tip "
+              f"{fb:.2f} Hz")
+        for n in range(1, 9):
+            f0, f = chain_frequency(tube, n, 0.0), chain_frequency(tube, n, tip)
+            print(f"  N = {n}: bare {f0:8.2f} Hz ({100 * (f0 - fb0) / fb0:+.2f} %), "
+                  f"tip {f:7.2f} Hz ({100 * (f - fb) / fb:+.2f} %)")
+
+
+def modes() -> None:
+    for name in ROBOTS:
+        robot = load_robot(name)
+        X = 0.5 * (robot.setup.workspace_low + robot.setup.workspace_high)
+        q = robot.plant.static_equilibrium(robot.ik(X))
+        f, _ = robot.plant.stiffness_modes(q)
+        sp = robot.plant.springs
+        th = q[sp.idx_q].reshape(robot.n, -1)
+        tube = arm_tube(robot.params)
+        x = (np.arange(1, th.shape[1] + 1) - 0.5) * tube.length / th.shape[1]
+        tip = th @ (tube.length - x)
+        print(f"{name}: natural frequencies at X = {np.round(X * 1e3).tolist()} mm, motors "
+              f"locked: {', '.join(f'{v:.1f}' for v in f[:4])} ... Hz; static tip sag under "
+              f"gravity {np.max(np.abs(tip)) * 1e6:.1f} um")
+
+
+def _short(traj, n):
+    from dataclasses import replace
+
+    return replace(traj, t=traj.t[:n], X=traj.X[:n], Xd=traj.Xd[:n], Xdd=traj.Xdd[:n],
+                   Xddd=traj.Xddd[:n], q=traj.q[:n], qd=traj.qd[:n], qdd=traj.qdd[:n])
+
+
+def _run(name, h, n, sensors=None, **change):
+    from dataclasses import replace
+
+    from pkm_pin.control.sensors import SensorModel
+
+    setup = robot_setup(name)
+    params = load_robot(name).params
+    if change:
+        params = params.with_(compliance=replace(params.compliance, **change))
+    robot = load_robot(params=params, setup=setup, friction=setup_friction(setup), max_step=h)
+    traj = _short(scenario_reference(robot, setup, get_scenario(setup, 1), cycles=1), n)
+    sens = SensorModel.from_setup(setup) if sensors is None else sensors
+    t0 = time.perf_counter()
+    run = simulate(robot, controller_for(robot, "pidff"), traj, sensors=sens)
+    wall = time.perf_counter() - t0
+    flex = run.q_tree[:, robot.plant.springs.idx_q] if robot.plant.springs is not None else \
+        np.zeros((1, 1))
+    return run, wall, float(np.max(np.abs(flex)))
+
+
+def stability() -> None:
+    from pkm_pin.control.sensors import SensorModel
+
+    exact = SensorModel(counts_per_rev=131072, velocity_cutoff_hz=None, velocity_estimator="exact")
+    for name in ROBOTS:
+        eta = load_robot(name).params.compliance.loss_factor
+        E = load_robot(name).params.compliance.youngs_modulus
+        for label, kw in (("setup (200 Hz filtered velocity)", {}),
+                          ("exact velocity", {"sensors": exact}),
+                          ("loss factor x 10", {"loss_factor": 10 * eta}),
+                          ("E x 100 (h = 5 us)", {"youngs_modulus": 100 * E})):
+            h = 5e-6 if "E x 100" in label else 5e-5
+            run, _, flex = _run(name, h, 400, **kw)
+            err = np.max(np.linalg.norm(run.X - run.X_d, axis=1)) * 1e3
+            print(f"  {name}, {label}: max |hinge| {flex:.2e} rad, max |X - X_d| {err:.3f} mm, "
+                  f"peak |tau| {np.max(np.abs(run.tau)):.1f} N m"
+                  + ("" if run.complete else f" (stopped: {run.meta.error[:60]})"))
+
+
+def steps() -> None:
+    from pkm_pin.control.sensors import SensorModel
+
+    exact = SensorModel(counts_per_rev=131072, velocity_cutoff_hz=None, velocity_estimator="exact")
+    for name in ROBOTS:
+        runs = {}
+        for h in (5e-5, 2.5e-5, 1.25e-5):
+            run, wall, _ = _run(name, h, 400, sensors=exact)
+            runs[h] = run
+            print(f"  {name} h = {h * 1e3:.4f} ms: {run.t[-1] / wall:.3f} x real time")
+        hs = sorted(runs, reverse=True)
+        for a, b in itertools.pairwise(hs):
+            ra, rb = runs[a], runs[b]
+            dq = np.max(np.abs(ra.q - rb.q))
+            dx = np.max(np.linalg.norm(ra.X - rb.X, axis=1))
+            print(f"  {name}: h {a * 1e3:.4f} -> {b * 1e3:.4f} ms: joints {dq:.2e} rad, plate "
+                  f"{dx * 1e6:.4f} um")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--skip-steps", action="store_true")
+    args = ap.parse_args()
+    segment_table()
+    modes()
+    stability()
+    if not args.skip_steps:
+        steps()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
