@@ -10,7 +10,12 @@ figures go in the README).
 4. The integrator step on the stable case (exact velocity): halved until the joints move
    < 1e-6 rad and the plate < 1 um; the x real time of each step.
 
-Usage: python tools/arm_compliance.py [--skip-steps]
+5. With ``--table-x DIR``: Table X on the compliant plants from the studies
+   ``tools/robots/tablex-<robot>.toml`` run into DIR with ``--keep-runs``: RMSE_T, the RMS of
+   the plate's acceleration error above 50 Hz, the largest arm-tip deflection, and the error
+   spectrum at 30 G.
+
+Usage: python tools/arm_compliance.py [--skip-steps] [--table-x DIR]
 """
 
 from __future__ import annotations
@@ -137,13 +142,70 @@ def steps() -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-steps", action="store_true")
+    ap.add_argument("--table-x", metavar="DIR", help="only: Table X from the tablex-<robot> "
+                    "studies run in DIR with --keep-runs (tools/robots/tablex-*.toml)")
     args = ap.parse_args()
+    if args.table_x:
+        table_x_flex(args.table_x)
+        return 0
     segment_table()
     modes()
     stability()
     if not args.skip_steps:
         steps()
     return 0
+
+
+
+def vibration(run, robot) -> tuple[float, float]:
+    """(RMS of the plate's acceleration error above 50 Hz [m/s²], largest arm-tip deflection
+    [m]): the acceleration error from second differences of X and X_d, high-passed by FFT."""
+    dt = float(run.meta.control_period_s)
+    a = np.diff(run.X, 2, axis=0) / dt**2 - np.diff(run.X_d, 2, axis=0) / dt**2
+    spec = np.fft.rfft(a, axis=0)
+    spec[np.fft.rfftfreq(len(a), dt) <= 50.0] = 0.0
+    hp = np.fft.irfft(spec, n=len(a), axis=0)
+    rms = float(np.sqrt(np.mean(np.sum(hp**2, axis=1))))
+    sp = robot.plant.springs
+    th = run.q_tree[:, sp.idx_q].reshape(len(run.t), robot.n, -1)
+    tube = arm_tube(robot.params)
+    x = (np.arange(1, th.shape[2] + 1) - 0.5) * tube.length / th.shape[2]
+    tip = th @ (tube.length - x)
+    return rms, float(np.max(np.abs(tip)))
+
+
+def table_x_flex(out: str) -> None:
+    """Table X on the compliant plants from the tablex-<robot> studies in ``out`` (run with
+    --keep-runs): RMSE_T, the vibration above 50 Hz, the arm tip deflection."""
+    from pathlib import Path
+
+    from pkm_pin.sim.runs import Run
+    from pkm_pin.studies.study import read_table
+    from pkm_pin.ui.plots import plot_error_spectrum
+
+    spectra = []
+    for name in ROBOTS:
+        robot = load_robot(name)
+        rows = read_table(Path(out) / f"tablex-{name}.parquet")
+        for r in rows:
+            cell = "2.5 G" if r["scenario"] == 1 else "30 G"
+            reading = "default" if r["reading.velocity"] != "exact" else (
+                "exact velocity" + (", no limit" if r["reading.torque_limit"] == "unlimited"
+                                    else ""))
+            runfile = Path(out) / "runs" / f"{r['key']}.npz"
+            extra = ""
+            if runfile.is_file():
+                run = Run.load(runfile)
+                rms, tip = vibration(run, robot)
+                extra = f" | {rms:.3g} | {tip * 1e6:.1f}"
+                if reading == "exact velocity" and cell == "30 G":
+                    spectra.append((run, f"{name} {r['controller']}"))
+            print(f"| {name} | {cell} | {reading} | {r['controller']} | {r['status']} | "
+                  f"{r['rmse_T_mm']:.4f}{extra} |")
+    if spectra:
+        plot_error_spectrum([s[0] for s in spectra], [s[1] for s in spectra],
+                            Path(out) / "spectrum_30g.png")
+        print(f"wrote {Path(out) / 'spectrum_30g.png'}")
 
 
 if __name__ == "__main__":

@@ -328,3 +328,28 @@ def plot_robustness(summary, path: str | Path | None = None):
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def plot_error_spectrum(runs: list[Run], labels: list[str] | None = None,
+                        path: str | Path | None = None):
+    """Amplitude spectrum of the Cartesian tracking error |X_d − X_meas| per axis (mm), one line
+    per run: where the error's energy sits in frequency (a structural mode shows as a peak)."""
+    runs = _checked(runs)
+    labels = [_label(r) for r in runs] if labels is None else labels
+    fig = Figure(figsize=(10, 6))
+    axes = fig.subplots(3, 1, sharex=True)
+    for run, lab in zip(runs, labels, strict=True):
+        dt = float(run.meta.control_period_s)
+        e = (run.X_d - run.X_meas) * 1e3
+        f = np.fft.rfftfreq(len(e), dt)
+        amp = 2.0 * np.abs(np.fft.rfft(e - e.mean(axis=0), axis=0)) / len(e)
+        for k, ax in enumerate(axes):
+            ax.semilogy(f[1:], amp[1:, k], lw=0.8, label=lab.replace("$", r"\$"))
+    for k, ax in enumerate(axes):
+        ax.set_ylabel(f"|E_{'xyz'[k]}| [mm]")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("frequency [Hz]")
+    fig.suptitle("Spectrum of the Cartesian tracking error")
+    fig.tight_layout()
+    return save_figure(fig, path)
