@@ -354,3 +354,19 @@ def test_robot_params_values(base, changes, n_legs):
     outcome = check(base, archive({**base.entries, "meta.npy": meta_entry(meta)}))
     if n_legs not in (3, 4):
         assert outcome == "refused"
+
+
+@pytest.mark.parametrize("replace", [(b"{'descr'", b"{\"descr'"), (b"'descr'", b"'de\ncr'"),
+                                     (b"'fortran_order'", b"'fortran_order'(")])
+def test_npy_header_that_breaks_numpys_literal_eval(base, replace):
+    """numpy reads a .npy header with ast.literal_eval: an unclosed bracket there raises
+    tokenize.TokenError (the third case; found by test_byte_flips in CI), the others numpy's
+    ValueError; all must be the one-line RunFileError, not a traceback."""
+    t = npy(arrays_of(base)["t"])
+    bad = t.replace(*replace)
+    assert bad != t
+    entries = {f"{name}.npy": npy(arr) for name, arr in arrays_of(base).items()}
+    entries["t.npy"] = bad
+    with zipfile.ZipFile(io.BytesIO(base.data)) as zf:
+        entries["meta.npy"] = zf.read("meta.npy")
+    assert check(base, archive(entries)) == "refused"

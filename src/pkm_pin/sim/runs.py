@@ -45,6 +45,7 @@ import json
 import math
 import numbers
 import re
+import tokenize
 import zipfile
 import zlib
 from dataclasses import asdict, dataclass, field, fields
@@ -500,7 +501,9 @@ class Run:
             raise
         except (OSError, ValueError, TypeError, KeyError, zipfile.BadZipFile, EOFError,
                 zlib.error, NotImplementedError, MemoryError, RecursionError,
-                OverflowError) as exc:
+                OverflowError, SyntaxError, tokenize.TokenError) as exc:
+            # (numpy parses a .npy header with ast.literal_eval: a flipped byte there can leave
+            # a bracket open, a TokenError, or make it invalid Python, a SyntaxError.)
             raise RunFileError(f"{where}: corrupt or not a run file ({type(exc).__name__}: "
                                f"{_one_line(exc)})") from None
         run = cls(**arrays, meta=meta, source=str(path))
