@@ -15,7 +15,10 @@ figures go in the README).
    the plate's acceleration error above 50 Hz, the largest arm-tip deflection, and the error
    spectrum at 30 G.
 
-Usage: python tools/arm_compliance.py [--skip-steps] [--table-x DIR]
+6. With ``--sensitivity DIR``: the 30 G improvement against the tube's diameter (16, 20, 25 mm)
+   and the carbon modulus (70, 110, 135 GPa), exact velocity, with and without the torque limit.
+
+Usage: python tools/arm_compliance.py [--skip-steps] [--table-x DIR] [--sensitivity DIR]
 """
 
 from __future__ import annotations
@@ -139,12 +142,85 @@ def steps() -> None:
                   f"{dx * 1e6:.4f} um")
 
 
+def sensitivity(out: str, workers: int = 2) -> None:
+    """The 30 G improvement of carbon on aluminium against the assumed tube diameter and the
+    carbon tube's modulus (the wall 1.5 mm): variant robot files written into ``out``/robots
+    (the tools/robots files with one [arm_compliance] value changed, the step scaled with the
+    hinges' stiffness), the 30 G cell with the exact velocity, with and without the torque limit,
+    both controllers, through the study engine."""
+    import re
+    from pathlib import Path
+
+    from pkm_pin.description.params import load_params
+    from pkm_pin.description.urdfgen import generate_closures, generate_urdf
+    from pkm_pin.sim.reading import Reading
+    from pkm_pin.studies.executor import CaseCache, run_cases
+    from pkm_pin.studies.study import CaseSpec
+
+    here = Path(__file__).resolve().parent / "robots"
+    rdir = Path(out) / "robots"
+    rdir.mkdir(parents=True, exist_ok=True)
+    os.environ["PKM_PIN_ROBOT_PATH"] = os.pathsep.join([str(rdir), os.environ["PKM_PIN_ROBOT_PATH"]])
+    variants = [("delta_flex", d, 69.0) for d in (16.0, 20.0, 25.0)] + \
+        [("delta_carbon_flex", d, e) for d in (16.0, 20.0, 25.0) for e in (70.0, 110.0, 135.0)]
+    names = {}
+    for base, d, e in variants:
+        name = f"{base}_d{int(d)}_e{int(e)}"
+        toml = (here / f"{base}.toml").read_text()
+        toml = toml.replace(f'name = "{base}"', f'name = "{name}"', 1)
+        toml = re.sub(r'outer_diameter = \{ value = [0-9.]+', f"outer_diameter = {{ value = {d}", toml)
+        toml = re.sub(r'youngs_modulus = \{ value = [0-9.]+', f"youngs_modulus = {{ value = {e}", toml)
+        (rdir / f"{name}.toml").write_text(toml)
+        p = load_params(rdir / f"{name}.toml")
+        (rdir / f"{name}.urdf").write_text(generate_urdf(p))
+        (rdir / f"{name}.closures.toml").write_text(generate_closures(p).replace(
+            f"{base}.urdf", f"{name}.urdf"))
+        tube = arm_tube(p)
+        h = 4e-5 * min(1.0, np.sqrt(413.0 / tube.EI))  # the carbon reference's stable step, scaled
+        setup = (here / f"{base}.setup.toml").read_text().replace(f'name = "{base}"',
+                                                                  f'name = "{name}"', 1)
+        setup = re.sub(r'max_step = \{ value = [0-9.]+, unit = "ms"',
+                       f'max_step = {{ value = {h * 1e3:.6f}, unit = "ms"', setup)
+        (rdir / f"{name}.setup.toml").write_text(setup)
+        names[(base, d, e)] = (name, tube.EI)
+    cases = []
+    for name, _ in names.values():
+        for lim in ("paper", "unlimited"):
+            for ctl in ("pidff", "ff-st-smc"):
+                cases.append(CaseSpec(name, 2, "2", ctl, Reading(velocity="exact",
+                                                                  torque_limit=lim).to_dict()))
+    rows = run_cases(cases, cache=CaseCache(out), workers=workers)
+    rm = {(r["robot"], r["controller"], r["reading.torque_limit"]): r for r in rows}
+    print("| tube D [mm] | carbon E [GPa] | carbon EI / aluminium EI [N m²] | limit | PIDFF: Al -> C "
+          "[mm] | change | FF-ST-SMC: Al -> C [mm] | change |")
+    print("|---|---|---|---|---|---|---|---|")
+    for (base, d, e), (name, ei) in names.items():
+        if base != "delta_carbon_flex":
+            continue
+        al, ei_al = names[("delta_flex", d, 69.0)]
+        for lim in ("paper", "unlimited"):
+            cells = []
+            for ctl in ("pidff", "ff-st-smc"):
+                a, c = rm[(al, ctl, lim)], rm[(name, ctl, lim)]
+                if a["status"] == "ok" and c["status"] == "ok":
+                    cells.append(f"{a['rmse_T_mm']:.3f} -> {c['rmse_T_mm']:.3f} | "
+                                 f"{100 * (c['rmse_T_mm'] - a['rmse_T_mm']) / a['rmse_T_mm']:+.1f} %")
+                else:
+                    cells.append(f"{a['status']} / {c['status']} | —")
+            print(f"| {d:g} | {e:g} | {ei:.0f} / {ei_al:.0f} | {lim} | " + " | ".join(cells) + " |")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-steps", action="store_true")
     ap.add_argument("--table-x", metavar="DIR", help="only: Table X from the tablex-<robot> "
                     "studies run in DIR with --keep-runs (tools/robots/tablex-*.toml)")
+    ap.add_argument("--sensitivity", metavar="DIR", help="only: the 30 G improvement against "
+                    "the tube diameter and the carbon modulus (a small study run into DIR)")
     args = ap.parse_args()
+    if args.sensitivity:
+        sensitivity(args.sensitivity)
+        return 0
     if args.table_x:
         table_x_flex(args.table_x)
         return 0
