@@ -31,9 +31,10 @@ tests_for() {
     case "$1" in
         # Validation branches are tested in test_hardening/test_robots: without them every
         # check of an input is a "survivor" (control scored 62 % with the behaviour tests only).
-        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py" ;;
-        models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py tests/test_spider4.py tests/test_robots.py" ;;
-        control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py" ;;
+        # test_mutation_<package>.py: the tests written against the survivors (issue 15).
+        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py tests/test_mutation_dynamics.py" ;;
+        models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py tests/test_spider4.py tests/test_robots.py tests/test_mutation_models.py" ;;
+        control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py tests/test_mutation_control.py" ;;
         sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py tests/test_hardening.py" ;;
         reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py" ;;
         *) echo "unknown target '$1': one of dynamics models control sim reference, or a module" \

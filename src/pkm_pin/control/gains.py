@@ -11,14 +11,14 @@ import numpy as np
 from ..exceptions import ParameterError
 
 
-def _gain(name: str, value, n: int | None = None, allow_zero: bool = False) -> np.ndarray:
+def _gain(name: str, value, allow_zero: bool = False) -> np.ndarray:
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError):
         raise ParameterError(name, value, "must be a number or a list of numbers") from None
-    if arr.ndim != 1 or (n is not None and arr.size not in (1, n)):
+    if arr.ndim != 1:  # the count per joint is checked by Gains.for_joints
         raise ParameterError(name, np.asarray(value).tolist(),
-                             f"must be a scalar or a vector of {n} per-joint gains")
+                             "must be a scalar or a vector of per-joint gains")
     if not np.all(np.isfinite(arr)) or np.any(arr < 0) or (not allow_zero and np.any(arr == 0)):
         raise ParameterError(name, arr.tolist(),
                              "gains must be finite and " + (">= 0" if allow_zero else "> 0"))

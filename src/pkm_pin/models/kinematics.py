@@ -32,6 +32,10 @@ MAX_COORDINATE = 1e6
 #: Smallest accepted ratio σ_min/σ_max of A (parallel singularity) and |B_ii|/(L l) (serial).
 SINGULAR_TOL = 1e-6
 
+#: Relative round-off allowed on the IK's reach condition |K| <= ρ: at the boundary itself the
+#: leg is at its serial singularity (and reported as such), not out of reach by -l.
+REACH_TOL = 1e-12
+
 
 @dataclass(frozen=True)
 class SingularityMeasures:
@@ -119,7 +123,9 @@ class DeltaKinematics:
             A, B = -2.0 * self.L * a, 2.0 * self.L * c
             K = self.l**2 - self.L**2 - a * a - b * b - c * c
             rho = np.hypot(A, B)
-            if rho == 0.0 or abs(K) > rho:
+            # |K| = rho is the reach boundary (arm and forearm aligned: a serial singularity,
+            # reported below); only beyond it by more than round-off is the point unreachable.
+            if rho == 0.0 or abs(K) > rho * (1.0 + REACH_TOL):
                 rp = np.hypot(a, c)
                 dmax, dmin = np.hypot(rp + self.L, b), np.hypot(rp - self.L, b)
                 if self.l > dmax:
@@ -131,7 +137,7 @@ class DeltaKinematics:
                                                    f"m from the nearest elbow point, forearm "
                                                    f"{self.l} m")
                 break
-            q[i] = np.arctan2(B, A) + np.arccos(K / rho)
+            q[i] = np.arctan2(B, A) + np.arccos(np.clip(K / rho, -1.0, 1.0))
             q[i] = (q[i] + np.pi) % (2.0 * np.pi) - np.pi
         solved = self.n if unreachable is None else unreachable.leg
         dE, _ = self.elbow_derivatives(q)
@@ -310,9 +316,9 @@ class DeltaKinematics:
         A, B = -2.0 * self.L * a, 2.0 * self.L * c
         K = self.l**2 - self.L**2 - a * a - b * b - c * c
         rho = np.hypot(A, B)
-        ok = (rho > 0.0) & (np.abs(K) <= rho)
+        ok = (rho > 0.0) & (np.abs(K) <= rho * (1.0 + REACH_TOL))
         with np.errstate(invalid="ignore", divide="ignore"):
-            q = np.arctan2(B, A) + np.arccos(K / rho)
+            q = np.arctan2(B, A) + np.arccos(np.clip(K / rho, -1.0, 1.0))
         q = (q + np.pi) % (2.0 * np.pi) - np.pi
         dE, _ = self.elbow_derivatives_many(q)
         s = X[:, None, :] + self.r * self.u[None] - self.elbows_many(q)

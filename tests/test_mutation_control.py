@@ -1,0 +1,282 @@
+"""Behaviour tests of pkm_pin.control written against the survivors of a mutation run
+(docs/mutation.md, issue 15): the validation messages name key, value and what is allowed, the
+stability conditions are strict inequalities, the sensor noise has the stated distribution, and
+the setup/estimator plumbing passes every argument on."""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+
+import numpy as np
+import pytest
+
+import pkm_pin
+from pkm_pin.control.base import JointReference
+from pkm_pin.control.gains import PIDGains, STSMCGains
+from pkm_pin.control.registry import controller_for, make_controller, setup_gains
+from pkm_pin.control.sensors import LowPassDifference, SensorModel, Sensors, VelocityEstimator
+from pkm_pin.control.stability import STConditions, check_super_twisting
+from pkm_pin.description.setup import GainTable
+from pkm_pin.exceptions import ParameterError
+from pkm_pin.models.simplified import SimplifiedModel
+from pkm_pin.robot import robot_setup
+
+DT = 1e-3
+
+
+def _message(exc_info) -> str:
+    return str(exc_info.value)
+
+
+# --- stability.py: eq. 11 and det Q~ > 0 are strict -------------------------------------------
+
+def test_st_conditions_fail_at_equality_of_the_k2_bound():
+    # eq. 11 is k2 > bound: k2 exactly at the bound is not enough.
+    c = STConditions(k1=1.0, k2=2.0, eps=0.0, k1_bound=0.0, k2_bound=2.0, det_Q=1.0)
+    assert not c.ok
+    assert c.failures() == ["k2 = 2 must exceed k1 (5 eps k1 + 4 eps^2)/(2 (k1 - 2 eps)) = 2"]
+
+
+def test_st_conditions_fail_at_a_singular_q_tilde():
+    # Q~ must be positive definite: det Q~ = 0 fails.
+    c = STConditions(k1=1.0, k2=3.0, eps=0.0, k1_bound=0.0, k2_bound=2.0, det_Q=0.0)
+    assert not c.ok
+    assert c.failures() == ["det Q~ = 0 must be > 0"]
+
+
+@pytest.mark.parametrize("gains", [(0.0, 1.0, 0.0), (1.0, -1.0, 0.0), (1.0, 1.0, -0.1)])
+def test_check_super_twisting_names_the_bad_gains(gains):
+    with pytest.raises(ParameterError) as ei:
+        check_super_twisting(*gains)
+    assert _message(ei) == (f"parameter 'super-twisting gains' = {gains!r}: "
+                            "need k1 > 0, k2 > 0, eps >= 0")
+
+
+# --- base.py: the controller interface ---------------------------------------------------------
+
+def _reference(n_samples=4, n=3, short_qd=False):
+    q = np.zeros((n_samples, n))
+    qd = np.zeros((n_samples - 1 if short_qd else n_samples, n))
+    return JointReference(q=q, qd=qd, qdd=np.zeros((n_samples, n)))
+
+
+def _pid(delta):
+    return make_controller("pidff", delta.simplified, PIDGains(Kp=1.0, Kd=1.0, Ki=1.0))
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-3])
+def test_reset_refuses_a_non_positive_period(delta, dt):
+    with pytest.raises(ParameterError) as ei:
+        _pid(delta).reset(_reference(), dt)
+    assert _message(ei) == f"parameter 'dt' = {dt!r}: must be > 0 [s]"
+    assert (ei.value.key, ei.value.value) == ("dt", dt)
+
+
+def test_feedforward_refuses_a_reference_of_unequal_lengths(delta):
+    # q, qd, qdd must be sampled at the same instants: one sample short is an error, not a
+    # silently truncated feedforward.
+    with pytest.raises(ValueError):
+        _pid(delta).reset(_reference(short_qd=True), DT)
+
+
+# --- gains.py: every message names the gain, its value and the rule ----------------------------
+
+def test_non_numeric_gain_is_named_with_its_value():
+    with pytest.raises(ParameterError) as ei:
+        PIDGains(Kp="stiff", Kd=1.0, Ki=1.0)
+    assert _message(ei) == ("parameter 'PIDGains.Kp' = 'stiff': "
+                            "must be a number or a list of numbers")
+
+
+def test_matrix_gain_is_named_with_its_value():
+    with pytest.raises(ParameterError) as ei:
+        PIDGains(Kp=[[1, 2], [3, 4]], Kd=1.0, Ki=1.0)
+    assert (ei.value.key, ei.value.value) == ("PIDGains.Kp", [[1, 2], [3, 4]])
+    assert ei.value.allowed.startswith("must be a scalar or a vector of")
+
+
+@pytest.mark.parametrize("field, value, rule", [
+    ("Kp", -1.0, "> 0"), ("Kp", 0.0, "> 0"), ("Kd", -1.0, ">= 0"), ("Ki", np.inf, ">= 0")])
+def test_out_of_range_gain_is_named_with_its_value(field, value, rule):
+    kw = {"Kp": 1.0, "Kd": 1.0, "Ki": 1.0, field: value}
+    with pytest.raises(ParameterError) as ei:
+        PIDGains(**kw)
+    assert _message(ei) == f"parameter 'PIDGains.{field}' = [{value!r}]: gains must be finite and {rule}"
+
+
+def test_zero_is_allowed_exactly_for_the_listed_gains():
+    assert PIDGains(Kp=1.0, Kd=0.0, Ki=0.0).Kd.tolist() == [0.0]
+    assert STSMCGains(Lambda=1.0, K1=0.0, K2=1.0, K3=1.0).K1.tolist() == [0.0]
+
+
+def test_gain_vector_of_the_wrong_size_for_the_robot():
+    g = STSMCGains(Lambda=[1.0, 2.0], K1=0.0, K2=1.0, K3=1.0)
+    with pytest.raises(ParameterError) as ei:
+        g.for_joints(3)
+    assert _message(ei) == ("parameter 'STSMCGains.Lambda' = [1.0, 2.0]: "
+                            "needs 1 or 3 values for a 3-actuator robot")
+
+
+# --- registry.py: gains from the setup file ----------------------------------------------------
+
+def _stub_robot(setup, n=3):
+    """What setup_gains uses of a robot: its setup and its number of actuators."""
+    return types.SimpleNamespace(require_setup=lambda what: setup, n=n)
+
+
+def _with_pid_gains(values):
+    setup = robot_setup("delta")
+    gains = {**setup.gains, "pidff": GainTable("pidff", values, "test")}
+    return dataclasses.replace(setup, gains=gains)
+
+
+def test_setup_gains_with_wrong_names_lists_them_and_the_file():
+    setup = _with_pid_gains({"Kp": 1.0, "Kd": 1.0})
+    with pytest.raises(ParameterError) as ei:
+        setup_gains(_stub_robot(setup), "pidff")
+    e = ei.value
+    assert (e.key, e.value, e.source) == ("gains.pidff", ["Kd", "Kp"], setup.file)
+    assert e.allowed == "pidff takes exactly ['Kp', 'Kd', 'Ki']"
+    assert setup.file.endswith("delta.setup.toml")
+
+
+@pytest.mark.parametrize("values, allowed", [
+    ({"Kp": -1.0, "Kd": 1.0, "Ki": 1.0}, "gains must be finite and > 0"),
+    ({"Kp": [1.0, 2.0], "Kd": 1.0, "Ki": 1.0}, "needs 1 or 3 values for a 3-actuator robot")])
+def test_setup_gains_with_a_bad_value_names_table_rule_and_file(values, allowed):
+    setup = _with_pid_gains(values)
+    with pytest.raises(ParameterError) as ei:
+        setup_gains(_stub_robot(setup), "pidff")
+    e = ei.value
+    assert (e.key, e.value, e.allowed, e.source) == ("gains.pidff", values, allowed, setup.file)
+    assert "delta.setup.toml" in str(e)
+
+
+def test_setup_gains_of_a_robot_without_setup_says_what_needs_it(delta_params):
+    robot = pkm_pin.load_robot(params=delta_params)
+    with pytest.raises(ParameterError) as ei:
+        setup_gains(robot, "ff-st-smc")
+    assert "the ff-st-smc gains needs the robot's setup file" in _message(ei)
+
+
+def test_controller_for_uses_the_model_it_is_given(delta):
+    other = SimplifiedModel(delta.params, delta.kin, split=0.25, payload=0.1)
+    assert controller_for(delta, "pidff", model=other).model is other
+    assert controller_for(delta, "pidff").model is delta.simplified
+
+
+# --- sensors.py --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kw, message", [
+    ({"counts_per_rev": 0}, "parameter 'counts_per_rev' = 0: "
+                            "must be a positive integer or None (ideal encoder)"),
+    ({"noise_std": -1.0}, "parameter 'noise_std' = -1.0: must be a finite number >= 0 [rad]"),
+    ({"velocity_cutoff_hz": 0.0}, "parameter 'velocity_cutoff_hz' = 0.0: "
+                                  "must be a finite number > 0 [Hz] or None (no filter)"),
+    ({"seed": -1}, "parameter 'seed' = -1: must be an integer >= 0")])
+def test_sensor_model_messages_name_key_value_and_rule(kw, message):
+    args = {"counts_per_rev": None, "velocity_cutoff_hz": None, **kw}
+    with pytest.raises(ParameterError) as ei:
+        SensorModel(**args)
+    assert _message(ei) == message
+
+
+def test_sensor_model_accepts_the_smallest_valid_values():
+    # One count per revolution and a sub-hertz cut-off are odd but valid (> 0).
+    m = SensorModel(counts_per_rev=1, velocity_cutoff_hz=0.5)
+    assert m.resolution == pytest.approx(2 * np.pi)
+    est = LowPassDifference(DT, 0.5)
+    assert est.alpha == pytest.approx(1.0 - np.exp(-2.0 * np.pi * 0.5 * DT))
+
+
+def test_sensor_model_from_setup_copies_the_sensors_section():
+    setup = robot_setup("delta")
+    # delta.setup.toml [sensors]: 131072 counts, lowpass-difference at 200 Hz.
+    m = SensorModel.from_setup(setup)
+    assert (m.counts_per_rev, m.velocity_cutoff_hz, m.velocity_estimator, m.noise_std,
+            m.seed) == (131072, 200.0, "lowpass-difference", 0.0, 0)
+    other = dataclasses.replace(setup, velocity_estimator="difference")
+    m = SensorModel.from_setup(other, noise_std=1e-4, seed=3)
+    assert (m.velocity_estimator, m.noise_std, m.seed) == ("difference", 1e-4, 3)
+
+
+def test_sensor_model_from_setup_names_an_unknown_estimator_and_the_file():
+    setup = dataclasses.replace(robot_setup("delta"), velocity_estimator="lowpas-difference")
+    with pytest.raises(ParameterError) as ei:
+        SensorModel.from_setup(setup)
+    e = ei.value
+    assert (e.key, e.value, e.source) == ("sensors.velocity_estimator", "lowpas-difference",
+                                          setup.file)
+    assert e.allowed.startswith("unknown velocity estimator 'lowpas-difference'")
+    assert "did you mean 'lowpass-difference'" in e.allowed
+
+
+def test_lowpass_estimator_starts_from_the_given_velocity():
+    # First update after reset(q0, qd0) with raw difference v: qd = qd0 + alpha (v - qd0).
+    q0, qd0, v = np.array([0.1, 0.2, 0.3]), np.array([1.0, -2.0, 0.5]), np.array([0.3, 0.0, -1.0])
+    alpha = 1.0 - np.exp(-2.0 * np.pi * 200.0 * DT)
+    est = LowPassDifference(DT, 200.0)
+    est.reset(q0, qd0)
+    np.testing.assert_allclose(est.update(q0 + v * DT), qd0 + alpha * (v - qd0), rtol=1e-9)
+    raw = VelocityEstimator(DT, None)
+    raw.reset(q0, qd0)
+    np.testing.assert_allclose(raw.update(q0 + v * DT), v, rtol=1e-9)
+
+
+def test_sensors_reset_passes_the_initial_velocity_to_the_estimator():
+    q0, qd0 = np.array([0.1, 0.2, 0.3]), np.array([1.0, -2.0, 0.5])
+    alpha = 1.0 - np.exp(-2.0 * np.pi * 200.0 * DT)
+    s = Sensors(SensorModel(counts_per_rev=None, velocity_cutoff_hz=200.0), DT)
+    s.reset(q0, qd0)
+    q, qd = s.measure(q0)  # no motion: raw difference 0, qd = (1 - alpha) qd0
+    np.testing.assert_array_equal(q, q0)
+    np.testing.assert_allclose(qd, (1.0 - alpha) * qd0, rtol=1e-12)
+
+
+def test_position_noise_is_zero_mean_gaussian_of_the_given_std_per_joint():
+    sigma, n = 1e-3, 4000
+    s = Sensors(SensorModel(counts_per_rev=None, velocity_cutoff_hz=None,
+                            velocity_estimator="difference", noise_std=sigma, seed=11), DT)
+    q_true = np.array([0.3, -0.2, 0.1])
+    s.reset(q_true)
+    noise = np.array([s.measure(q_true)[0] - q_true for _ in range(n)])
+    # Sample statistics of n draws: mean within 5 sigma/sqrt(n), std within 10 % (its relative
+    # spread is 1/sqrt(2n) = 1.1 %), cross-joint correlation below 0.15 (spread 1/sqrt(n) = 1.6 %).
+    assert np.all(np.abs(noise.mean(axis=0)) < 5 * sigma / np.sqrt(n))
+    np.testing.assert_allclose(noise.std(axis=0), sigma, rtol=0.1)
+    corr = np.corrcoef(noise.T)
+    assert np.all(np.abs(corr[np.triu_indices(3, 1)]) < 0.15)
+
+
+def test_noise_is_added_before_the_encoder_quantisation():
+    # With noise, the measure is still a multiple of the encoder step.
+    m = SensorModel(counts_per_rev=4096, velocity_cutoff_hz=None, noise_std=1e-3, seed=5)
+    s = Sensors(m, DT)
+    s.reset(np.zeros(3))
+    q = np.array([s.measure(np.array([0.1, 0.2, 0.3]))[0] for _ in range(50)])
+    steps = q / m.resolution
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-9)
+    assert np.ptp(q) > 0  # the noise (about 0.7 steps) moves the count
+
+
+def test_measured_angles_are_floats_even_for_integer_input():
+    # An ideal noiseless encoder returns the angles unchanged, but as float [rad]: integer
+    # input must not leak an integer array into the controller's arithmetic.
+    s = Sensors(SensorModel(counts_per_rev=None, velocity_cutoff_hz=None), DT)
+    s.reset([0, 1, 2])
+    q, qd = s.measure([0, 1, 3])
+    assert q.dtype == np.float64 and q.tolist() == [0.0, 1.0, 3.0]
+    np.testing.assert_allclose(qd, [0.0, 0.0, 1.0 / DT])
+
+
+def test_a_matrix_gain_is_refused_with_a_readable_message():
+    """A 2-D gain: the message once read 'a vector of None per-joint gains' (found by the
+    mutation audit: `_gain`'s joint count was never passed)."""
+    from pkm_pin.control.gains import PIDGains
+    from pkm_pin.exceptions import ParameterError
+
+    with pytest.raises(ParameterError) as exc:
+        PIDGains(Kp=[[1.0, 2.0]], Kd=1.0, Ki=1.0)
+    assert str(exc.value) == ("parameter 'PIDGains.Kp' = [[1.0, 2.0]]: must be a scalar or a "
+                              "vector of per-joint gains")

@@ -1,0 +1,339 @@
+"""Behaviour tests of pkm_pin.models written against the survivors of a mutation run
+(docs/mutation.md, issue 15). The batched kinematics and model (``*_many``) are specified as the
+scalar method applied to each row, which the scalar tests check against finite differences and
+physics; here each batched form is checked row by row on random poses of a 3- and a 4-leg
+robot, and on a failure it must name the first failing sample."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import random_workspace_points
+
+import pkm_pin
+from pkm_pin.exceptions import KinematicsError, SingularityError, UnreachableError
+
+N = 12
+
+
+@pytest.fixture(scope="module")
+def spider4():
+    return pkm_pin.load_robot("spider4")
+
+
+@pytest.fixture(params=["delta", "spider4"])
+def robot(request, delta, spider4):
+    return delta if request.param == "delta" else spider4
+
+
+def _samples(robot, rng):
+    X = random_workspace_points(rng, N, robot.name)
+    Xd = rng.normal(size=(N, 3))
+    Xdd = 50.0 * rng.normal(size=(N, 3))
+    return X, Xd, Xdd
+
+
+# Round-off: the batched and scalar forms evaluate the same closed forms in another order
+# (einsum, batched SVD); measured differences <= 4e-15 rad, 3e-16 m and 4e-12 N m. The bounds
+# are relative 1e-12 (atol 1e-12 on values of order 1): far below any modelling change.
+def _close(a, b):
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_ik_many_is_ik_of_each_row(robot, rng):
+    X, _, _ = _samples(robot, rng)
+    _close(robot.kin.ik_many(X), np.array([robot.kin.ik(x) for x in X]))
+
+
+def test_fk_many_is_fk_of_each_row(robot, rng):
+    X, _, _ = _samples(robot, rng)
+    q = np.array([robot.kin.ik(x) for x in X])
+    Xf = robot.kin.fk_many(q)
+    _close(Xf, np.array([robot.kin.fk(qk) for qk in q]))
+    _close(Xf, X)  # and it inverts the IK
+
+
+def test_joint_motion_many_is_joint_motion_of_each_row(robot, rng):
+    X, Xd, Xdd = _samples(robot, rng)
+    got = robot.kin.joint_motion_many(X, Xd, Xdd)
+    want = [robot.kin.joint_motion(*row) for row in zip(X, Xd, Xdd, strict=True)]
+    for k in range(3):
+        _close(got[k], np.array([w[k] for w in want]))
+
+
+def test_jacobian_and_jdot_many_are_those_of_each_row(robot, rng):
+    X, Xd, _ = _samples(robot, rng)
+    q = robot.kin.ik_many(X)
+    qd = np.array([robot.kin.inverse_jacobian(qk, x) @ v for qk, x, v in zip(q, X, Xd,
+                                                                              strict=True)])
+    J, Jd = robot.kin.jacobian_and_jdot_many(q, qd, X)
+    for k in range(N):
+        Jk, Jdk = robot.kin.jacobian_and_jdot(q[k], qd[k], X[k])
+        _close(J[k], Jk)
+        _close(Jd[k], Jdk)
+
+
+def test_singularity_measures_many_are_those_of_each_row(robot, rng):
+    X, _, _ = _samples(robot, rng)
+    q = robot.kin.ik_many(X)
+    par, ser = robot.kin.singularity_measures_many(q, X)
+    for k in range(N):
+        m = robot.kin.singularity_measures(q[k], X[k])
+        _close([par[k], ser[k]], [m.parallel, m.serial])
+        assert 0.0 < par[k] <= 1.0 and 0.0 < ser[k] <= 1.0
+
+
+def test_inverse_dynamics_many_is_eq51_of_each_row(robot, rng):
+    X, Xd, Xdd = _samples(robot, rng)
+    q, qd, qdd = robot.kin.joint_motion_many(X, Xd, Xdd)
+    model = robot.simplified
+    tau = model.inverse_dynamics_many(q, qd, qdd)
+    for k in range(N):
+        M, C, G = model.M_C_G(q[k], qd[k])
+        _close(tau[k], M @ qdd[k] + C @ qd[k] + G)  # eq. 51 written out
+    _close(model.inverse_dynamics_many(q, qd, qdd, X), tau)  # with X given: the same
+
+
+# --- on a failure, the batched form names the first failing sample ---------------------------
+
+def _with_bad_row(X, bad, k=3):
+    X = np.array(X, dtype=float)
+    X[k] = bad
+    X[k + 2] = bad + 0.01  # a later failing row must not be the one reported
+    return X
+
+
+def test_ik_many_reports_the_first_unreachable_row(delta, rng):
+    X, _, _ = _samples(delta, rng)
+    far = np.array([0.0, 0.0, -1.5])  # 1.5 m below the base: beyond every leg
+    with pytest.raises(UnreachableError) as ei:
+        delta.kin.ik_many(_with_bad_row(X, far))
+    np.testing.assert_array_equal(ei.value.X, far)
+
+
+@pytest.mark.parametrize("bad, message", [
+    (np.nan, r"^X = array\(\[ *0\. *, *nan, *-0\.45\]\): needs 3 finite coordinates"),
+    (2e6, r"^X = \[0\.0, 2000000\.0, -0\.45\] m is unreachable: beyond 1e\+06 m$")])
+def test_ik_many_reports_the_first_non_finite_or_huge_row(delta, rng, bad, message):
+    X, _, _ = _samples(delta, rng)
+    row = np.array([0.0, bad, -0.45])
+    with pytest.raises(KinematicsError, match=message):
+        delta.kin.ik_many(_with_bad_row(X, row))
+
+
+def test_ik_many_reports_a_serial_singular_row(delta, rng):
+    """Leg 0 stretched (forearm in line with its arm) in row 3: the batch raises the scalar
+    error for it (a singularity of leg 0, or a reach failure by round-off), no angle."""
+    kin = delta.kin
+    q0 = 0.6
+    arm_dir = np.cos(q0) * kin.u[0] - np.sin(q0) * kin.ez
+    X_sing = kin.elbows(np.array([q0, 0.0, 0.0]))[0] + kin.l * arm_dir - kin.r * kin.u[0]
+    X, _, _ = _samples(delta, rng)
+    X[3] = X_sing
+    with pytest.raises(KinematicsError, match="leg 0") as ei:
+        kin.ik_many(X)
+    if isinstance(ei.value, UnreachableError):
+        assert ei.value.excess < 1e-12
+        np.testing.assert_array_equal(ei.value.X, X_sing)
+    else:
+        assert isinstance(ei.value, SingularityError) and ei.value.measure < 1e-6
+
+
+def test_fk_many_reports_the_first_non_finite_row(delta, rng):
+    X, _, _ = _samples(delta, rng)
+    q = delta.kin.ik_many(X)
+    q[4] = [0.1, np.inf, 0.2]
+    q[6] = [np.nan, 0.0, 0.0]
+    with pytest.raises(KinematicsError, match=r"q = array\(\[0\.1, +inf, 0\.2\]\)"):
+        delta.kin.fk_many(q)
+
+
+def test_fk_many_reports_the_first_row_without_assembly(delta, rng):
+    X, _, _ = _samples(delta, rng)
+    q = delta.kin.ik_many(X)
+    q[2] = [0.0, 0.0, np.pi]  # arm 2 folded inward: its elbow is too far from the others
+    q[4] = [0.0, np.pi, 0.0]
+    with pytest.raises(KinematicsError, match=r"q = \[0\.0, 0\.0, 3\.14159\d*\] rad: no assembly"):
+        delta.kin.fk_many(q)
+
+
+def test_fk_many_of_four_legs_reports_the_first_inconsistent_row(spider4, rng):
+    X, _, _ = _samples(spider4, rng)
+    q = spider4.kin.ik_many(X)
+    q[5, 3] += 1e-3  # the redundant leg 1 mrad off: the loops cannot all close
+    with pytest.raises(KinematicsError, match="inconsistent for 4 legs") as ei:
+        spider4.kin.fk_many(q)
+    assert str(q[5, 0])[:8] in str(ei.value)
+    # With a loose tolerance the inconsistent row is the least-squares plate position: that of
+    # the scalar Gauss-Newton to round-off, not the closed form of the first three legs.
+    X_ls = spider4.kin.fk_many(q, tol=1e-2)
+    _close(X_ls, np.array([spider4.kin.fk(qk, tol=1e-2) for qk in q]))
+    assert np.linalg.norm(X_ls[5] - X[5]) > 1e-6  # the 1 mrad moves it
+
+
+def test_batched_context_reports_the_first_singular_row(delta, rng):
+    X, _, _ = _samples(delta, rng)
+    q = delta.kin.ik_many(X)
+    # Rods all horizontal (coplanar s_i): A loses rank, a parallel singularity; rows 7 and 9.
+    for k, angle in ((7, 0.4), (9, 0.5)):
+        q[k] = angle
+        X[k] = [0.0, 0.0, delta.kin.elbows(q[k])[0][2]]
+    with pytest.raises(SingularityError, match=r"parallel.*q = \[0\.4, 0\.4, 0\.4\]"):
+        delta.kin.jacobian_and_jdot_many(q, np.zeros_like(q), X)
+
+
+# --- messages and bounds of the scalar forms -----------------------------------------------------
+
+def test_unreachable_far_names_the_nearest_elbow_point(delta):
+    kin = delta.kin
+    with pytest.raises(UnreachableError) as ei:
+        kin.ik(np.array([0.0, 0.0, -0.80]))
+    e = ei.value
+    dmin = kin.l + e.excess  # the nearest elbow point is the forearm plus the excess away
+    assert str(e) == (f"X = [ 0.   0.  -0.8] m is unreachable: leg 0 is out of reach by "
+                      f"{e.excess * 1e3:.3f} mm (attachment {dmin:.6f} m from the nearest elbow "
+                      f"point, forearm {kin.l} m)")
+
+
+def test_unreachable_near_names_the_farthest_elbow_point(delta):
+    kin = delta.kin
+    X = (kin.R - kin.r) * kin.u[0]  # attachment of leg 0 on its motor axis: every elbow point
+    with pytest.raises(UnreachableError) as ei:  # is L < l away
+        kin.ik(X)
+    e = ei.value
+    assert e.leg == 0 and e.excess == pytest.approx(kin.l - kin.L, abs=1e-12)
+    assert f"(attachment {kin.L:.6f} m from the farthest elbow point, forearm {kin.l} m)" in str(e)
+
+
+def test_bad_coordinates_and_angles_are_named(delta):
+    kin = delta.kin
+    with pytest.raises(KinematicsError,
+                       match=r"^X = array\(\[ *0\. *, *nan, *-0\.4\]\): needs 3 finite coordinates \[m\]$"):
+        kin.ik([0.0, np.nan, -0.4])
+    with pytest.raises(KinematicsError) as ei:
+        kin.ik([2e6, 0.0, 0.0])
+    assert str(ei.value) == "X = [2000000.0, 0.0, 0.0] m is unreachable: beyond 1e+06 m"
+    kin.ik(np.array([0.0, 0.0, -0.45]))  # and 1e6 m itself is only refused by the reach
+    with pytest.raises(UnreachableError):
+        kin.ik([1e6, 0.0, 0.0])
+    with pytest.raises(KinematicsError) as ei:
+        kin.fk([0.1, 0.2])
+    assert str(ei.value) == "q = array([0.1, 0.2]): needs 3 finite joint angles [rad]"
+
+
+def test_simplified_model_bounds_and_messages(delta):
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.models.simplified import SimplifiedModel
+    p = delta.params
+    with pytest.raises(ParameterError) as ei:
+        SimplifiedModel(p, delta.kin, split=1.5)
+    assert str(ei.value) == "parameter 'split' = 1.5: must be in [0, 1] (fraction at the elbow)"
+    with pytest.raises(ParameterError) as ei:
+        SimplifiedModel(p, delta.kin, split=-0.1)
+    assert "'split' = -0.1" in str(ei.value)
+    with pytest.raises(ParameterError) as ei:
+        SimplifiedModel(p, delta.kin, payload=-1.0)
+    assert str(ei.value) == "parameter 'payload' = -1.0: must be >= 0 [kg]"
+    for split in (0.0, 1.0):  # both ends of [0, 1] are valid models
+        m = SimplifiedModel(p, delta.kin, split=split, payload=0.0)
+        # eq. 42 and eq. 48 written out
+        assert m.m_tp == pytest.approx(p.plate_mass + p.n_legs * (1.0 - split) * p.forearm_mass)
+        assert m.I_arm == pytest.approx(p.actuator_inertia + p.arm_inertia_axis
+                                        + split * p.forearm_mass * p.arm_length**2)
+
+
+def test_build_tree_refuses_unknown_forearm_and_negative_payload(delta_params):
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.models.tree import build_tree
+    with pytest.raises(ParameterError) as ei:
+        build_tree(delta_params, forearm="rigid")
+    assert str(ei.value) == "parameter 'forearm' = 'rigid': allowed: ['distributed', 'lumped']"
+    with pytest.raises(ParameterError) as ei:
+        build_tree(delta_params, payload=-0.1)
+    assert str(ei.value) == "parameter 'payload' = -0.1: must be >= 0 [kg]"
+
+
+def _s_rows(kin, q, X):
+    return X + kin.r * kin.u - kin.elbows(q)  # s_i = X + r u_i - E_i(q_i)
+
+
+def test_parallel_singularity_error_gives_the_measure(delta):
+    kin = delta.kin
+    q = np.full(3, 0.4)
+    # Rods 2e-7 m off the horizontal plane: A nearly of rank 2 (measure ~5e-7 < 1e-6).
+    X = np.array([0.0, 0.0, kin.elbows(q)[0][2] - 2e-7])
+    with pytest.raises(SingularityError) as ei:
+        kin.jacobian(q, X)
+    e = ei.value
+    sv = np.linalg.svd(_s_rows(kin, q, X), compute_uv=False)
+    assert e.measure == pytest.approx(sv[-1] / sv[0], rel=1e-6) and 1e-7 < e.measure < 1e-6
+    assert str(e) == (f"Jacobian (parallel singularity) is singular at q = [0.4, 0.4, 0.4] rad: "
+                      f"conditioning measure {e.measure:.3e} beyond the bound 1.000e-06")
+
+
+def test_near_parallel_singularity_is_still_served(delta):
+    """sigma_min/sigma_max of A = 3e-6 (rods 1.3e-6 m off the horizontal plane): above the bound
+    1e-6, so J is returned; its measure is the ratio written out."""
+    kin = delta.kin
+    q = np.full(3, 0.4)
+    X = np.array([0.0, 0.0, kin.elbows(q)[0][2] - 1.3e-6])
+    sv = np.linalg.svd(_s_rows(kin, q, X), compute_uv=False)
+    assert 1.5e-6 < sv[-1] / sv[0] < 1e-5
+    kin.jacobian(q, X)
+    assert kin.singularity_measures(q, X).parallel == pytest.approx(sv[-1] / sv[0], rel=1e-9)
+
+
+def _near_serial(kin, delta_angle):
+    """q = (0.6, 0, 0) and X with leg 0's forearm at delta_angle [rad] from its arm's line:
+    B_0 = s_0 . E_0' = L l sin(delta_angle), so the serial measure is sin(delta_angle)."""
+    q = np.array([0.6, 0.0, 0.0])
+    a = q[0] + delta_angle
+    arm = np.cos(a) * kin.u[0] - np.sin(a) * kin.ez
+    return q, kin.elbows(q)[0] + kin.l * arm - kin.r * kin.u[0]
+
+
+def test_serial_singularity_of_the_jacobian_is_named(delta):
+    kin = delta.kin
+    q, X = _near_serial(kin, 0.0)
+    with pytest.raises(SingularityError) as ei:
+        kin.jacobian(q, X)
+    e = ei.value
+    assert (e.what, e.bound) == ("Jacobian (serial singularity)", 1e-6) and e.measure < 1e-12
+    assert str(e).startswith("Jacobian (serial singularity) is singular at q = [0.6, 0.0, 0.0] "
+                             "rad: conditioning measure ")
+
+
+def test_near_serial_singularity_is_still_served(delta):
+    kin = delta.kin
+    q, X = _near_serial(kin, 3e-6)  # measure 3e-6 > bound 1e-6
+    kin.jacobian(q, X)
+    assert kin.singularity_measures(q, X).serial == pytest.approx(np.sin(3e-6), rel=1e-6)
+
+
+def test_unreachable_excess_is_positive_at_the_folded_boundary(delta):
+    """Leg 0's attachment on the elbow circle (distance L = l/2 from the motor axis): the only
+    solution has the forearm folded back along the arm, a serial singularity at the reach
+    boundary. It was reported "out of reach by -480 mm" (found by the mutation audit); it is the
+    serial singularity it is, and an UnreachableError would have to say by how much (> 0)."""
+    kin = delta.kin
+    q0 = -1.0
+    X = (kin.R - kin.r) * kin.u[0] + (kin.L - kin.l) * (np.cos(q0) * kin.u[0] - np.sin(q0) * kin.ez)
+    with pytest.raises(KinematicsError) as ei:
+        kin.ik(X)
+    if isinstance(ei.value, UnreachableError):
+        assert ei.value.excess > 0
+    with pytest.raises(KinematicsError) as batched:
+        kin.ik_many(X[None, :])
+    assert str(batched.value) == str(ei.value)
+
+
+def test_tree_layout_names_a_missing_contract_joint(delta, spider4):
+    """A 4-leg layout on the Delta's 3-leg tree: leg 3's first rod joint is missing; the error
+    names the URDF, the joint and the nearest names."""
+    from pkm_pin.exceptions import RobotFileError
+    from pkm_pin.models.tree import TreeLayout
+    with pytest.raises(RobotFileError) as ei:
+        TreeLayout(delta.mechanism.model, spider4.kin, delta.mechanism.idx_q_act, source="x.urdf")
+    assert str(ei.value) == ("URDF x.urdf: joint 'leg3_rod0_u1' of the naming contract is "
+                             "missing; did you mean 'leg2_rod0_u1' or 'leg1_rod0_u1' or "
+                             "'leg0_rod0_u1'? (see pkm_pin.description.naming)")
