@@ -226,3 +226,34 @@ def test_compliant_robot_files_match_their_generator_and_set_the_step(name, monk
     assert robot_setup(name).plant_max_step == pytest.approx(5e-5)
     assert robot_setup("delta").plant_max_step is None
     assert p.compliance.segments == 3 and p.compliance.welded is False
+
+
+def test_replay_magnifies_only_the_compliant_arms(tmp_path):
+    """`pkm-pin replay --magnify N`: the hinge angles are scaled in the drawing of the arm
+    segments only; a rigid run has no hinge, so its scene is the same at any factor; the page's
+    title says the factor."""
+    pytest.importorskip("meshcat")
+    from pkm_pin.control.registry import controller_for
+    from pkm_pin.sim.closed_loop import simulate
+    from pkm_pin.studies.scenarios import get_scenario, scenario_reference
+    from pkm_pin.ui.viz import build_scene, export_html, flex_configuration
+
+    robot = _compliant_robot(max_step=5e-5)
+    q = robot.plant.static_equilibrium(robot.ik([0.0, 0.0, -0.45]))
+    qm = flex_configuration(robot.mechanism.model, q, 10.0)
+    sp = robot.plant.springs
+    np.testing.assert_allclose(qm[sp.idx_q], 10.0 * q[sp.idx_q])
+    others = np.setdiff1d(np.arange(len(q)), sp.idx_q)
+    np.testing.assert_array_equal(qm[others], q[others])
+
+    setup = robot_setup("delta")
+    traj = scenario_reference(robot, setup, get_scenario(setup, 3), cycles=1)
+    n = 20
+    traj = replace(traj, t=traj.t[:n], X=traj.X[:n], Xd=traj.Xd[:n], Xdd=traj.Xdd[:n],
+                   Xddd=traj.Xddd[:n], q=traj.q[:n], qd=traj.qd[:n], qdd=traj.qdd[:n])
+    flex = simulate(robot, controller_for(robot, "pidff"), traj)
+    rigid = simulate(load_robot("delta"), controller_for(load_robot("delta"), "pidff"), traj)
+    assert build_scene(rigid, magnify=50).commands() == build_scene(rigid).commands()
+    assert build_scene(flex, magnify=50).commands() != build_scene(flex).commands()
+    page = export_html(flex, tmp_path / "f.html", magnify=50).read_text()
+    assert "arm deflection magnified x50" in page

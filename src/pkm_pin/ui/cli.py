@@ -589,7 +589,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
     _check_output(args.html, inputs=[args.run])
     t0 = time.perf_counter()
-    path = export_html(args.run, args.html, fps=args.fps)
+    path = export_html(args.run, args.html, fps=args.fps, magnify=args.magnify)
     if not args.quiet:
         print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) in "
               f"{time.perf_counter() - t0:.1f} s")
@@ -820,6 +820,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", help="run file (.npz) written by 'pkm-pin simulate'")
     p.add_argument("--html", required=True, metavar="OUT.html")
     p.add_argument("--fps", type=float, default=30.0, help="display rate of the animation")
+    p.add_argument("--magnify", type=float, default=1.0, metavar="N",
+                   help="draw compliant arms with their deflection x N (labelled in the title)")
     p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser(

@@ -27,6 +27,7 @@ import contextlib
 import html
 import importlib.resources
 import math
+import re
 import sys
 import threading
 import types
@@ -312,19 +313,44 @@ def _geometry(obj):
     raise PkmError(f"geometry '{obj.name}': type {name} is not drawn by the replay")
 
 
-def build_scene(run: Run, fps: float = DISPLAY_FPS) -> SceneRecorder:
+def _check_magnify(magnify) -> float:
+    if isinstance(magnify, bool) or not isinstance(magnify, int | float) or \
+            not (np.isfinite(magnify) and 1 <= magnify <= 1e4):
+        raise PkmError(f"magnify = {magnify!r}: must be a number in [1, 10000] (the factor on "
+                       "the arms' deflection)")
+    return float(magnify)
+
+
+def flex_configuration(model, q: np.ndarray, magnify: float) -> np.ndarray:
+    """The tree configuration with the compliant arms' hinge angles (joints ``leg*_flex*``)
+    multiplied by ``magnify``: what the replay draws the arm segments with."""
+    q = np.array(q, dtype=float)
+    for j in range(1, model.njoints):
+        if re.fullmatch(r"leg\d+_flex\d+", model.names[j]):
+            iq = model.joints[j].idx_q
+            q[iq] *= magnify
+    return q
+
+
+def build_scene(run: Run, fps: float = DISPLAY_FPS, magnify: float = 1.0) -> SceneRecorder:
     """Record the animated scene of a run: every body, the desired and the actual plate path.
+
+    Args:
+        magnify: factor on the deflection of compliant arms (their hinge angles) in the drawing
+            of the arm segments; the rods, the plate and the paths stay at true scale (so the
+            rods meet the true, not the magnified, elbows). 1: true scale.
 
     Raises:
         RunFileError: the run (its robot_params, q_tree, t, X, X_d) cannot be replayed.
     """
+    magnify = _check_magnify(magnify)
     meshcat, mg, Animation = _import_meshcat()
     run.validate()
     params = _params_from_run(run)
     model, gmodel = _robot_model(run, params)
     dt = _check_replayable(run, model.nq)
     with _deterministic_uuids("pkm"):
-        return _record(run, fps, dt, model, gmodel, meshcat, mg, Animation)
+        return _record(run, fps, dt, model, gmodel, meshcat, mg, Animation, magnify)
 
 
 def _rotation_to_z(u: np.ndarray) -> np.ndarray:
@@ -367,10 +393,15 @@ def _every(samples_per_item: float, n: int) -> int:
     return int(round(min(samples_per_item, float(n))))
 
 
-def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animation_cls
-            ) -> SceneRecorder:
+def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animation_cls,
+            magnify: float = 1.0) -> SceneRecorder:
     gdata = gmodel.createData()
     data = model.createData()
+    # The arm segments (geometry on a motor or hinge joint) drawn with magnified hinges.
+    arm_geoms = [gi for gi, obj in enumerate(gmodel.geometryObjects)
+                 if re.fullmatch(r"leg\d+_(motor|flex\d+)", model.names[obj.parentJoint])]
+    if magnify != 1.0:
+        mdata, mgdata = model.createData(), gmodel.createData()
     rec = SceneRecorder()
     vis = meshcat.Visualizer(window=rec)
     root = vis["pkm"]
@@ -405,9 +436,14 @@ def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animati
     for k_frame, k in enumerate(idx):
         pin.forwardKinematics(model, data, np.asarray(run.q_tree[k]))
         pin.updateGeometryPlacements(model, data, gmodel, gdata)
+        placements = gdata.oMg
+        if magnify != 1.0:
+            pin.forwardKinematics(model, mdata, flex_configuration(model, run.q_tree[k], magnify))
+            pin.updateGeometryPlacements(model, mdata, gmodel, mgdata)
         with anim.at_frame(vis, k_frame) as frame:
             for gi, obj in enumerate(gmodel.geometryObjects):
-                M = gdata.oMg[gi] * offsets[obj.name]
+                oMg = mgdata.oMg[gi] if magnify != 1.0 and gi in arm_geoms else placements[gi]
+                M = oMg * offsets[obj.name]
                 frame["pkm"]["bodies"][obj.name].set_transform(M.homogeneous)
     for name, pts, colour in (("desired", run.X_d, 0x202020), ("actual", run.X, 0xD62728)):
         P = np.asarray(pts)[::pstep].T.astype(np.float32)
@@ -417,8 +453,10 @@ def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animati
     return rec
 
 
-def export_html(run: Run | str | Path, path: str | Path, fps: float = DISPLAY_FPS) -> Path:
-    """Write the replay of a run (object or run file) as one offline HTML file, atomically."""
+def export_html(run: Run | str | Path, path: str | Path, fps: float = DISPLAY_FPS,
+                magnify: float = 1.0) -> Path:
+    """Write the replay of a run (object or run file) as one offline HTML file, atomically
+    (``magnify``: see :func:`build_scene`; the page's title says the factor)."""
     if not (isinstance(fps, int | float) and np.isfinite(fps) and fps > 0):
         raise PkmError(f"fps = {fps!r}: must be a finite number > 0 [frames/s]")
     if isinstance(run, Run):
@@ -427,8 +465,10 @@ def export_html(run: Run | str | Path, path: str | Path, fps: float = DISPLAY_FP
         run = Run.load(run)
     if len(run.t) < 2:
         raise RunFileError(f"{run.where}: fewer than 2 samples: nothing to replay")
-    rec = build_scene(run, fps)
+    rec = build_scene(run, fps, magnify)
     title = f"pkm_pin: {run.meta.robot} {run.meta.controller}"
+    if magnify != 1.0:
+        title += f" (arm deflection magnified x{magnify:g})"
     return atomic_write_text(path, rec.static_html(title))
 
 
