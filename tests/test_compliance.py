@@ -172,9 +172,9 @@ def test_welded_and_very_stiff_arms_reproduce_the_rigid_plant():
     ever stiffer springs: the plate's deviation falls as 1/E (E x 100 -> x 400: 4x smaller,
     within 5 %: the hinges deflect quasi-statically, ∝ load/k) and is <= 1 um at E x 400
     (measured 0.17 um). Steps shrink as 1/√E with the hinges' highest mode (5 us, 2.5 us).
-    Open loop, because the closed loop is not a limit: at E x 100 the mechanism's modes sit
-    near the 500 Hz Nyquist frequency of the 1 kHz controller, and the loop parts from the rigid
-    one (see the README's Table X section)."""
+    Open loop, because closed loop the E x 100 run parts from the rigid one (measured: 58 um
+    after 60 ms with ideal sensors); that its modes near the 1 kHz controller's 500 Hz Nyquist
+    frequency cause it is a hypothesis."""
     from pkm_pin.control.registry import controller_for
     from pkm_pin.sim.closed_loop import simulate
     from pkm_pin.studies.scenarios import get_scenario, scenario_reference
@@ -183,8 +183,7 @@ def test_welded_and_very_stiff_arms_reproduce_the_rigid_plant():
     rigid = load_robot("delta")
     traj = scenario_reference(rigid, setup, get_scenario(setup, 1), cycles=1)
     n = 100
-    traj = replace(traj, t=traj.t[:n], X=traj.X[:n], Xd=traj.Xd[:n], Xdd=traj.Xdd[:n],
-                   Xddd=traj.Xddd[:n], q=traj.q[:n], qd=traj.qd[:n], qdd=traj.qdd[:n])
+    traj = traj.head(n)
     ref = simulate(rigid, controller_for(rigid, "pidff"), traj)
 
     def replay(robot):
@@ -249,8 +248,7 @@ def test_replay_magnifies_only_the_compliant_arms(tmp_path):
     setup = robot_setup("delta")
     traj = scenario_reference(robot, setup, get_scenario(setup, 3), cycles=1)
     n = 20
-    traj = replace(traj, t=traj.t[:n], X=traj.X[:n], Xd=traj.Xd[:n], Xdd=traj.Xdd[:n],
-                   Xddd=traj.Xddd[:n], q=traj.q[:n], qd=traj.qd[:n], qdd=traj.qdd[:n])
+    traj = traj.head(n)
     flex = simulate(robot, controller_for(robot, "pidff"), traj)
     rigid = simulate(load_robot("delta"), controller_for(load_robot("delta"), "pidff"), traj)
     assert build_scene(rigid, magnify=50).commands() == build_scene(rigid).commands()

@@ -113,9 +113,8 @@ def test_setup_feeds_every_controller_and_the_closed_loop(name):
     assert setup_friction(setup).viscous.shape == (base.n,)
     sc = setup.scenarios[min(setup.scenarios)]
     robot = pkm_pin.load_robot(name, payload=sc.payload, friction=setup_friction(setup))
-    tr = scenario_plan(robot, setup, sc).discretize(setup.control_period)
     k = int(round(0.3 / setup.control_period))
-    tr.t, tr.X, tr.Xd, tr.Xdd = (a[:k] for a in (tr.t, tr.X, tr.Xd, tr.Xdd))
+    tr = scenario_plan(robot, setup, sc).discretize(setup.control_period).head(k)
     tr.to_joint_space(robot)
     for ctl in setup.scenario_controllers:
         run = pkm_pin.simulate(robot, controller_for(robot, ctl), tr,

@@ -30,10 +30,9 @@ def motion(sp):
 
 def _short(robot, sc_id, seconds):
     setup = robot.setup
-    tr = scenario_plan(robot, setup, setup.scenarios[sc_id]).discretize(setup.control_period)
     k = int(round(seconds / setup.control_period))
-    tr.t, tr.X, tr.Xd, tr.Xdd = (a[:k] for a in (tr.t, tr.X, tr.Xd, tr.Xdd))
-    return tr.to_joint_space(robot)
+    tr = scenario_plan(robot, setup, setup.scenarios[sc_id]).discretize(setup.control_period)
+    return tr.head(k).to_joint_space(robot)
 
 
 def test_fk_is_least_squares_over_four_legs_and_rejects_inconsistent_angles(sp, motion):

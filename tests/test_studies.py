@@ -8,7 +8,6 @@ import socket
 import subprocess
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -112,8 +111,7 @@ def test_delay_of_one_period_applies_the_previous_command():
     robot = load_robot("delta")
     setup = robot.setup
     traj = scenario_reference(robot, setup, get_scenario(setup, 1), cycles=1)
-    traj = replace(traj, t=traj.t[:300], X=traj.X[:300], Xd=traj.Xd[:300], Xdd=traj.Xdd[:300],
-                   Xddd=traj.Xddd[:300], q=traj.q[:300], qd=traj.qd[:300], qdd=traj.qdd[:300])
+    traj = traj.head(300)
     rec = _Recorder(controller_for(robot, "pidff"))
     run = simulate(robot, rec, traj, reading=Reading(delay=1))
     cmd = np.clip(np.array(rec.out), -23.0, 23.0)

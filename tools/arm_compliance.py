@@ -77,13 +77,6 @@ def modes() -> None:
               f"gravity {np.max(np.abs(tip)) * 1e6:.1f} um")
 
 
-def _short(traj, n):
-    from dataclasses import replace
-
-    return replace(traj, t=traj.t[:n], X=traj.X[:n], Xd=traj.Xd[:n], Xdd=traj.Xdd[:n],
-                   Xddd=traj.Xddd[:n], q=traj.q[:n], qd=traj.qd[:n], qdd=traj.qdd[:n])
-
-
 def _run(name, h, n, sensors=None, **change):
     from dataclasses import replace
 
@@ -94,7 +87,7 @@ def _run(name, h, n, sensors=None, **change):
     if change:
         params = params.with_(compliance=replace(params.compliance, **change))
     robot = load_robot(params=params, setup=setup, friction=setup_friction(setup), max_step=h)
-    traj = _short(scenario_reference(robot, setup, get_scenario(setup, 1), cycles=1), n)
+    traj = scenario_reference(robot, setup, get_scenario(setup, 1), cycles=1).head(n)
     sens = SensorModel.from_setup(setup) if sensors is None else sensors
     t0 = time.perf_counter()
     run = simulate(robot, controller_for(robot, "pidff"), traj, sensors=sens)

@@ -176,12 +176,16 @@ class Mechanism:
         return np.setdiff1d(np.arange(self.model.nv), self.idx_v_act)
 
     def complete_velocity(self, q: np.ndarray, qd_act: np.ndarray,
-                          Jc: np.ndarray | None = None) -> np.ndarray:
-        """Tree velocity v with v[actuated] = qd_act and J_c v = 0 (least squares on the rest)."""
+                          Jc: np.ndarray | None = None,
+                          still: np.ndarray | None = None) -> np.ndarray:
+        """Tree velocity v with v[actuated] = qd_act and J_c v = 0 (least squares on the rest;
+        the passive joints ``still``, indices of v, held at rest)."""
         Jc = self.closure_jacobian(q) if Jc is None else Jc
         v = np.zeros(self.model.nv)
         v[self.idx_v_act] = qd_act
         pas = self._passive()
+        if still is not None:
+            pas = np.setdiff1d(pas, still)
         v[pas] = -np.linalg.lstsq(Jc[:, pas], Jc[:, self.idx_v_act] @ qd_act, rcond=1e-12)[0]
         return v
 

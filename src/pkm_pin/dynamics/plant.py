@@ -219,19 +219,14 @@ class Plant:
     def reset_actuated(self, q_act: np.ndarray, qd_act: np.ndarray | None = None,
                        t: float = 0.0) -> None:
         """Reset from actuated joint angles [rad] and velocities [rad/s] (tree completed)."""
-        q = self.assemble(q_act)
         qd = np.zeros(len(self._iv)) if qd_act is None else np.asarray(qd_act, dtype=float)
         if self.springs is None:
+            q = self.assemble(q_act)
             self.reset(q, self.mech.complete_velocity(q, qd), t)
             return
         # A compliant structure starts in its static equilibrium, its hinges at rest.
         q = self.static_equilibrium(q_act)
-        Jc = self.mech.closure_jacobian(q)
-        v = np.zeros(self.model.nv)
-        v[self._iv] = qd
-        rest = np.setdiff1d(np.setdiff1d(np.arange(self.model.nv), self._iv), self.springs.idx_v)
-        v[rest] = -np.linalg.lstsq(Jc[:, rest], Jc[:, self._iv] @ qd, rcond=1e-12)[0]
-        self.reset(q, v, t)
+        self.reset(q, self.mech.complete_velocity(q, qd, still=self.springs.idx_v), t)
 
     def flex_basis(self, q: np.ndarray) -> np.ndarray:
         """Orthonormal basis of the tree velocities that keep the loops closed with the actuated
@@ -258,7 +253,7 @@ class Plant:
         """
         if self.springs is None:
             raise ParameterError("springs", None, "a static equilibrium needs springs")
-        q = self.mech.project_position(self._assemble_rigid(q_act), tol=1e-13, fixed=self._iv)
+        q = self.assemble(q_act)
         K = np.zeros((self.model.nv, self.model.nv))
         K[self.springs.idx_v, self.springs.idx_v] = self.springs.stiffness
         for _ in range(max_iter):
@@ -289,13 +284,6 @@ class Plant:
         Kr = 0.5 * (Kr + Kr.T)
         w2, modes = scipy.linalg.eigh(Kr, W.T @ M @ W)
         return np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi), W @ modes
-
-    def _assemble_rigid(self, q_act: np.ndarray) -> np.ndarray:
-        if self._assemble is not None:
-            return self._assemble(np.asarray(q_act, dtype=float))
-        q = self.q.copy()
-        q[self._iq] = q_act
-        return q
 
     def assemble(self, q_act: np.ndarray) -> np.ndarray:
         """Closed tree configuration for actuated angles q_act [rad] (residual <= 1e-12 m)."""

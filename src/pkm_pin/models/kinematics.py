@@ -404,8 +404,7 @@ class DeltaKinematics:
         """:meth:`joint_motion` of each row of X, Ẋ, Ẍ (N, 3): q, q̇, q̈ (N, n)."""
         X, Xd, Xdd = (np.asarray(a, dtype=float).reshape(-1, 3) for a in (X, Xd, Xdd))
         q = self.ik_many(X)
-        s, B, d1, _, _, _, _ = self._context_many(q, X)
-        d2 = self.elbow_derivatives_many(q)[1]
+        s, B, d1, d2, _, _, _ = self._context_many(q, X)
         qd = np.einsum("kij,kj->ki", s, Xd) / B
         sdot = Xd[:, None, :] - d1 * qd[..., None]
         Bdot = np.einsum("kij,kij->ki", sdot, d1) + np.einsum("kij,kij->ki", s, d2) * qd

@@ -154,6 +154,19 @@ class Trajectory:
     def duration(self) -> float:
         return float(self.t[-1] - self.t[0])
 
+    def head(self, n: int) -> Trajectory:
+        """The first ``n`` samples (a short run of a long reference; the joint space too, when
+        it is filled)."""
+        if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+            raise ParameterError("n", n, "must be an integer >= 2 (samples)")
+
+        def cut(a):
+            return None if a is None else a[:n]
+
+        return Trajectory(t=self.t[:n], X=self.X[:n], Xd=self.Xd[:n], Xdd=self.Xdd[:n],
+                          Xddd=self.Xddd[:n], spec=dict(self.spec), q=cut(self.q),
+                          qd=cut(self.qd), qdd=cut(self.qdd), plan=self.plan)
+
     @property
     def peak_accel(self) -> float:
         """Largest |Ẍ| [m/s²]."""

@@ -226,10 +226,8 @@ def load_study(path: str | Path) -> Study:
         raise _fail("factors", fac, "design 'list' takes [[case]] tables, not [factors]", source)
     else:
         factors = {}
+    # One at a time varies around the baseline; a full factorial takes its unvaried fields from it.
     baseline = Reading.from_dict(data.get("baseline", {}), source, "baseline")
-    if "baseline" in data and design != "one-at-a-time":
-        # A full factorial takes its unvaried fields from the baseline too.
-        pass
     listed = []
     if design == "list":
         raw = data.get("case")
@@ -393,11 +391,6 @@ COLUMN_TYPES = {"key": "str", "robot": "str", "scenario": "int", "label": "str",
                 "reading.feedforward": "str", "reading.delay": "int",
                 "reading.anti_windup": "str", "reading.split": "str", "reading.cycle": "str",
                 "reading.noise_seed": "int", "n_cycles": "int", "status": "str", "error": "str"}
-_ARROW = {"str": lambda: __import__("pyarrow").string(), "int": lambda: __import__("pyarrow").int64(),
-          "bool": lambda: __import__("pyarrow").bool_(),
-          "float": lambda: __import__("pyarrow").float64()}
-
-
 def _cell(v: Any, kind: str) -> Any:
     if v is None or (kind != "float" and isinstance(v, float) and math.isnan(v)):
         return None
@@ -413,10 +406,10 @@ def write_table(rows: list[dict], path: str | Path, csv: bool = False) -> list[P
 
     from ..io import atomic_write
 
+    arrow = {"str": pa.string(), "int": pa.int64(), "bool": pa.bool_(), "float": pa.float64()}
     cols = table_columns(rows)
-    table = pa.table({c: pa.array([_cell(r.get(c), COLUMN_TYPES.get(c, "float"))
-                                   for r in rows], type=_ARROW[COLUMN_TYPES.get(c, "float")]())
-                      for c in cols})
+    table = pa.table({c: pa.array([_cell(r.get(c), COLUMN_TYPES.get(c, "float")) for r in rows],
+                                  type=arrow[COLUMN_TYPES.get(c, "float")]) for c in cols})
     path = Path(path)
     out = [atomic_write(path, lambda p: pq.write_table(table, p, compression="zstd"),
                         suffix=".parquet")]

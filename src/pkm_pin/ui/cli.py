@@ -364,6 +364,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def _execution_arguments(p) -> None:
+    """--workers and --scheduler (of a parser or a mutually exclusive group)."""
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core; "
+                   "0: in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, "
+                   "tcp://HOST:PORT")
+
+
 def _cmd_study(args: argparse.Namespace) -> int:
     import time
 
@@ -743,10 +751,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="cache and tables (default with the studies: "
                    "./pkm-pin-ROBOT-studies; without: no cache)")
     p.add_argument("--figure", metavar="PNG", help="the robustness figure (default: in --out)")
-    p.add_argument("--workers", type=int, help="local worker processes (default: one per core; "
-                   "0: in this process)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, "
-                   "tcp://HOST:PORT")
+    _execution_arguments(p)
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser(
@@ -759,11 +764,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", help="study file (TOML)")
     p.add_argument("--out", required=True, metavar="DIR", help="cache and table directory")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, help="local worker processes (default: one per core; "
-                   "0: in this process)")
-    g.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, "
-                   "tcp://HOST:PORT")
+    _execution_arguments(p.add_mutually_exclusive_group())
     p.add_argument("--dry-run", action="store_true",
                    help="print the number of cases and an estimate of the time, run nothing")
     p.add_argument("--csv", action="store_true", help="also write the table as CSV")

@@ -321,14 +321,19 @@ def _check_magnify(magnify) -> float:
     return float(magnify)
 
 
-def flex_configuration(model, q: np.ndarray, magnify: float) -> np.ndarray:
-    """The tree configuration with the compliant arms' hinge angles (joints ``leg*_flex*``)
-    multiplied by ``magnify``: what the replay draws the arm segments with."""
+def _flex_idx_q(model) -> np.ndarray:
+    """q indices of the compliant arms' hinges (joints ``leg*_flex*``)."""
+    return np.array([model.joints[j].idx_q for j in range(1, model.njoints)
+                     if re.fullmatch(r"leg\d+_flex\d+", model.names[j])], dtype=int)
+
+
+def flex_configuration(model, q: np.ndarray, magnify: float,
+                       idx_q: np.ndarray | None = None) -> np.ndarray:
+    """The tree configuration with the compliant arms' hinge angles multiplied by ``magnify``:
+    what the replay draws the arm segments with (``idx_q``: the hinges, if already known)."""
     q = np.array(q, dtype=float)
-    for j in range(1, model.njoints):
-        if re.fullmatch(r"leg\d+_flex\d+", model.names[j]):
-            iq = model.joints[j].idx_q
-            q[iq] *= magnify
+    idx = _flex_idx_q(model) if idx_q is None else idx_q
+    q[idx] *= magnify
     return q
 
 
@@ -402,6 +407,7 @@ def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animati
                  if re.fullmatch(r"leg\d+_(motor|flex\d+)", model.names[obj.parentJoint])]
     if magnify != 1.0:
         mdata, mgdata = model.createData(), gmodel.createData()
+        flex_q = _flex_idx_q(model)
     rec = SceneRecorder()
     vis = meshcat.Visualizer(window=rec)
     root = vis["pkm"]
@@ -438,7 +444,8 @@ def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animati
         pin.updateGeometryPlacements(model, data, gmodel, gdata)
         placements = gdata.oMg
         if magnify != 1.0:
-            pin.forwardKinematics(model, mdata, flex_configuration(model, run.q_tree[k], magnify))
+            pin.forwardKinematics(model, mdata,
+                                  flex_configuration(model, run.q_tree[k], magnify, flex_q))
             pin.updateGeometryPlacements(model, mdata, gmodel, mgdata)
         with anim.at_frame(vis, k_frame) as frame:
             for gi, obj in enumerate(gmodel.geometryObjects):
