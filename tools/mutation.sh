@@ -32,11 +32,11 @@ tests_for() {
         # Validation branches are tested in test_hardening/test_robots: without them every
         # check of an input is a "survivor" (control scored 62 % with the behaviour tests only).
         # test_mutation_<package>.py: the tests written against the survivors (issue 15).
-        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py tests/test_mutation_dynamics.py" ;;
-        models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py tests/test_spider4.py tests/test_robots.py tests/test_mutation_models.py" ;;
-        control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py tests/test_mutation_control.py" ;;
-        sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py tests/test_hardening.py" ;;
-        reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py" ;;
+        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py tests/test_compliance.py tests/test_mutation_dynamics.py" ;;
+        models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py tests/test_spider4.py tests/test_robots.py tests/test_urdf.py tests/test_compliance.py tests/test_reading.py tests/test_mutation_models.py" ;;
+        control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py tests/test_reading.py tests/test_mutation_control.py" ;;
+        sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py tests/test_hardening.py tests/test_reading.py tests/test_mutation_sim.py" ;;
+        reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_gcode_fuzz.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py tests/test_mutation_reference.py" ;;
         *) echo "unknown target '$1': one of dynamics models control sim reference, or a module" \
                "under src/pkm_pin of them (e.g. control/laws.py)" >&2; return 2 ;;
     esac
@@ -86,15 +86,23 @@ for target in "${targets[@]}"; do
         cd "$work"
         unset PYTHONPATH  # mutmut itself puts mutants/src first on sys.path
         status=0
+        start=$(date +%s)
         if [ -n "${MUTATION_TIMEOUT:-}" ]; then
-            timeout "$MUTATION_TIMEOUT" "$MUTMUT" run --max-children "$JOBS" || status=$?
+            timeout "$MUTATION_TIMEOUT" "$MUTMUT" run --max-children "$JOBS" >progress.log 2>&1 || status=$?
         else
-            "$MUTMUT" run --max-children "$JOBS" || status=$?
+            "$MUTMUT" run --max-children "$JOBS" >progress.log 2>&1 || status=$?
         fi
+        minutes=$(( ($(date +%s) - start + 30) / 60 ))
         [ "$status" -eq 0 ] || echo "(mutmut run stopped with status $status; 124: MUTATION_TIMEOUT)"
+        # The score: killed / all mutants ("no tests": no selected test reaches the mutant, so it
+        # counts as a survivor; "not checked": the run stopped before it).
+        "$MUTMUT" results --all true 2>/dev/null | awk -F': ' -v t="$target" -v m="$minutes" '
+            { n[$NF]++; total++ }
+            END { k = n["killed"] + n["timeout"];
+                  printf "== %s: %d of %d mutants killed (%.1f %%) in %d min;", t, k, total, total ? 100 * k / total : 0, m;
+                  for (s in n) printf " %s %d,", s, n[s]; printf "\n" }'
         # Survivors (and timeouts, suspicious runs) only: killed mutants are not listed.
         "$MUTMUT" results
-    ) 2>&1 | tr '\r' '\n' | { grep -v -e "Generating mutants" -e "Running stats" \
-        -e "Running clean tests" || true; } | tee "$work/report.txt"
+    ) 2>&1 | tee "$work/report.txt"
     echo "== report: $work/report.txt (inspect a survivor: cd $work && $MUTMUT show <name>)"
 done

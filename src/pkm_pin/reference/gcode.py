@@ -906,18 +906,6 @@ def _joins(prog: _Program, tol: float = 1e-9) -> np.ndarray:
     return joins
 
 
-def blocks_to_chunks(blocks: list[Block]) -> list[tuple[Chunk, float | None]]:
-    """Group blocks into G²-continuous chunks of equal feed (None: rapid)."""
-    out: list[tuple[Chunk, float | None]] = []
-    for blk in blocks:
-        if out and out[-1][1] == blk.feed and not blk.rapid and \
-                g2_continuous(out[-1][0].segments[-1], blk.segment):
-            out[-1][0].segments.append(blk.segment)
-        else:
-            out.append((Chunk([blk.segment]), blk.feed))
-    return out
-
-
 @dataclass(frozen=True)
 class MachineLimits:
     """Cartesian limits of the feed planner.
