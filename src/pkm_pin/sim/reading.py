@@ -113,11 +113,11 @@ class Reading:
         return asdict(self)
 
     def changes(self) -> dict:
-        """The fields that differ from the default reading."""
+        """The fields that differ from the default reading (``__post_init__`` has fixed each
+        field's type, so equal values are the same level)."""
         default = Reading()
         return {f.name: getattr(self, f.name) for f in fields(self)
-                if getattr(self, f.name) != getattr(default, f.name)
-                or type(getattr(self, f.name)) is not type(getattr(default, f.name))}
+                if getattr(self, f.name) != getattr(default, f.name)}
 
     def label(self) -> str:
         """``field=level`` of the changes, or ``default``."""

@@ -1,0 +1,174 @@
+"""Behaviour tests of pkm_pin.reference written against the survivors of a mutation run
+(tools/mutation.sh reference, docs/mutation.md): each asserts a property of the motion or the
+path that a one-line bug would break."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pkm_pin.exceptions import GCodeError, KinematicsError, ParameterError
+from pkm_pin.models.kinematics import SINGULAR_TOL
+from pkm_pin.reference.gcode import _reach_failures, check_workspace, parse_program
+from pkm_pin.reference.motion import S_ACC_PEAK, S_VEL_PEAK, PointToPointCycle, _s
+from pkm_pin.reference.paths import ClothoidBlend
+
+POINTS = np.array([[0.0, 0.0, -0.40], [0.10, 0.0, -0.40], [0.10, 0.05, -0.45]])
+
+
+def test_rest_to_rest_polynomial_and_its_peaks():
+    """s(τ) = 35τ⁴ - 84τ⁵ + 70τ⁶ - 20τ⁷: 0 → 1 with s', s'' zero at both ends, s' and s''
+    the derivatives of s, and the module's peaks where the calculus puts them."""
+    tau = np.linspace(0.0, 1.0, 2001)
+    s, sd, sdd = _s(tau)
+    assert s[0] == 0.0 and s[-1] == pytest.approx(1.0, abs=1e-15)
+    assert sd[0] == sd[-1] == 0.0 and sdd[0] == 0.0 and abs(sdd[-1]) < 1e-12
+    h = tau[1] - tau[0]
+    # Central differences of a degree-7 polynomial at h = 5e-4: truncation ~ h² |s'''| ~ 1e-5.
+    np.testing.assert_allclose(np.gradient(s, h)[1:-1], sd[1:-1], atol=1e-5)
+    np.testing.assert_allclose(np.gradient(sd, h)[1:-1], sdd[1:-1], atol=1e-4)
+    # Peaks: s'(1/2) = 140/64 and s''(1/2 - √5/10) = 420·0.04·√5/5 (exact, round-off only).
+    assert _s(np.array(0.5))[1] == pytest.approx(S_VEL_PEAK, rel=1e-15)
+    assert _s(np.array(0.5 - np.sqrt(5.0) / 10.0))[2] == pytest.approx(S_ACC_PEAK, rel=1e-14)
+    assert sd.max() == pytest.approx(S_VEL_PEAK, rel=1e-9)
+    assert sdd.max() == pytest.approx(S_ACC_PEAK, rel=1e-5)  # grid maximum, 5e-4 from the peak
+    assert sdd.min() == pytest.approx(-S_ACC_PEAK, rel=1e-5)  # odd about τ = 1/2
+
+
+def test_point_to_point_cycle_timing_rest_and_peaks():
+    accel, dwell = 20.0, 0.05
+    cyc = PointToPointCycle(POINTS, accel, dwell)
+    lengths = np.linalg.norm(np.roll(POINTS, -1, axis=0) - POINTS, axis=1)
+    durations = np.sqrt(S_ACC_PEAK * lengths / accel)  # peak |Ẍ| = L s''max / T² = accel
+    assert cyc.period == pytest.approx(durations.sum() + 3 * dwell, rel=1e-15)
+    assert cyc.peak_speed == pytest.approx(np.max(S_VEL_PEAK * lengths / durations), rel=1e-15)
+    t = np.linspace(0.0, cyc.period, 20001, endpoint=False)
+    _, Xd, Xdd = (np.array(a) for a in zip(*(cyc.sample(ti) for ti in t), strict=True))
+    # Sampled peaks: within the grid's resolution (period / 2e4 ~ 2e-5 s) of the exact ones.
+    assert np.linalg.norm(Xdd, axis=1).max() == pytest.approx(accel, rel=1e-4)
+    assert np.linalg.norm(Xd, axis=1).max() == pytest.approx(cyc.peak_speed, rel=1e-6)
+    # Each move starts at rest on its waypoint and the dwell holds it at the next one.
+    t0 = np.concatenate([[0.0], np.cumsum(durations + dwell)[:-1]])
+    for k in range(3):
+        x, xd, xdd = cyc.sample(t0[k])
+        np.testing.assert_allclose(x, POINTS[k], atol=1e-15)
+        assert np.abs(xd).max() == 0.0 and np.abs(xdd).max() == 0.0
+        x, xd, _ = cyc.sample(t0[k] + durations[k] + 0.5 * dwell)  # in the dwell
+        np.testing.assert_allclose(x, POINTS[(k + 1) % 3], atol=1e-15)
+        assert np.abs(xd).max() == 0.0
+        mid = cyc.sample(t0[k] + 0.5 * durations[k])[0]  # s(1/2) = 1/2: the move's midpoint
+        np.testing.assert_allclose(mid, 0.5 * (POINTS[k] + POINTS[(k + 1) % 3]), atol=1e-15)
+    # Periodic: one period later, the same state (round-off in t % period only).
+    for ti in (0.013, 0.2, 0.31):
+        for a, b in zip(cyc.sample(ti), cyc.sample(ti + 3 * cyc.period), strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-9)
+    # Straight moves: the velocity stays along the chord.
+    k = 1
+    chord = (POINTS[2] - POINTS[1]) / lengths[1]
+    xd = cyc.sample(t0[k] + 0.3 * durations[k])[1]
+    np.testing.assert_allclose(np.cross(xd, chord), 0.0, atol=1e-15)
+
+
+def test_point_to_point_cycle_without_dwell_is_back_to_back():
+    cyc = PointToPointCycle(POINTS[:2], 10.0)
+    T = np.sqrt(S_ACC_PEAK * 0.1 / 10.0)
+    assert cyc.period == pytest.approx(2 * T, rel=1e-15)
+    np.testing.assert_allclose(cyc.sample(T)[0], POINTS[1], atol=1e-15)  # turned back at once
+    assert cyc.sample(1.5 * T)[1][0] < 0  # on the way back
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    ({"points": POINTS[:1]}, "points"), ({"points": POINTS[:, :2]}, "points"),
+    ({"points": POINTS[0]}, "points"), ({"points": POINTS[[0, 0, 1]]}, "points"),
+    ({"accel": 0.0}, "accel"), ({"accel": float("nan")}, "accel"),
+    ({"dwell": -0.1}, "dwell"), ({"dwell": float("nan")}, "dwell")])
+def test_point_to_point_cycle_refuses_bad_input(kwargs, key):
+    args = {"points": POINTS, "accel": 10.0, "dwell": 0.0, **kwargs}
+    with pytest.raises(ParameterError) as err:
+        PointToPointCycle(**args)
+    assert err.value.key == key
+
+
+def test_clothoid_blend_tangent_curvature_and_deviation():
+    """The blend's tangent is the unit derivative of its point, its curvature vector the
+    derivative of the tangent, and deviation() the midpoint's distance to the corner."""
+    u1 = np.array([1.0, 0.0, 0.0])
+    u2 = np.array([np.cos(1.0), np.sin(1.0), 0.0])  # a 1 rad corner
+    blend = ClothoidBlend(np.array([0.1, 0.2, -0.4]), u1, u2, delta=1.0, ell=0.01)
+    h = 1e-6
+    for s in (0.002, 0.007, 0.013):
+        p = lambda x: blend.eval(x)[0]  # noqa: E731
+        t = blend.tangent(s)
+        assert np.linalg.norm(t) == pytest.approx(1.0, abs=1e-12)
+        # Central differences at h = 1e-6 m: truncation h² |p'''| ~ 1e-8, round-off 1e-16/h.
+        np.testing.assert_allclose((p(s + h) - p(s - h)) / (2 * h), t, atol=1e-7)
+        np.testing.assert_allclose((blend.tangent(s + h) - blend.tangent(s - h)) / (2 * h),
+                                   blend.curvature_vector(s), atol=1e-4)
+    mid = blend.eval(blend.length / 2)[0]
+    assert np.linalg.norm(mid - blend.corner) == pytest.approx(blend.deviation(), rel=1e-12)
+    # G² with the lines: it leaves the first line at corner - T u1 along u1, straight.
+    np.testing.assert_allclose(blend.start(), blend.corner - blend.tangent_length() * u1,
+                               atol=1e-15)
+    np.testing.assert_allclose(blend.end(), blend.corner + blend.tangent_length() * u2,
+                               atol=1e-12)
+    np.testing.assert_allclose(blend.tangent(0.0), u1, atol=1e-15)
+    np.testing.assert_allclose(blend.curvature_vector(0.0), 0.0, atol=1e-12)
+
+
+# -- G-code: the vectorised workspace pre-check, error locations, the checker ------------------
+
+def _ik_verdict(kin, X):
+    """(fails, serial measure) of ik at X: the reference the pre-check must agree with."""
+    try:
+        q = kin.ik(X)
+    except KinematicsError:
+        return True, 0.0
+    return False, kin.singularity_measures(q, X).serial
+
+
+def test_reach_precheck_flags_the_points_ik_refuses_and_only_those_near_the_boundary(delta):
+    """gcode._reach_failures flags every point where ik fails and, among those ik takes, only
+    the ones within twice the serial tolerance (its documented margin). The points straddle
+    the reach boundary along rays, from 1e-14 m to 10 mm on both sides, and fill a box that
+    holds unreachable points: a wrong closure equation or margin flags reachable points or
+    misses unreachable ones."""
+    kin = delta.kin
+    centre = np.array([0.0, 0.0, -0.45])
+    pts = []
+    for d in np.array([[0, 0, -1.0], [1.0, 0, 0], [0.3, -0.8, -0.5], [-0.6, 0.2, 0.7]]):
+        d = d / np.linalg.norm(d)
+        lo, hi = 0.0, 2.0  # centre + t d: reachable at lo, not at hi
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if not _ik_verdict(kin, centre + mid * d)[0] else (lo, mid)
+        for off in np.concatenate([-np.logspace(-14, -2, 40), np.logspace(-14, -2, 40)]):
+            pts.append(centre + (lo + off) * d)
+    rng = np.random.default_rng(5)
+    pts += list(rng.uniform([-0.6, -0.6, -1.2], [0.6, 0.6, 0.2], (300, 3)))
+    X = np.array(pts)
+    flagged = _reach_failures(kin, X)
+    verdicts = [_ik_verdict(kin, x) for x in X]
+    fails = np.array([v[0] for v in verdicts])
+    serial = np.array([v[1] for v in verdicts])
+    assert np.all(flagged[fails])  # sound: nothing ik refuses gets through
+    # Tight: ik takes it and its serial measure is clear of the 2 x tolerance margin (a 1 %
+    # band for the round-off of the two formulas, ~1e-16 K² against a margin of 4e-12 K²).
+    clear = ~fails & (serial > 2.0 * SINGULAR_TOL * 1.01)
+    assert not np.any(flagged[clear])
+    # The test has teeth: reachable points close to the boundary, and unreachable ones.
+    assert np.sum(clear & (serial < 1e-2)) >= 20 and np.sum(fails) >= 100
+
+
+def test_workspace_check_samples_n_points_per_block(delta):
+    """A straight move whose ends are reachable but whose middle is not: found with the
+    default 32 samples per block, missed with only the two ends (n = 2)."""
+    # A chord 200 mm below the base: both ends reachable, its middle too close to the base.
+    text = "G21 G90\nG0 X-380 Y0 Z-200\nG1 X380 Y0 Z-200 F600\n"
+    blocks = parse_program(text, "w.ngc")
+    assert not _ik_verdict(delta.kin, np.array([-0.38, 0.0, -0.2]))[0]
+    assert not _ik_verdict(delta.kin, np.array([0.38, 0.0, -0.2]))[0]
+    assert _ik_verdict(delta.kin, np.array([0.0, 0.0, -0.2]))[0]
+    check_workspace(blocks, delta, "w.ngc", text, n=2)  # the ends alone pass
+    with pytest.raises(GCodeError) as err:
+        check_workspace(blocks, delta, "w.ngc", text)
+    assert (err.value.line, err.value.column) == (3, 4)  # the X word of line 3
