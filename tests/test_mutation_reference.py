@@ -9,7 +9,7 @@ import pytest
 
 from pkm_pin.exceptions import GCodeError, KinematicsError, ParameterError
 from pkm_pin.models.kinematics import SINGULAR_TOL
-from pkm_pin.reference.gcode import _reach_failures, check_workspace, parse_program
+from pkm_pin.reference.gcode import _reach_failures, check_workspace, parse_program, scan_unsupported
 from pkm_pin.reference.motion import S_ACC_PEAK, S_VEL_PEAK, PointToPointCycle, _s
 from pkm_pin.reference.paths import ClothoidBlend
 
@@ -172,3 +172,58 @@ def test_workspace_check_samples_n_points_per_block(delta):
     with pytest.raises(GCodeError) as err:
         check_workspace(blocks, delta, "w.ngc", text)
     assert (err.value.line, err.value.column) == (3, 4)  # the X word of line 3
+
+
+def test_workspace_error_is_located_at_the_first_coordinate_word(delta):
+    """The error of an unreachable block names its line and the column of its first axis word
+    (not of its first word); without the program's text, the block's number, column 1."""
+    text = "G21 G90\nG0 X0 Y0 Z-460\nG1 F600 Z-900\n"
+    blocks = parse_program(text, "w.ngc")
+    with pytest.raises(GCodeError) as err:
+        check_workspace(blocks, delta, "w.ngc", text)
+    assert (err.value.line, err.value.column, err.value.text) == (3, 9, "G1 F600 Z-900")
+    with pytest.raises(GCodeError) as err:
+        check_workspace(blocks, delta, "w.ngc", "")
+    assert (err.value.line, err.value.column, err.value.text) == (3, 1, f"block {len(blocks)}")
+
+
+def test_scan_reports_m_codes_o_words_and_rotary_axes_once_each_and_skips_percent_lines():
+    """A byte-order mark and '%' tape lines (even indented) are skipped, and the lines after
+    them still scanned; an unsupported M-code is named once (M98 then m99: one feature), at its
+    first word; a fractional M-code is not an M-code number; an O-word reports its whole
+    line; a rotary axis its word."""
+    text = "\ufeff%\nG0 X0\n  % a comment line\nM98 P100\nO200 call\nM3.5\nG1 X1 F100\nG1 A3\nm99\n"
+    found = [(u["feature"], u["line"], u["column"], u["text"], u["where"])
+             for u in scan_unsupported(text, "s.ngc")]
+    assert found == [
+        ("subprogram calls M98/M99", 4, 1, "M98", "s.ngc:4:1"),
+        ("O-word subroutines (NGC macro language)", 5, 1, "O200 call", "s.ngc:5:1"),
+        ("rotary axis A (axes: X, Y, Z only)", 8, 4, "A3", "s.ngc:8:4")]
+    # A line the lexer refuses as unsupported is reported with the lexer's column and text.
+    found = scan_unsupported("G0 X0\nG1 X[1+2]\n", "e.ngc")
+    assert [(u["feature"], u["line"], u["column"], u["text"]) for u in found] == [
+        ("[...] expressions (NGC macro language)", 2, 4, "X[1+2]")]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("G59.1\nG1 X1 F100\n", "p.ngc:1:1: work offset G59.1 is not given (pass work_offsets): "
+                            "'G59.1'"),
+    ("G59\nG1 X1 F100\n", "p.ngc:1:1: work offset G59 is not given (pass work_offsets): 'G59'"),
+    ("G30\n", "p.ngc:1:1: unsupported: G30 return with no stored position (pass "
+              "g30_position): 'G30'")])
+def test_gcode_names_in_messages(text, message):
+    """G-codes are named as written: G59, G59.1 (the code x 10 back to its decimal form)."""
+    with pytest.raises(GCodeError) as err:
+        parse_program(text, "p.ngc")
+    assert str(err.value) == message
+
+
+def test_unknown_shipped_program_lists_the_known_ones():
+    from pkm_pin.exceptions import UnknownNameError
+    from pkm_pin.reference.gcode import program_path
+
+    with pytest.raises(UnknownNameError) as err:
+        program_path("no-such-program")
+    text = str(err.value)
+    assert "shipped G-code program 'no-such-program'" in text
+    assert "give a path to use another file" in text

@@ -179,8 +179,210 @@ def test_run_errors_name_the_file_the_array_and_the_shape(tiny_run):
     tiny_run.validate(where)  # and the run itself is valid
 
 
+def _cut(run, n):
+    """The run's first n samples (every array)."""
+    return dataclasses.replace(run, **{a: getattr(run, a)[:n] for a in ARRAYS})
+
+
+def test_run_sample_count_widths_and_times_are_checked(tiny_run):
+    where = "r.npz"
+    _cut(tiny_run, 1).validate(where)  # one sample is a run
+    with pytest.raises(RunFileError) as err:
+        _cut(tiny_run, 0).validate(where)
+    assert str(err.value) == "r.npz: the run has no samples (t has shape (0,))"
+    with pytest.raises(RunFileError) as err:  # a 3-actuator Delta has no internal torque
+        dataclasses.replace(tiny_run, tau_internal=np.zeros((40, 2))).validate(where)
+    assert str(err.value) == ("r.npz: array 'tau_internal' has width 2: must be n - 3 = 0 (the "
+                              "degree of actuation redundancy)")
+    with pytest.raises(RunFileError) as err:  # no rods
+        dataclasses.replace(tiny_run, rod_force=np.zeros((40, 0)),
+                            rod_force_internal=np.zeros((40, 0))).validate(where)
+    assert str(err.value) == "r.npz: arrays of width k = 0: need at least 1"
+    t = tiny_run.t.copy()
+    t[5] = np.nan
+    with pytest.raises(RunFileError) as err:
+        dataclasses.replace(tiny_run, t=t).validate(where)
+    assert str(err.value) == ("r.npz: array 't' has non-finite values: sample times must be "
+                              "finite")
+    two = _cut(tiny_run, 2)
+    with pytest.raises(RunFileError) as err:  # two samples, the second not later
+        dataclasses.replace(two, t=np.array([0.001, 0.001])).validate(where)
+    assert str(err.value) == ("r.npz: array 't' is not strictly increasing (t[0] = 0.001, "
+                              "t[1] = 0.001)")
+    with pytest.raises(RunFileError) as err:  # a mismatch of a named width
+        dataclasses.replace(tiny_run, qd=tiny_run.qd[:, :2]).validate(where)
+    assert str(err.value) == ("r.npz: array 'qd' has shape (40, 2): must be (N, n) with "
+                              "{'N': 40, 'n': 3} (from the arrays before it)")
+
+
 def test_run_plot_writes_tracking_and_torques(tiny_run, tmp_path):
     """Run.plot is ui.plots.plot_run: two PNGs named after the path, this run and the others."""
     tiny_run.plot(tmp_path / "run", others=[tiny_run])
     for name in ("run_tracking.png", "run_torques.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG", name
+
+
+# -- the closed loop ---------------------------------------------------------------------------
+
+def _short(robot_name="delta", k=40, **kwargs):
+    """simulate() of PIDFF over the first k samples of the 2.5 G cycle, with friction."""
+    import pkm_pin
+    from pkm_pin.control import controller_for
+    from pkm_pin.models.simplified import SimplifiedModel
+    from pkm_pin.reference.trajectory import pick_and_place
+    from pkm_pin.robot import setup_friction
+    from pkm_pin.sim.closed_loop import simulate
+
+    plain = pkm_pin.load_robot(robot_name)
+    robot = pkm_pin.load_robot(robot_name, friction=setup_friction(plain.setup))
+    model = SimplifiedModel(robot.params, robot.kin)
+    setup = plain.setup
+    if setup.picks is not None:
+        tr = pick_and_place(2.5, 1.5, setup).discretize(setup.control_period, robot)
+    else:  # SPIDER4: its first scenario (a G-code program)
+        from pkm_pin.studies.scenarios import scenario_plan
+
+        tr = scenario_plan(robot, setup, setup.scenarios[1]).discretize(setup.control_period)
+        tr = tr.head(k).to_joint_space(robot)
+    ctl = controller_for(robot, "pidff", model)
+    return robot, ctl, tr.head(k), simulate(robot, ctl, tr.head(k), **kwargs)
+
+
+@pytest.fixture(scope="module")
+def delta_short():
+    calls = []
+    robot, ctl, tr, run = _short(progress=lambda done, total: calls.append((done, total)),
+                                 scenario={"id": 99})
+    return robot, ctl, tr, run, calls
+
+
+def test_simulate_records_the_state_the_measurement_and_the_reference(delta_short):
+    robot, _, tr, run, calls = delta_short
+    assert calls == [(k, 40) for k in range(1, 41)]  # after each period
+    np.testing.assert_array_equal(run.t, tr.t)
+    np.testing.assert_array_equal(run.q_d, tr.q)
+    np.testing.assert_array_equal(run.qd_d, tr.qd)
+    np.testing.assert_array_equal(run.X_d, tr.X)
+    # Starts at the reference, at rest on its loops.
+    np.testing.assert_allclose(run.q[0], tr.q[0], atol=1e-12)
+    for k in (0, 17, 39):
+        q_tree = run.q_tree[k]
+        # The recorded plate position is the tree's, the residual the tree's closure error.
+        np.testing.assert_allclose(run.X[k], robot.plate_pose(q_tree).translation, atol=1e-15)
+        assert run.residual[k] == pytest.approx(robot.mechanism.residual_norm(q_tree),
+                                                abs=1e-15)
+        # The measured Cartesian position is the FK of the measured angles (eq. 53's X).
+        np.testing.assert_allclose(run.X_meas[k], robot.kin.fk(run.q_meas[k]), atol=1e-9)
+    # Quantised measurement: the 2^17-count encoder of the setup rounds the true angle.
+    from pkm_pin.control.sensors import SensorModel
+
+    res = SensorModel.from_setup(robot.setup).resolution
+    assert np.abs(run.q_meas - run.q).max() <= res / 2 + 1e-12
+    assert np.abs(run.q_meas - run.q).max() > 0
+    assert np.all(run.rod_force_internal == 0) and run.tau_internal.shape == (40, 0)
+    assert np.all(np.isfinite(run.rod_force)) and run.rod_force.shape == (40, 6)
+
+
+def test_simulate_records_what_ran_in_the_metadata(delta_short):
+    robot, ctl, tr, run, _ = delta_short
+    m = run.meta
+    assert (m.robot, m.controller, m.scenario) == ("delta", "pidff", {"id": 99})
+    assert m.gains == ctl.gains.to_dict() and m.control_period_s == pytest.approx(1e-3)
+    assert m.controller_model == {"split": ctl.model.split, "payload_kg": ctl.model.payload}
+    f = robot.plant.friction
+    assert m.friction == {"viscous": f.viscous.tolist(), "coulomb": f.coulomb.tolist(),
+                          "smoothing": f.smoothing}
+    assert m.plant == {"max_step_s": robot.plant.max_step,
+                       "residual_bound_m": robot.plant.residual_bound,
+                       "integrator": robot.plant.integrator}
+    assert m.torque_limit == robot.params.torque_limit and not m.redundancy_projection
+    assert m.reference_peak_torque_nm == pytest.approx(np.max(np.abs(ctl.ff)), rel=1e-15)
+    assert m.replay == {"scene_offset_m": robot.setup.scene_offset.tolist(),
+                        "camera_position_m": robot.setup.camera_position.tolist()}
+    assert m.sensors == m.sensors | {"seed": m.seeds["sensors"]}
+    assert m.complete and m.error is None and m.reading == Reading().to_dict()
+    assert m.trajectory == tr.spec and m.payload_kg == robot.payload
+    assert m.robot_params["name"] == robot.params.name
+    assert {"sources", "file", "compliance"}.isdisjoint(m.robot_params)
+    assert m.versions["pkm-pin"] and m.versions["pin"] and m.versions["numpy"]
+
+
+def test_simulate_torque_limit_argument_and_reading(delta_short):
+    _, _, _, ref_run, _ = delta_short
+    *_, run = _short(torque_limit=0.5)
+    assert np.abs(run.tau).max() == pytest.approx(0.5)  # saturated at the given limit
+    assert run.meta.torque_limit == 0.5
+    *_, free = _short(reading=Reading(torque_limit="unlimited"))
+    assert free.meta.torque_limit == np.inf
+    np.testing.assert_array_equal(free.tau, ref_run.tau)  # 2.5 G: never at the 23 N m limit
+    *_, delayed = _short(reading=Reading(delay=1))
+    np.testing.assert_array_equal(delayed.tau[0], delayed.tau[1])  # Γ_0 also on [t_0, t_1)
+
+
+def test_simulate_refuses_bad_arguments():
+    import pkm_pin
+    from pkm_pin.control import controller_for
+    from pkm_pin.reference.trajectory import pick_and_place
+    from pkm_pin.sim.closed_loop import simulate
+
+    robot = pkm_pin.load_robot("delta")
+    tr = pick_and_place(2.5, 1.5, robot.setup).discretize(1e-3, robot)
+    ctl = controller_for(robot, "pidff")
+    with pytest.raises(ParameterError) as err:
+        one = tr.head(2)
+        simulate(robot, ctl, dataclasses.replace(one, **{a: getattr(one, a)[:1] for a in (
+            "t", "X", "Xd", "Xdd", "Xddd", "q", "qd", "qdd")}))
+    assert (err.value.key, err.value.value) == ("trajectory", 1)
+    with pytest.raises(ParameterError) as err:
+        simulate(robot, ctl, tr.head(5), reading={"delay": 1})
+    assert (err.value.key, err.value.value) == ("reading", "dict")
+    with pytest.raises(ParameterError) as err:
+        simulate(robot, ctl, tr.head(5), project_redundancy=True)
+    assert err.value.key == "project_redundancy"
+    assert "delta has 3 actuators for 3 DOF" in err.value.allowed
+
+
+def test_simulate_stops_at_a_non_finite_torque_and_names_it():
+    import pkm_pin
+    from pkm_pin.control import controller_for
+    from pkm_pin.reference.trajectory import pick_and_place
+    from pkm_pin.sim.closed_loop import simulate
+
+    robot = pkm_pin.load_robot("delta")
+    tr = pick_and_place(2.5, 1.5, robot.setup).discretize(1e-3, robot)
+    ctl = controller_for(robot, "pidff")
+    law = ctl.torque
+    ctl.torque = lambda k, q, qd: law(k, q, qd) * (np.nan if k == 7 else 1.0)
+    run = simulate(robot, ctl, tr.head(20))
+    assert not run.complete and len(run.t) == 7  # samples 0..6 recorded
+    assert run.meta.error.startswith("controller pidff returned a non-finite torque [nan, nan, "
+                                     "nan] N m at t = 0.007000 s")
+
+
+@pytest.mark.parametrize("project", [True, False])
+def test_simulate_on_the_redundant_spider4_records_the_internal_torque(project):
+    """SPIDER4 (4 actuators, 3 DOF): the applied torque's internal part is N^T Γ (N: null space
+    of A^T at the measured pose), ~0 once eq. 52 projected it, and not otherwise; the rod
+    forces it alone causes vanish with it."""
+    robot, _, _, run = _short("spider4", k=20, project_redundancy=project)
+    assert run.meta.redundancy_projection is project
+    assert run.tau_internal.shape == (20, 1)
+    for k in (0, 10, 19):
+        # Quantised angles do not close 4 loops exactly: the FK at the measured-angle tolerance.
+        from pkm_pin.models.kinematics import MEASURED_FK_TOL
+
+        np.testing.assert_allclose(run.X_meas[k], robot.kin.fk(run.q_meas[k], tol=MEASURED_FK_TOL),
+                                   atol=1e-12)
+        N = robot.internal_basis(run.q_meas[k], run.X_meas[k])
+        # Same null space, its basis vector's sign is the SVD's choice.
+        assert abs(run.tau_internal[k, 0]) == pytest.approx(abs(N[:, 0] @ run.tau[k]), abs=1e-9)
+    internal = np.abs(run.tau_internal).max()
+    if project:
+        # Eq. 52 leaves round-off: 5e-14 N m measured at |Γ| ~ 110 N m; the rod forces 3.5e-7 N
+        # (the constrained solve's proximal mu = 1e-8 on 1e2-N forces). Bounds ~1e4 x / 3 x.
+        assert internal < 1e-9 and np.abs(run.rod_force_internal).max() < 1e-6
+    else:
+        # PIDFF's independent joint loops fight each other through the redundant fourth leg:
+        # 32 N m and 29 N measured; bounds at a tenth of that (an absent or mis-signed
+        # decomposition gives 0 or round-off).
+        assert internal > 3.0 and np.abs(run.rod_force_internal).max() > 3.0

@@ -58,8 +58,11 @@ for target in "${targets[@]}"; do
     echo "== mutating src/pkm_pin/$target in $work; tests: $tests"
     rm -rf "$work"
     mkdir -p "$work"
-    # The copy mutmut works on: the package, its tests and the robot files it loads.
+    # The copy mutmut works on: the package, its tests and the robot files they load (urdf/,
+    # and tools/robots/ for the compliant variants of test_compliance.py).
+    mkdir -p "$work/tools"
     cp -r "$ROOT/src" "$ROOT/tests" "$ROOT/urdf" "$ROOT/pyproject.toml" "$work/"
+    cp -r "$ROOT/tools/robots" "$work/tools/"
     find "$work" -name __pycache__ -prune -exec rm -rf {} +
     case "$target" in
         *.py) pattern="src/pkm_pin/$target" ;;
@@ -74,6 +77,7 @@ for target in "${targets[@]}"; do
         echo "only_mutate = $pattern"
         echo "also_copy ="
         echo "    urdf"
+        echo "    tools"
         echo "    tests"
         echo "pytest_add_cli_args_test_selection ="
         for t in $tests; do echo "    $t"; done
