@@ -337,3 +337,59 @@ def test_tree_layout_names_a_missing_contract_joint(delta, spider4):
     assert str(ei.value) == ("URDF x.urdf: joint 'leg3_rod0_u1' of the naming contract is "
                              "missing; did you mean 'leg2_rod0_u1' or 'leg1_rod0_u1' or "
                              "'leg0_rod0_u1'? (see pkm_pin.description.naming)")
+
+
+# -- the flexible arm (models/beam.py) and the FK saved by a given pose ------------------------
+
+def _al_arm():
+    from pkm_pin.models.beam import TubeArm
+
+    # The Delta's aluminium arm of test_compliance.py.
+    return TubeArm(length=0.24, mass=0.0653, outer_diameter=0.02, wall=0.0015,
+                   youngs_modulus=69e9, density=2700.0, loss_factor=0.002)
+
+
+@pytest.mark.parametrize("n", [1, 3, 8])
+def test_tip_stiffness_is_the_cantilevers_and_the_chains(n):
+    """3 EI / L³: the inverse of the Euler–Bernoulli tip deflection per newton, and of the
+    hinge chain's (which matches the beam for every N by construction)."""
+    from pkm_pin.models.beam import beam_tip_deflection, chain_tip_deflection
+
+    arm = _al_arm()
+    assert arm.tip_stiffness() == pytest.approx(3.0 * 69e9 * arm.second_moment / 0.24**3,
+                                                rel=1e-14)
+    assert arm.tip_stiffness() * beam_tip_deflection(arm, 2.0) == pytest.approx(2.0, rel=1e-14)
+    assert arm.tip_stiffness() * chain_tip_deflection(arm, n, 2.0) == pytest.approx(2.0, rel=1e-12)
+
+
+def test_segments_for_searches_up_to_n_max_and_names_the_limit():
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.models.beam import beam_frequency, segments_for
+
+    arm = _al_arm()
+    assert segments_for(arm, 0.0, n_max=3) == 3  # the answer at the end of the search
+    with pytest.raises(ParameterError) as err:
+        segments_for(arm, 0.0, n_max=2)
+    fb = beam_frequency(arm, 0.0)
+    assert (err.value.key, err.value.value) == ("arm_compliance.segments", 2)
+    assert err.value.allowed == (f"no segment count up to 2 is within 2% of the beam's first "
+                                 f"frequency {fb:.4g} Hz")
+
+
+def test_a_given_pose_saves_the_forward_kinematics(delta, monkeypatch):
+    """X, where a method takes it, is the pose at q: with it, no FK runs (the controllers pass
+    the one they have), and the result is the one computed without it."""
+    sm, kin = delta.simplified, delta.kin
+    X = np.array([0.03, -0.02, -0.45])
+    q, qd, qdd = kin.joint_motion(X, np.array([0.4, -0.2, 0.3]), np.array([5.0, 2.0, -3.0]))
+    without = {"M": sm.M(q), "C": sm.C(q, qd), "G": sm.G(q), "id": sm.inverse_dynamics(q, qd, qdd),
+               "jdot": kin.jdot(q, qd), "jdot_qdot": kin.jdot_qdot(q, qd)}
+    calls = []
+    fk = kin.fk
+    monkeypatch.setattr(kin, "fk", lambda *a, **k: calls.append(1) or fk(*a, **k))
+    given = {"M": sm.M(q, X), "C": sm.C(q, qd, X), "G": sm.G(q, X),
+             "id": sm.inverse_dynamics(q, qd, qdd, X=X), "jdot": kin.jdot(q, qd, X),
+             "jdot_qdot": kin.jdot_qdot(q, qd, X)}
+    assert calls == []
+    for key in without:  # X from the closed form vs its FK: round-off only
+        np.testing.assert_allclose(given[key], without[key], rtol=1e-10, atol=1e-12, err_msg=key)
