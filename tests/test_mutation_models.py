@@ -393,3 +393,40 @@ def test_a_given_pose_saves_the_forward_kinematics(delta, monkeypatch):
     assert calls == []
     for key in without:  # X from the closed form vs its FK: round-off only
         np.testing.assert_allclose(given[key], without[key], rtol=1e-10, atol=1e-12, err_msg=key)
+
+
+#: A parallel (type II) singularity of the Delta inside its reach, found by minimising
+#: σ_min/σ_max of the loop matrix over 20 000 random reachable poses then Nelder–Mead:
+#: σ = (0.741, 0.376, 1e-18) there.
+DELTA_TYPE_II = np.array([-0.2733616917530592, 0.39191915525385956, -0.2637018298304546])
+
+
+def _parallel_measure(kin, X):
+    q = kin.ik(X)
+    sv = np.linalg.svd(X + kin.r * kin.u - kin.elbows(q), compute_uv=False)
+    return q, sv
+
+
+def test_jacobian_refuses_a_parallel_singularity_by_sigma_min_over_sigma_max(delta):
+    """Near a type II singularity the Jacobian raises when σ_min/σ_max < 1e-6, reporting that
+    ratio. The pose is placed (by bisection towards a regular pose) where σ_min/σ_max is
+    0.7e-6 but σ_min/σ_mid is 1.4e-6: a check against the middle singular value passes it."""
+    from pkm_pin.models.kinematics import SINGULAR_TOL
+
+    kin = delta.kin
+    away = DELTA_TYPE_II + np.array([0.0, 0.0, -0.01])
+    lo, hi = 0.0, 1.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        _, sv = _parallel_measure(kin, DELTA_TYPE_II + mid * (away - DELTA_TYPE_II))
+        lo, hi = (mid, hi) if sv[-1] / sv[0] < 0.7e-6 else (lo, mid)
+    X = DELTA_TYPE_II + lo * (away - DELTA_TYPE_II)
+    q, sv = _parallel_measure(kin, X)
+    assert sv[-1] / sv[0] < SINGULAR_TOL <= sv[-1] / sv[1]  # the case that tells them apart
+    with pytest.raises(SingularityError) as err:
+        kin.jacobian(q, X)
+    assert "parallel" in str(err.value)
+    assert err.value.measure == pytest.approx(sv[-1] / sv[0], rel=1e-6)
+    # And a regular pose nearby is accepted.
+    q_far, _ = _parallel_measure(kin, away)
+    kin.jacobian(q_far, away)
