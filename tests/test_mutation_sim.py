@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import json
 import zipfile
 
 import numpy as np
@@ -48,7 +49,7 @@ def test_reading_from_dict_errors_name_the_key_value_and_source(data, key, value
         Reading.from_dict(data, "study.toml", "case[2]")
     e = err.value
     assert (e.key, e.value, e.source) == (key, value, "study.toml")
-    assert "allowed" in e.allowed or "must be a table" in e.allowed
+    assert "allowed" in e.allowed or e.allowed == "must be a table of reading fields"
     # The default key is "reading" and no source.
     with pytest.raises(ParameterError) as err:
         Reading.from_dict(data)
@@ -92,6 +93,13 @@ def test_short_repr_is_one_line_and_cut_with_an_ellipsis():
     assert short_repr("x" * 78) == repr("x" * 78)  # 80 characters: at the limit, kept whole
     assert short_repr("x" * 79) == repr("x" * 79)[:77] + "..."
 
+    class Raw:
+        def __repr__(self):
+            return "a\rb\nc"
+
+    assert short_repr(Raw()) == "a b c"  # a hostile repr cannot break the one-line message
+    assert short_repr(10**5000) == "<int>"  # beyond Python's int-to-str digit limit
+
 
 def test_one_line_collapses_whitespace_and_cuts_at_200():
     assert _one_line(ValueError("bad\n   value\tthere ")) == "bad value there"
@@ -125,6 +133,9 @@ def test_run_file_is_a_deterministic_zip_of_npy_arrays(tiny_run):
         for a in ARRAYS:
             arr = np.lib.format.read_array(io.BytesIO(zf.read(a + ".npy")), allow_pickle=False)
             np.testing.assert_array_equal(arr, getattr(tiny_run, a))
+        meta = str(np.lib.format.read_array(io.BytesIO(zf.read("meta.npy"))))
+    keys = list(json.loads(meta))
+    assert keys == sorted(keys) and "format_version" in keys  # stable text whatever the code order
     # Deflated: the 40-sample run is much smaller than its raw arrays.
     raw = sum(getattr(tiny_run, a).nbytes for a in ARRAYS)
     assert len(data) < raw
@@ -176,6 +187,9 @@ def test_run_errors_name_the_file_the_array_and_the_shape(tiny_run):
     with pytest.raises(RunFileError) as err:
         dataclasses.replace(tiny_run, q=tiny_run.q[:, 0]).validate()
     assert str(err.value).startswith(f"{tiny_run.where}: array 'q'")
+    bad_meta = dataclasses.replace(tiny_run.meta, robot="a b")
+    with pytest.raises(RunFileError, match=r"^r\.npz: meta 'robot' = 'a b'"):
+        dataclasses.replace(tiny_run, meta=bad_meta).validate(where)
     tiny_run.validate(where)  # and the run itself is valid
 
 
@@ -220,6 +234,13 @@ def test_run_plot_writes_tracking_and_torques(tiny_run, tmp_path):
     tiny_run.plot(tmp_path / "run", others=[tiny_run])
     for name in ("run_tracking.png", "run_torques.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG", name
+    alone, _ = tiny_run.plot()
+    both, _ = tiny_run.plot(others=[tiny_run])
+    n_alone = sum(len(ax.lines) for ax in alone.axes)
+    assert n_alone > 0 and sum(len(ax.lines) for ax in both.axes) == 2 * n_alone
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
 
 
 # -- the closed loop ---------------------------------------------------------------------------

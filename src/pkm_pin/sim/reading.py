@@ -106,7 +106,7 @@ class Reading:
         try:
             return cls(**data)
         except ParameterError as exc:
-            raise ParameterError(exc.key.replace("reading", key, 1), exc.value, exc.allowed,
+            raise ParameterError(key + exc.key[len("reading"):], exc.value, exc.allowed,
                                  source) from None
 
     def to_dict(self) -> dict:

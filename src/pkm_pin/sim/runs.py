@@ -431,7 +431,8 @@ class Run:
     def to_bytes(self) -> bytes:
         """The run file's bytes (deterministic)."""
         buf = io.BytesIO()
-        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        # Each member's ZipInfo sets its compression (ZipFile's own default is not used).
+        with zipfile.ZipFile(buf, "w") as zf:
             def put(name, arr):
                 b = io.BytesIO()
                 np.lib.format.write_array(b, np.asarray(arr), allow_pickle=False)
