@@ -227,3 +227,82 @@ def test_unknown_shipped_program_lists_the_known_ones():
     text = str(err.value)
     assert "shipped G-code program 'no-such-program'" in text
     assert "give a path to use another file" in text
+
+
+# -- the jerk-limited time law (timelaw.DoubleS) -----------------------------------------------
+
+#: (length, v_max, a_max, j_max) of each regime of the double-S law.
+DOUBLE_S_CASES = {
+    "cruise, a_max reached": (0.5, 1.0, 10.0, 200.0),      # v j >= a²
+    "cruise, a_max not reached": (0.5, 1.0, 10.0, 50.0),   # v j < a²: T_j = √(v/j)
+    "no cruise, a_max reached": (0.05, 2.0, 10.0, 500.0),
+    "no cruise, a_max not reached": (0.002, 2.0, 10.0, 500.0),
+}
+
+
+@pytest.mark.parametrize("case", DOUBLE_S_CASES)
+def test_double_s_is_rest_to_rest_within_its_limits_and_continuous(case):
+    from pkm_pin.reference.timelaw import DoubleS
+
+    L, v, a, j = DOUBLE_S_CASES[case]
+    law = DoubleS.plan(L, v, a, j)
+    T = law.duration
+    assert T == pytest.approx(2 * law.T_a + law.T_v, rel=1e-15)
+    t = np.linspace(0.0, T, 200_001)
+    s, sd, sdd, sddd = law.sample(t)
+    # Rest to rest, from 0 to L.
+    assert s[0] == 0.0 and s[-1] == pytest.approx(L, rel=1e-12)
+    assert abs(sd[0]) < 1e-15 and abs(sd[-1]) < 1e-12 and abs(sdd[0]) < 1e-15
+    # Within the limits (round-off 1e-12 relative), and reaching the peaks it reports.
+    assert sd.max() <= v * (1 + 1e-12) and np.abs(sdd).max() <= a * (1 + 1e-12)
+    assert np.abs(sddd).max() <= j * (1 + 1e-12) and sd.min() >= -1e-12
+    dt = t[1] - t[0]  # a peak may fall between samples: within one step of its derivative
+    assert law.v_peak - a * dt <= sd.max() <= law.v_peak * (1 + 1e-12)
+    assert law.a_peak - j * dt <= np.abs(sdd).max() <= law.a_peak * (1 + 1e-12)
+    assert set(np.unique(np.round(sddd / j, 12))) <= {-1.0, 0.0, 1.0}  # bang-zero-bang jerk
+    # Each derivative is the derivative of the one before (central differences on the grid,
+    # dt = T/2e5: errors ~dt² |next derivative| and a jump of the jerk across a sample).
+    np.testing.assert_allclose(np.gradient(s, dt)[1:-1], sd[1:-1], atol=1e-6 * v)
+    np.testing.assert_allclose(np.gradient(sd, dt)[1:-1], sdd[1:-1], atol=1e-3 * a)
+    # Continuity of s, ṡ, s̈: no jump larger than one step of the next derivative.
+    assert np.abs(np.diff(sdd)).max() <= j * dt * (1 + 1e-9)
+    assert np.abs(np.diff(sd)).max() <= a * dt * (1 + 1e-9)
+    # Symmetric: the deceleration mirrors the acceleration.
+    np.testing.assert_allclose(sd, sd[::-1], atol=1e-9 * v)
+    # Outside [0, T] the law holds its ends.
+    s_out, sd_out, *_ = law.sample(np.array([-1.0, T + 1.0]))
+    assert s_out.tolist() == [0.0, pytest.approx(L, rel=1e-12)] and np.all(sd_out == 0.0)
+
+
+def test_double_s_durations_are_the_closed_forms():
+    """Minimum time: with a cruise, T = L/v + v/a + a/j (when v j >= a²) or L/v + 2√(v/j);
+    without one (a_max reached), T_a = T_j/2 + √(T_j²/4 + L/a); with neither, T = 4 (L/(2j))^⅓."""
+    from pkm_pin.reference.timelaw import DoubleS
+
+    L, v, a, j = DOUBLE_S_CASES["cruise, a_max reached"]
+    assert DoubleS.plan(L, v, a, j).duration == pytest.approx(L / v + v / a + a / j, rel=1e-14)
+    L, v, a, j = DOUBLE_S_CASES["cruise, a_max not reached"]
+    law = DoubleS.plan(L, v, a, j)
+    assert law.duration == pytest.approx(L / v + 2 * np.sqrt(v / j), rel=1e-14)
+    assert law.a_peak == pytest.approx(np.sqrt(v * j), rel=1e-14) and law.v_peak == v
+    L, v, a, j = DOUBLE_S_CASES["no cruise, a_max reached"]
+    law = DoubleS.plan(L, v, a, j)
+    Tj = a / j
+    assert law.T_v == 0.0 and law.a_peak == pytest.approx(a, rel=1e-14)
+    assert law.T_a == pytest.approx(Tj / 2 + np.sqrt(Tj**2 / 4 + L / a), rel=1e-14)
+    assert law.v_peak < v
+    L, v, a, j = DOUBLE_S_CASES["no cruise, a_max not reached"]
+    law = DoubleS.plan(L, v, a, j)
+    assert law.duration == pytest.approx(4 * (L / (2 * j)) ** (1 / 3), rel=1e-14)
+    assert law.a_peak < a and law.v_peak < v
+
+
+@pytest.mark.parametrize("name", ["length", "v_max", "a_max", "j_max"])
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("inf"), float("nan")])
+def test_double_s_refuses_bad_limits(name, bad):
+    from pkm_pin.reference.timelaw import DoubleS
+
+    args = {"length": 0.1, "v_max": 1.0, "a_max": 10.0, "j_max": 100.0, name: bad}
+    with pytest.raises(ParameterError) as err:
+        DoubleS.plan(**args)
+    assert err.value.key == name and err.value.allowed == "must be a finite number > 0"
