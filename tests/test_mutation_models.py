@@ -430,3 +430,65 @@ def test_jacobian_refuses_a_parallel_singularity_by_sigma_min_over_sigma_max(del
     # And a regular pose nearby is accepted.
     q_far, _ = _parallel_measure(kin, away)
     kin.jacobian(q_far, away)
+
+
+FIELDS = ("length", "mass", "outer_diameter", "wall", "youngs_modulus", "density")
+
+
+@pytest.mark.parametrize("key", FIELDS)
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), True, "1"])
+def test_tube_arm_refuses_each_bad_dimension_naming_it(key, bad):
+    """TubeArm checks its own inputs (the robot file's parser checks them too, but the class is
+    public: tools build arms directly)."""
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.models.beam import TubeArm
+
+    args = {**_al_arm().__dict__, key: bad}
+    with pytest.raises(ParameterError) as err:
+        TubeArm(**args)
+    assert (err.value.key, err.value.allowed) == (f"arm_compliance.{key}",
+                                                  "must be a finite number > 0")
+    assert err.value.value is bad
+
+
+def test_tube_arm_wall_and_loss_factor_bounds():
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.models.beam import TubeArm
+
+    base = _al_arm().__dict__
+    TubeArm(**{**base, "wall": 0.01})  # wall = D/2: a solid rod
+    TubeArm(**{**base, "loss_factor": 0.0})  # no structural damping
+    with pytest.raises(ParameterError) as err:
+        TubeArm(**{**base, "wall": 0.0101})
+    assert (err.value.key, err.value.value) == ("arm_compliance.wall", 0.0101)
+    assert err.value.allowed == ("must be <= half the outer diameter (0.01 m): a tube's wall "
+                                 "cannot be thicker than its radius")
+    for eta in (-0.1, 1.0, float("nan"), True):
+        with pytest.raises(ParameterError) as err:
+            TubeArm(**{**base, "loss_factor": eta})
+        assert (err.value.key, err.value.allowed) == ("arm_compliance.loss_factor",
+                                                      "must be in [0, 1)")
+
+
+@pytest.mark.parametrize("n", [0, -2, True, 1.5, "3"])
+def test_segment_count_must_be_a_positive_integer(n):
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.models.beam import hinge_positions
+
+    with pytest.raises(ParameterError) as err:
+        hinge_positions(_al_arm(), n)
+    assert (err.value.key, err.value.allowed) == ("arm_compliance.segments",
+                                                  "must be an integer >= 1")
+    assert err.value.value is n
+
+
+def test_hinge_positions_and_damping():
+    """x_k = (k − ½) L/N (numpy integers count too); c = η k_N / ω₁ with ω₁ = 2π f₁."""
+    from pkm_pin.models.beam import beam_frequency, hinge_damping, hinge_positions, hinge_stiffness
+
+    arm = _al_arm()
+    np.testing.assert_allclose(hinge_positions(arm, np.int64(4)), [0.03, 0.09, 0.15, 0.21],
+                               rtol=1e-14)
+    for n, tip in ((1, 0.0), (3, 0.144)):
+        expected = 0.002 * hinge_stiffness(arm, n) / (2 * np.pi * beam_frequency(arm, tip))
+        assert hinge_damping(arm, n, tip) == pytest.approx(expected, rel=1e-14)
