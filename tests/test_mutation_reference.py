@@ -306,3 +306,95 @@ def test_double_s_refuses_bad_limits(name, bad):
     with pytest.raises(ParameterError) as err:
         DoubleS.plan(**args)
     assert err.value.key == name and err.value.allowed == "must be a finite number > 0"
+
+
+# -- the references' input checks --------------------------------------------------------------
+
+E1, E2, ORIGIN = np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.zeros(3)
+
+
+@pytest.mark.parametrize("make, key, allowed", [
+    (lambda P: P.Line(ORIGIN, ORIGIN), "line", "zero length"),
+    (lambda P: P.Arc(ORIGIN, 0.0, E1, E2, 1.0), "arc", "needs radius > 0 and a sweep"),
+    (lambda P: P.Arc(ORIGIN, 0.1, E1, E2, 0.0), "arc", "needs radius > 0 and a sweep"),
+    (lambda P: P.SemiEllipse(ORIGIN, E1, 0.0, E2), "semi_ellipse", "needs distinct ends and height > 0"),
+    (lambda P: P.SemiEllipse(ORIGIN, ORIGIN, 0.1, E2), "semi_ellipse", "needs distinct ends and height > 0"),
+    (lambda P: P.Spiral(ORIGIN, 0.0, 0.1, E1, E2, 1.0), "spiral", "needs radii > 0 and a sweep"),
+    (lambda P: P.Spiral(ORIGIN, 0.1, -0.1, E1, E2, 1.0), "spiral", "needs radii > 0 and a sweep"),
+    (lambda P: P.Spiral(ORIGIN, 0.1, 0.2, E1, E2, 0.0), "spiral", "needs radii > 0 and a sweep"),
+    (lambda P: P.ClothoidBlend(ORIGIN, E1, E2, 0.0, 0.01), "clothoid blend",
+     "needs 0 < delta < pi and ell > 0"),
+    (lambda P: P.ClothoidBlend(ORIGIN, E1, -E1, np.pi, 0.01), "clothoid blend",
+     "needs 0 < delta < pi and ell > 0"),
+    (lambda P: P.ClothoidBlend(ORIGIN, E1, E2, 1.0, 0.0), "clothoid blend",
+     "needs 0 < delta < pi and ell > 0")])
+def test_degenerate_segments_are_refused(make, key, allowed):
+    from pkm_pin.reference import paths
+
+    with pytest.raises(ParameterError) as err:
+        make(paths)
+    assert (err.value.key, err.value.allowed) == (key, allowed)
+
+
+def test_trajectory_inputs_are_checked_with_their_units(delta):
+    from pkm_pin.reference.paths import Chunk, Line
+    from pkm_pin.reference.trajectory import adept_cycle, pick_and_place, plan_moves
+
+    plan = pick_and_place(2.5, 1.5, delta.setup)
+    for period in (0.0, -1e-3, float("nan"), True, "1e-3"):
+        with pytest.raises(ParameterError) as err:
+            plan.discretize(period)
+        assert (err.value.key, err.value.allowed) == ("period", "must be a finite number > 0 [s]")
+    for n in (0, 1.0, True):
+        with pytest.raises(ParameterError) as err:
+            plan.discretize(1e-3, n_cycles=n)
+        assert (err.value.key, err.value.allowed) == ("n_cycles", "must be an integer >= 1")
+    with pytest.raises(ParameterError) as err:  # 1e9 samples: over the memory budget
+        plan.discretize(1e-9)
+    assert err.value.key == "period" and "GiB, over the budget" in err.value.allowed
+    chunk = [Chunk([Line(ORIGIN, np.array([0.1, 0, 0]))])]
+    for kwargs, key, allowed in (({"speed": 0.0}, "speed", "must be a finite number > 0 [m/s]"),
+                                 ({"accel": float("inf")}, "accel",
+                                  "must be a finite number > 0 [m/s²]"),
+                                 ({"dwell": -0.1}, "dwell", "must be >= 0 [s]")):
+        with pytest.raises(ParameterError) as err:
+            plan_moves(chunk, **{"speed": 1.0, "accel": 10.0, **kwargs})
+        assert (err.value.key, err.value.allowed) == (key, allowed)
+    import pkm_pin
+
+    spider = pkm_pin.load_robot("spider4").setup  # G-code scenarios only
+    with pytest.raises(ParameterError, match=r"robot 'spider4' has no \[pick_and_place\] cycle"):
+        pick_and_place(2.5, 1.5, spider)
+    with pytest.raises(ParameterError, match=r"robot 'spider4' has no \[adept\] cycle"):
+        adept_cycle(2.5, 1.5, spider)
+
+
+def test_retiming_model_choice_is_checked(delta):
+    import pkm_pin
+    from pkm_pin.reference.retiming import inverse_dynamics_of
+    from pkm_pin.robot import setup_friction
+
+    assert inverse_dynamics_of(delta, "simplified") == delta.simplified.inverse_dynamics
+    assert inverse_dynamics_of(delta, "plant") == delta.plant.inverse_dynamics
+    with pytest.raises(ParameterError) as err:
+        inverse_dynamics_of(delta, "rnea")
+    assert (err.value.key, err.value.allowed) == ("model", "allowed: 'simplified', 'plant'")
+    rough = pkm_pin.load_robot("delta", friction=setup_friction(delta.setup))
+    with pytest.raises(ParameterError, match="without friction"):
+        inverse_dynamics_of(rough, "plant")
+
+
+def test_trajectory_head_keeps_the_first_samples(delta):
+    from pkm_pin.reference.trajectory import pick_and_place
+
+    tr = pick_and_place(2.5, 1.5, delta.setup).discretize(1e-3, delta)
+    h = tr.head(7)
+    for name in ("t", "X", "Xd", "Xdd", "Xddd", "q", "qd", "qdd"):
+        np.testing.assert_array_equal(getattr(h, name), getattr(tr, name)[:7])
+    assert h.spec == tr.spec and h.spec is not tr.spec and h.plan is tr.plan
+    cart = pick_and_place(2.5, 1.5, delta.setup).discretize(1e-3)  # no joint space yet
+    assert cart.head(3).q is None
+    for n in (1, 2.0, True):
+        with pytest.raises(ParameterError) as err:
+            tr.head(n)
+        assert (err.value.key, err.value.allowed) == ("n", "must be an integer >= 2 (samples)")
