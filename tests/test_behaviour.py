@@ -31,11 +31,11 @@ CTSTSMC_SETUP = {"Lambda": 360.0, "K1": 41.666666666666664, "K2": 250.0, "K3": 3
 
 # -- the plant against hand-worked physics -------------------------------------------------------
 
-def test_baumgarte_alone_holds_the_loops_closed_without_projection():
-    """With the projection switched off (threshold 1 m: never reached), only the Baumgarte terms
-    keep a 0.5 s free swing on the constraint manifold."""
+def _free_swing_drift(**plant_options):
+    """Largest closure drift [m] of a 0.5 s free swing with the projection switched off
+    (threshold 1 m: never reached), so that only the Baumgarte terms hold the loops."""
     robot = pkm_pin.load_robot("delta", projection_threshold=1.0, residual_bound=1e-2,
-                               max_step=0.5e-3, baumgarte=(400.0, 40.0))
+                               max_step=0.5e-3, **plant_options)
     plant = robot.plant
     plant.reset_actuated(robot.ik(np.array([0.05, 0.02, -0.42])), np.array([2.0, -1.0, 0.5]))
     drift = []
@@ -43,11 +43,20 @@ def test_baumgarte_alone_holds_the_loops_closed_without_projection():
         rep = plant.step(np.zeros(3), 1e-3)
         assert not rep.projected
         drift.append(rep.drift)
-    # Measured 5.3e-8 m at h = 0.5 ms with the (400, 40) gains; with zero gains the drift grows
-    # to 7.6e-7 m (14x), with the sign flipped it diverges (> 1e-2 m at 0.47 s). Regression
-    # bound 1.5x the measured value: 8e-8 m, inside the project's 1e-6 m requirement.
-    assert max(drift) < 8e-8
     assert np.ptp(plant.q_act) > 0.1  # the arms really swung
+    return max(drift)
+
+
+def test_baumgarte_alone_holds_the_loops_closed_without_projection():
+    """The plant's default Baumgarte gains keep a free swing on the constraint manifold; without
+    them the drift grows, with their sign flipped it diverges."""
+    # Measured 5.3e-8 m at h = 0.5 ms with the default (400, 40) gains. Regression bound 1.5x
+    # the measured value: 8e-8 m, inside the project's 1e-6 m requirement.
+    default = _free_swing_drift()
+    assert default < 8e-8
+    # Zero gains: 7.6e-7 m measured (14x); the sign flipped diverges (> 1e-2 m at 0.47 s). The
+    # contrast (> 5x) shows the default gains are what holds the loops.
+    assert _free_swing_drift(baumgarte=(0.0, 0.0)) > 5 * default
 
 
 def test_rod_kinetic_energy_is_that_of_a_uniform_thin_rod(delta_params):
