@@ -374,6 +374,9 @@ def test_segments_for_searches_up_to_n_max_and_names_the_limit():
     assert (err.value.key, err.value.value) == ("arm_compliance.segments", 2)
     assert err.value.allowed == (f"no segment count up to 2 is within 2% of the beam's first "
                                  f"frequency {fb:.4g} Hz")
+    with pytest.raises(ParameterError) as err:  # by default the search stops at 64
+        segments_for(arm, 0.0, tol=1e-12)
+    assert err.value.value == 64 and "up to 64 is within 0%" in err.value.allowed
 
 
 def test_a_given_pose_saves_the_forward_kinematics(delta, monkeypatch):
@@ -390,6 +393,7 @@ def test_a_given_pose_saves_the_forward_kinematics(delta, monkeypatch):
     given = {"M": sm.M(q, X), "C": sm.C(q, qd, X), "G": sm.G(q, X),
              "id": sm.inverse_dynamics(q, qd, qdd, X=X), "jdot": kin.jdot(q, qd, X),
              "jdot_qdot": kin.jdot_qdot(q, qd, X)}
+    kin.joint_motion(X, np.array([0.4, -0.2, 0.3]), np.array([5.0, 2.0, -3.0]))  # from X itself
     assert calls == []
     for key in without:  # X from the closed form vs its FK: round-off only
         np.testing.assert_allclose(given[key], without[key], rtol=1e-10, atol=1e-12, err_msg=key)
