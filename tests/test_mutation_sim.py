@@ -212,6 +212,8 @@ def test_run_sample_count_widths_and_times_are_checked(tiny_run):
         dataclasses.replace(tiny_run, rod_force=np.zeros((40, 0)),
                             rod_force_internal=np.zeros((40, 0))).validate(where)
     assert str(err.value) == "r.npz: arrays of width k = 0: need at least 1"
+    dataclasses.replace(tiny_run, rod_force=np.zeros((40, 1)),
+                        rod_force_internal=np.zeros((40, 1))).validate(where)  # one rod is fine
     t = tiny_run.t.copy()
     t[5] = np.nan
     with pytest.raises(RunFileError) as err:

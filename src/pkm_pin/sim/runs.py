@@ -371,14 +371,15 @@ class Run:
             raise RunFileError(f"{where}: array 'tau_internal' has width {sizes['r']}: must be "
                                f"n - {PLATFORM_DOF} = {sizes['n'] - PLATFORM_DOF} (the degree of "
                                "actuation redundancy)")
-        for dim in ("n", "nq", "k"):
+        # n >= 3 already follows from r = n - 3 >= 0.
+        for dim in ("nq", "k"):
             if sizes[dim] < 1:
                 raise RunFileError(f"{where}: arrays of width {dim} = 0: need at least 1")
         t = self.t
         if not np.all(np.isfinite(t)):
             raise RunFileError(f"{where}: array 't' has non-finite values: sample times must "
                                "be finite")
-        if len(t) > 1 and not np.all(np.diff(t.astype(np.float64)) > 0):
+        if not np.all(np.diff(t.astype(np.float64)) > 0):  # (one sample: nothing to compare)
             k = int(np.argmin(np.diff(t.astype(np.float64)) > 0))
             raise RunFileError(f"{where}: array 't' is not strictly increasing (t[{k}] = "
                                f"{float(t[k])!r}, t[{k + 1}] = {float(t[k + 1])!r})")
