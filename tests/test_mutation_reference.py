@@ -77,24 +77,38 @@ def test_point_to_point_cycle_without_dwell_is_back_to_back():
     assert cyc.sample(1.5 * T)[1][0] < 0  # on the way back
 
 
-@pytest.mark.parametrize("kwargs, key", [
-    ({"points": POINTS[:1]}, "points"), ({"points": POINTS[:, :2]}, "points"),
-    ({"points": POINTS[0]}, "points"), ({"points": POINTS[[0, 0, 1]]}, "points"),
-    ({"accel": 0.0}, "accel"), ({"accel": float("nan")}, "accel"),
-    ({"dwell": -0.1}, "dwell"), ({"dwell": float("nan")}, "dwell")])
-def test_point_to_point_cycle_refuses_bad_input(kwargs, key):
+@pytest.mark.parametrize("kwargs, key, allowed", [
+    ({"points": POINTS[:1]}, "points", "needs at least 2 waypoints of 3 coords"),
+    ({"points": POINTS[:, :2]}, "points", "needs at least 2 waypoints of 3 coords"),
+    ({"points": POINTS[0]}, "points", "needs at least 2 waypoints of 3 coords"),
+    ({"points": POINTS[[0, 0, 1]]}, "points", "consecutive waypoints must differ"),
+    ({"accel": 0.0}, "accel", "must be > 0 [m/s²]"),
+    ({"accel": float("nan")}, "accel", "must be > 0 [m/s²]"),
+    ({"dwell": -0.1}, "dwell", "must be >= 0 [s]"),
+    ({"dwell": float("nan")}, "dwell", "must be >= 0 [s]")])
+def test_point_to_point_cycle_refuses_bad_input(kwargs, key, allowed):
     args = {"points": POINTS, "accel": 10.0, "dwell": 0.0, **kwargs}
     with pytest.raises(ParameterError) as err:
         PointToPointCycle(**args)
-    assert err.value.key == key
+    assert (err.value.key, err.value.allowed) == (key, allowed)
+    value = args[key]
+    expected = np.asarray(value, dtype=float).tolist() if key == "points" else value
+    assert err.value.value == expected or (value != value and err.value.value != err.value.value)
+
+
+def test_point_to_point_cycle_takes_lists_and_small_accelerations():
+    cyc = PointToPointCycle([[0, 0, -1], [1, 0, -1]], 0.5)  # ints, 0.5 m/s²: both fine
+    assert cyc.points.dtype == float
+    np.testing.assert_array_equal(cyc.points, [[0.0, 0.0, -1.0], [1.0, 0.0, -1.0]])
+    assert cyc.period == pytest.approx(2 * np.sqrt(S_ACC_PEAK * 1.0 / 0.5), rel=1e-15)
 
 
 def test_clothoid_blend_tangent_curvature_and_deviation():
     """The blend's tangent is the unit derivative of its point, its curvature vector the
     derivative of the tangent, and deviation() the midpoint's distance to the corner."""
     u1 = np.array([1.0, 0.0, 0.0])
-    u2 = np.array([np.cos(1.0), np.sin(1.0), 0.0])  # a 1 rad corner
-    blend = ClothoidBlend(np.array([0.1, 0.2, -0.4]), u1, u2, delta=1.0, ell=0.01)
+    u2 = np.array([np.cos(1.2), np.sin(1.2), 0.0])  # a 1.2 rad corner
+    blend = ClothoidBlend(np.array([0.1, 0.2, -0.4]), u1, u2, delta=1.2, ell=0.01)
     h = 1e-6
     for s in (0.002, 0.007, 0.013):
         p = lambda x: blend.eval(x)[0]  # noqa: E731
@@ -394,7 +408,30 @@ def test_trajectory_head_keeps_the_first_samples(delta):
     assert h.spec == tr.spec and h.spec is not tr.spec and h.plan is tr.plan
     cart = pick_and_place(2.5, 1.5, delta.setup).discretize(1e-3)  # no joint space yet
     assert cart.head(3).q is None
+    assert len(tr.head(2).t) == 2  # the shortest run
     for n in (1, 2.0, True):
         with pytest.raises(ParameterError) as err:
             tr.head(n)
-        assert (err.value.key, err.value.allowed) == ("n", "must be an integer >= 2 (samples)")
+        assert (err.value.key, err.value.value, err.value.allowed) == (
+            "n", n, "must be an integer >= 2 (samples)")
+
+
+def test_blended_chunk_max_curvature_bounds_the_sampled_curvature():
+    """A G64 chunk's max_curvature() is the largest curvature along it: the clothoids' peak
+    δ/ℓ, which dense sampling of |p_ss| approaches from below."""
+    from pkm_pin.reference.gcode import MachineLimits, _BlendedChunk, plan_text
+
+    th = np.linspace(0, np.pi, 25)
+    pts = np.column_stack([20 * np.cos(th), 20 * np.sin(th)])
+    text = "G21 G90 G64 P0.01\nG0 X20 Y0 Z0\nF6000\n" + "".join(
+        f"G1 X{x:.4f} Y{y:.4f}\n" for x, y in pts[1:])
+    plan = plan_text(text, MachineLimits(speed=1.0, accel=19.62, jerk=2000.0))
+    chunks = [p.chunk for p in plan.pieces if isinstance(p.chunk, _BlendedChunk)]
+    assert chunks
+    for chunk in chunks:
+        kmax = chunk.max_curvature()
+        _, _, pss, _ = chunk.eval_many(np.linspace(0.0, chunk.length, 200_001))
+        sampled = np.linalg.norm(pss, axis=1).max()
+        # Peak at the clothoids. midpoints: 286.229 against 286.215 sampled (5e-5 relative).
+        assert kmax * (1 - 1e-2) <= sampled <= kmax * (1 + 1e-9)
+        assert kmax > 1.0 / 0.020  # tighter than the 20 mm circle: the corners are rounded
