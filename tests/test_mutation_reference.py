@@ -432,6 +432,6 @@ def test_blended_chunk_max_curvature_bounds_the_sampled_curvature():
         kmax = chunk.max_curvature()
         _, _, pss, _ = chunk.eval_many(np.linspace(0.0, chunk.length, 200_001))
         sampled = np.linalg.norm(pss, axis=1).max()
-        # Peak at the clothoids. midpoints: 286.229 against 286.215 sampled (5e-5 relative).
+        # Peak at the clothoids' midpoints: 286.229 1/m, 286.215 sampled (5e-5 relative).
         assert kmax * (1 - 1e-2) <= sampled <= kmax * (1 + 1e-9)
         assert kmax > 1.0 / 0.020  # tighter than the 20 mm circle: the corners are rounded
