@@ -64,6 +64,27 @@ for target in "${targets[@]}"; do
     cp -r "$ROOT/src" "$ROOT/tests" "$ROOT/urdf" "$ROOT/pyproject.toml" "$work/"
     cp -r "$ROOT/tools/robots" "$work/tools/"
     find "$work" -name __pycache__ -prune -exec rm -rf {} +
+    # mutmut runs a mutant's tests with -x in no particular order: a killed mutant costs every
+    # test before its first failing one. In the copy only, order each run fastest first (the
+    # durations of mutmut's own stats run), so that it stops at a cheap failing test.
+    cat >> "$work/tests/conftest.py" <<'PY'
+
+
+def pytest_collection_modifyitems(items):  # added by tools/mutation.sh (scratch copy only)
+    import json
+    import pathlib
+
+    stats = pathlib.Path("mutmut-stats.json")  # mutmut runs the tests from mutants/
+    if stats.is_file():
+        duration = json.loads(stats.read_text()).get("duration_by_test", {})
+        # Module by module (a module's fixtures are set up once), the quickest modules first.
+        first = {}
+        for item in items:
+            d = duration.get(item.nodeid, 0.0)
+            first[item.module.__name__] = min(first.get(item.module.__name__, d), d)
+        items.sort(key=lambda item: (first[item.module.__name__], item.module.__name__,
+                                     duration.get(item.nodeid, 0.0)))
+PY
     case "$target" in
         *.py) pattern="src/pkm_pin/$target" ;;
         *)    pattern="src/pkm_pin/$target/*" ;;
@@ -79,6 +100,10 @@ for target in "${targets[@]}"; do
         echo "    urdf"
         echo "    tools"
         echo "    tests"
+        # Lines that only normalise an input, x = np.asarray(x, dtype=float): their one kind of
+        # survivor is the dropped dtype, equivalent (numpy promotes in the arithmetic after).
+        echo "do_not_mutate_patterns ="
+        echo '    ^\s*(\w+) = np\.asarray\(\1, dtype=float\)\s*$'
         echo "pytest_add_cli_args_test_selection ="
         for t in $tests; do echo "    $t"; done
         echo "pytest_add_cli_args ="
