@@ -394,6 +394,10 @@ def test_a_given_pose_saves_the_forward_kinematics(delta, monkeypatch):
              "id": sm.inverse_dynamics(q, qd, qdd, X=X), "jdot": kin.jdot(q, qd, X),
              "jdot_qdot": kin.jdot_qdot(q, qd, X)}
     kin.joint_motion(X, np.array([0.4, -0.2, 0.3]), np.array([5.0, 2.0, -3.0]))  # from X itself
+    fk_many = kin.fk_many
+    monkeypatch.setattr(kin, "fk_many", lambda *a, **k: calls.append(2) or fk_many(*a, **k))
+    batched = sm.inverse_dynamics_many(q[None], qd[None], qdd[None], X[None])
+    np.testing.assert_allclose(batched[0], without["id"], rtol=1e-10, atol=1e-12)
     assert calls == []
     for key in without:  # X from the closed form vs its FK: round-off only
         np.testing.assert_allclose(given[key], without[key], rtol=1e-10, atol=1e-12, err_msg=key)
