@@ -213,6 +213,8 @@ def test_scan_reports_m_codes_o_words_and_rotary_axes_once_each_and_skips_percen
         ("subprogram calls M98/M99", 4, 1, "M98", "s.ngc:4:1"),
         ("O-word subroutines (NGC macro language)", 5, 1, "O200 call", "s.ngc:5:1"),
         ("rotary axis A (axes: X, Y, Z only)", 8, 4, "A3", "s.ngc:8:4")]
+    # The byte-order mark is not a column: M98 right after it is at column 1.
+    assert scan_unsupported("\ufeffM98 P1\n", "b.ngc")[0]["where"] == "b.ngc:1:1"
     # A line the lexer refuses as unsupported is reported with the lexer's column and text.
     found = scan_unsupported("G0 X0\nG1 X[1+2]\n", "e.ngc")
     assert [(u["feature"], u["line"], u["column"], u["text"]) for u in found] == [
@@ -423,11 +425,13 @@ def test_blended_chunk_max_curvature_bounds_the_sampled_curvature():
 
     th = np.linspace(0, np.pi, 25)
     pts = np.column_stack([20 * np.cos(th), 20 * np.sin(th)])
-    text = "G21 G90 G64 P0.01\nG0 X20 Y0 Z0\nF6000\n" + "".join(
-        f"G1 X{x:.4f} Y{y:.4f}\n" for x, y in pts[1:])
+    # A straight lead-in along +y (a collinear junction at Y-5: no blend there, ell = 0), then
+    # the half circle as a polyline.
+    text = "G21 G90 G64 P0.01\nG0 X20 Y-10 Z0\nF6000\nG1 X20 Y-5\n" + "".join(
+        f"G1 X{x:.4f} Y{y:.4f}\n" for x, y in pts)
     plan = plan_text(text, MachineLimits(speed=1.0, accel=19.62, jerk=2000.0))
     chunks = [p.chunk for p in plan.pieces if isinstance(p.chunk, _BlendedChunk)]
-    assert chunks
+    assert chunks and any(np.any(c._bl.ell[c._k0 + 1:c._k1] == 0) for c in chunks)
     for chunk in chunks:
         kmax = chunk.max_curvature()
         _, _, pss, _ = chunk.eval_many(np.linspace(0.0, chunk.length, 200_001))

@@ -1431,9 +1431,9 @@ def scan_unsupported(text: str, file: str = "<gcode>") -> list[dict]:
             found[feature] = {"feature": feature, "line": lineno, "column": col, "text": txt,
                               "where": f"{file}:{lineno}:{col}"}
 
+    # Blank lines lex to no words; '%' tape marks are not words (a lexer error that is not an
+    # unsupported feature, skipped below): neither needs a case of its own.
     for lineno, raw in enumerate(_iter_lines(text.lstrip("\ufeff")), start=1):
-        if not raw or raw.lstrip(" \t").startswith("%"):
-            continue
         try:
             words = lex_line(raw, file, lineno)
         except GCodeError as exc:
