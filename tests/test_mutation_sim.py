@@ -409,3 +409,65 @@ def test_simulate_on_the_redundant_spider4_records_the_internal_torque(project):
         # 32 N m and 29 N measured; bounds at a tenth of that (an absent or mis-signed
         # decomposition gives 0 or round-off).
         assert internal > 3.0 and np.abs(run.rod_force_internal).max() > 3.0
+
+
+#: (field, bad value, the message's tail) for each check of RunMeta.validate.
+META_CASES = [
+    *[(key, [1], "must be a JSON object") for key in (
+        "robot_params", "gains", "controller_model", "trajectory", "sensors", "seeds", "plant",
+        "versions")],
+    *[(key, [1], "must be a JSON object or null") for key in (
+        "scenario", "friction", "replay", "reading")],
+    ("redundancy_projection", 1, "must be true or false"),
+    ("complete", "yes", "must be true or false"),
+    ("error", 5, "must be a string or null"),
+    ("torque_limit", 0.0, "must be a number > 0 [N m] (inf: no saturation)"),
+    ("torque_limit", True, "must be a number > 0 [N m] (inf: no saturation)"),
+    ("torque_limit", 10**400, "must be a number > 0 [N m] (inf: no saturation)"),
+    ("control_period_s", float("inf"), "must be a finite number > 0 [s]"),
+    ("control_period_s", 0, "must be a finite number > 0 [s]"),
+    ("payload_kg", -0.1, "must be a finite number >= 0 [kg]"),
+    ("payload_kg", float("nan"), "must be a finite number >= 0 [kg]"),
+    ("reference_peak_torque_nm", -1.0, "must be a number >= 0 [N m] or NaN (none)"),
+]
+
+
+@pytest.mark.parametrize("key, value, allowed", META_CASES)
+def test_each_meta_check_names_its_key_value_and_rule(tiny_run, key, value, allowed):
+    meta = dataclasses.replace(tiny_run.meta, **{key: value})
+    with pytest.raises(RunFileError) as err:
+        meta.validate("f.npz")
+    assert str(err.value) == f"f.npz: meta '{key}' = {short_repr(value)}: {allowed}"
+
+
+def test_meta_nested_checks_and_what_they_accept(tiny_run):
+    m = tiny_run.meta
+    ok = [{"torque_limit": float("inf")}, {"reference_peak_torque_nm": float("nan")},
+          {"payload_kg": 0}, {"scenario": {"id": 3}}, {"scenario": {"id": "sc-1"}},
+          {"scenario": None}, {"friction": None}, {"replay": None}, {"error": "diverged"},
+          {"robot_params": {k: v for k, v in m.robot_params.items() if k != "name"}}]
+    for change in ok:
+        dataclasses.replace(m, **change).validate("f.npz")
+    bad = [
+        ({"robot_params": {**m.robot_params, "name": "a b"}}, "robot_params.name", "a b",
+         r"must be a string matching ^[A-Za-z0-9_.+-]{1,64}$"),
+        ({"scenario": {"id": True}}, "scenario.id", True,
+         r"must be an integer or match ^[A-Za-z0-9_.+-]{1,64}$"),
+        ({"scenario": {"id": 10**9}}, "scenario.id", 10**9,
+         r"must be an integer or match ^[A-Za-z0-9_.+-]{1,64}$"),
+        ({"replay": {"scene_offset_m": [0.0, 0.0], "camera_position_m": [1.0, 1.0, 1.0]}},
+         "replay.scene_offset_m", [0.0, 0.0], "must be a list of 3 finite numbers [m]"),
+        ({"replay": {"scene_offset_m": [0.0, 0.0, 0.0], "camera_position_m": [1.0, 1.0, "1"]}},
+         "replay.camera_position_m", [1.0, 1.0, "1"], "must be a list of 3 finite numbers [m]"),
+        ({"replay": {"scene_offset_m": [0.0, 0.0, float("nan")],
+                     "camera_position_m": [1.0, 1.0, 1.0]}},
+         "replay.scene_offset_m", [0.0, 0.0, float("nan")],
+         "must be a list of 3 finite numbers [m]"),
+    ]
+    for change, key, value, allowed in bad:
+        with pytest.raises(RunFileError) as err:
+            dataclasses.replace(m, **change).validate("f.npz")
+        assert str(err.value) == f"f.npz: meta '{key}' = {short_repr(value)}: {allowed}"
+    # The default name of the file in a meta message is "run".
+    with pytest.raises(RunFileError, match=r"^run: meta 'error'"):
+        dataclasses.replace(m, error=5).validate()
