@@ -19,6 +19,9 @@
 #   MUTATION_JOBS  parallel mutant runs (default 1: the machine is shared)
 #   MUTATION_TESTS override the test selection (space-separated paths relative to the repo)
 #   MUTATION_TIMEOUT  stop a target after this many seconds (default: no limit)
+#   MUTATION_RECHECK  set: re-run the survivors of the previous run in the scratch directory
+#                     against the current tests (after adding tests for them), instead of a
+#                     fresh run; the mutated source stays that run's snapshot
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -47,27 +50,11 @@ tests_for() {
 MUTMUT="$(dirname "$PYTHON")/mutmut"
 [ -x "$MUTMUT" ] || { echo "no mutmut executable next to $PYTHON" >&2; exit 2; }
 
-targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(dynamics models control sim reference)
-
-for target in "${targets[@]}"; do
-    target="${target#src/pkm_pin/}"
-    [ -e "$ROOT/src/pkm_pin/$target" ] || { echo "no such package or module: src/pkm_pin/$target" >&2; exit 2; }
-    tests="${MUTATION_TESTS:-$(tests_for "$target")}"
-    work="$MUTATION_DIR/${target//\//_}"
-    echo "== mutating src/pkm_pin/$target in $work; tests: $tests"
-    rm -rf "$work"
-    mkdir -p "$work"
-    # The copy mutmut works on: the package, its tests and the robot files they load (urdf/,
-    # and tools/robots/ for the compliant variants of test_compliance.py).
-    mkdir -p "$work/tools"
-    cp -r "$ROOT/src" "$ROOT/tests" "$ROOT/urdf" "$ROOT/pyproject.toml" "$work/"
-    cp -r "$ROOT/tools/robots" "$work/tools/"
-    find "$work" -name __pycache__ -prune -exec rm -rf {} +
-    # mutmut runs a mutant's tests with -x in no particular order: a killed mutant costs every
-    # test before its first failing one. In the copy only, order each run fastest first (the
-    # durations of mutmut's own stats run), so that it stops at a cheap failing test.
-    cat >> "$work/tests/conftest.py" <<'PY'
+# mutmut runs a mutant's tests with -x in no particular order: a killed mutant costs every test
+# before its first failing one. In the copy only, order each run fastest first (the durations of
+# mutmut's own stats run), so that it stops at a cheap failing test.
+add_order_hook() {
+    cat >> "$1/conftest.py" <<'PY'
 
 
 def pytest_collection_modifyitems(items):  # added by tools/mutation.sh (scratch copy only)
@@ -85,41 +72,76 @@ def pytest_collection_modifyitems(items):  # added by tools/mutation.sh (scratch
         items.sort(key=lambda item: (first[item.module.__name__], item.module.__name__,
                                      duration.get(item.nodeid, 0.0)))
 PY
-    case "$target" in
-        *.py) pattern="src/pkm_pin/$target" ;;
-        *)    pattern="src/pkm_pin/$target/*" ;;
-    esac
-    # mutmut reads [mutmut] of setup.cfg when pyproject.toml has no [tool.mutmut]: the
-    # configuration lives in the copy only. source_paths is what mutmut puts on sys.path (its
-    # mutants/src); only_mutate restricts the mutations to the target.
-    {
-        echo "[mutmut]"
-        echo "source_paths = src"
-        echo "only_mutate = $pattern"
-        echo "also_copy ="
-        echo "    urdf"
-        echo "    tools"
-        echo "    tests"
-        # Lines that only normalise an input, x = np.asarray(x, dtype=float): their one kind of
-        # survivor is the dropped dtype, equivalent (numpy promotes in the arithmetic after).
-        echo "do_not_mutate_patterns ="
-        echo '    ^\s*(\w+) = np\.asarray\(\1, dtype=float\)\s*$'
-        echo "pytest_add_cli_args_test_selection ="
-        for t in $tests; do echo "    $t"; done
-        echo "pytest_add_cli_args ="
-        echo "    -p"
-        echo "    no:cacheprovider"
-        echo "    -q"
-    } > "$work/setup.cfg"
+}
+
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=(dynamics models control sim reference)
+
+for target in "${targets[@]}"; do
+    target="${target#src/pkm_pin/}"
+    [ -e "$ROOT/src/pkm_pin/$target" ] || { echo "no such package or module: src/pkm_pin/$target" >&2; exit 2; }
+    tests="${MUTATION_TESTS:-$(tests_for "$target")}"
+    work="$MUTATION_DIR/${target//\//_}"
+    echo "== mutating src/pkm_pin/$target in $work; tests: $tests"
+    run_args=()
+    if [ -n "${MUTATION_RECHECK:-}" ]; then
+        # Re-run only the survivors (and 'no tests') of the earlier run in $work against the
+        # current tests: the source stays the snapshot that run copied.
+        [ -d "$work/mutants" ] || { echo "no earlier run in $work to recheck" >&2; exit 2; }
+        for d in "$work/tests" "$work/mutants/tests"; do
+            rm -rf "$d"; cp -r "$ROOT/tests" "$d"; find "$d" -name __pycache__ -prune -exec rm -rf {} +
+            add_order_hook "$d"
+        done
+        mapfile -t run_args < <(cd "$work" && "$MUTMUT" results --all true 2>/dev/null \
+            | sed -n -E 's/^ *([^ :]+): (survived|no tests)$/\1/p')
+        echo "== rechecking ${#run_args[@]} survivors of the run in $work with the current tests"
+        [ ${#run_args[@]} -gt 0 ] || continue
+    else
+        rm -rf "$work"
+        mkdir -p "$work"
+        # The copy mutmut works on: the package, its tests and the robot files they load (urdf/,
+        # and tools/robots/ for the compliant variants of test_compliance.py).
+        mkdir -p "$work/tools"
+        cp -r "$ROOT/src" "$ROOT/tests" "$ROOT/urdf" "$ROOT/pyproject.toml" "$work/"
+        cp -r "$ROOT/tools/robots" "$work/tools/"
+        find "$work" -name __pycache__ -prune -exec rm -rf {} +
+        case "$target" in
+            *.py) pattern="src/pkm_pin/$target" ;;
+            *)    pattern="src/pkm_pin/$target/*" ;;
+        esac
+        # mutmut reads [mutmut] of setup.cfg when pyproject.toml has no [tool.mutmut]: the
+        # configuration lives in the copy only. source_paths is what mutmut puts on sys.path (its
+        # mutants/src); only_mutate restricts the mutations to the target.
+        {
+            echo "[mutmut]"
+            echo "source_paths = src"
+            echo "only_mutate = $pattern"
+            echo "also_copy ="
+            echo "    urdf"
+            echo "    tools"
+            echo "    tests"
+            # Lines that only normalise an input, x = np.asarray(x, dtype=float): their one kind of
+            # survivor is the dropped dtype, equivalent (numpy promotes in the arithmetic after).
+            echo "do_not_mutate_patterns ="
+            echo '    ^\s*(\w+) = np\.asarray\(\1, dtype=float\)\s*$'
+            echo "pytest_add_cli_args_test_selection ="
+            for t in $tests; do echo "    $t"; done
+            echo "pytest_add_cli_args ="
+            echo "    -p"
+            echo "    no:cacheprovider"
+            echo "    -q"
+        } > "$work/setup.cfg"
+        add_order_hook "$work/tests"
+    fi
     (
         cd "$work"
         unset PYTHONPATH  # mutmut itself puts mutants/src first on sys.path
         status=0
         start=$(date +%s)
         if [ -n "${MUTATION_TIMEOUT:-}" ]; then
-            timeout "$MUTATION_TIMEOUT" "$MUTMUT" run --max-children "$JOBS" >progress.log 2>&1 || status=$?
+            timeout "$MUTATION_TIMEOUT" "$MUTMUT" run --max-children "$JOBS" "${run_args[@]}" >progress.log 2>&1 || status=$?
         else
-            "$MUTMUT" run --max-children "$JOBS" >progress.log 2>&1 || status=$?
+            "$MUTMUT" run --max-children "$JOBS" "${run_args[@]}" >progress.log 2>&1 || status=$?
         fi
         minutes=$(( ($(date +%s) - start + 30) / 60 ))
         [ "$status" -eq 0 ] || echo "(mutmut run stopped with status $status; 124: MUTATION_TIMEOUT)"
