@@ -471,11 +471,12 @@ def test_tube_arm_wall_and_loss_factor_bounds():
     assert (err.value.key, err.value.value) == ("arm_compliance.wall", 0.0101)
     assert err.value.allowed == ("must be <= half the outer diameter (0.01 m): a tube's wall "
                                  "cannot be thicker than its radius")
-    for eta in (-0.1, 1.0, float("nan"), True):
+    for eta in (-0.1, 1.0, float("nan"), True, False, "0.1"):
         with pytest.raises(ParameterError) as err:
             TubeArm(**{**base, "loss_factor": eta})
         assert (err.value.key, err.value.allowed) == ("arm_compliance.loss_factor",
                                                       "must be in [0, 1)")
+        assert err.value.value is eta
 
 
 @pytest.mark.parametrize("n", [0, -2, True, 1.5, "3"])
