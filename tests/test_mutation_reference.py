@@ -241,8 +241,8 @@ def test_unknown_shipped_program_lists_the_known_ones():
     with pytest.raises(UnknownNameError) as err:
         program_path("no-such-program")
     text = str(err.value)
-    assert "shipped G-code program 'no-such-program'" in text
-    assert "give a path to use another file" in text
+    assert text.startswith("unknown shipped G-code program 'no-such-program'; known: ")
+    assert text.endswith("; give a path to use another file")
 
 
 # -- the jerk-limited time law (timelaw.DoubleS) -----------------------------------------------
@@ -439,3 +439,74 @@ def test_blended_chunk_max_curvature_bounds_the_sampled_curvature():
         # Peak at the clothoids' midpoints: 286.229 1/m, 286.215 sampled (5e-5 relative).
         assert kmax * (1 - 1e-2) <= sampled <= kmax * (1 + 1e-9)
         assert kmax > 1.0 / 0.020  # tighter than the 20 mm circle: the corners are rounded
+
+
+# -- G-code: settings, feeds, the spiral, summaries --------------------------------------------
+
+@pytest.mark.parametrize("key", ["G60", "53", "inf", "nan", "abc", 54.5])
+def test_a_bad_work_offset_key_names_the_allowed_ones(key):
+    with pytest.raises(ParameterError) as err:
+        parse_program("G0 X0\n", work_offsets={key: [0, 0, 0]})
+    assert (err.value.key, err.value.value) == ("work_offsets", key)
+    assert err.value.allowed == "keys: G54-G59, G59.1-G59.3 (54, 'G55', ...)"
+
+
+def test_work_offset_keys_in_every_spelling():
+    """54, 'G55', 'g59.2', '  G56 ' name the same systems (their offset moves the program)."""
+    for key, code in ((54, "G54"), ("G55", "G55"), ("g59.2", "G59.2"), ("  G56 ", "G56")):
+        blocks = parse_program(f"G21 {code}\nG0 X0 Y0 Z0\nG0 X1\n",
+                               work_offsets={key: [0.01, 0.0, 0.0]})
+        np.testing.assert_allclose(blocks[-1].segment.end(), [0.011, 0.0, 0.0], atol=1e-15)
+
+
+def test_a_feed_move_before_any_feed_is_located():
+    text = "G21 G90\nG0 X0 Y0 Z0\nG1 X10\n"
+    with pytest.raises(GCodeError) as err:
+        parse_program(text, "nf.ngc")
+    e = err.value
+    assert (e.file, e.line, e.column, e.text) == ("nf.ngc", 3, 4, "X10")
+    assert str(e) == ("nf.ngc:3:4: motion with no feed: program F (units per minute) first: "
+                      "'X10'")
+    # A rapid needs no feed, and once F is given the modal G1 moves.
+    blocks = parse_program("G21 G90\nG0 X0\nG0 X5\nG1 X10 F600\nX20\n", "f.ngc")
+    assert [b.rapid for b in blocks] == [True, False, False]
+    assert blocks[-1].feed == pytest.approx(600e-3 / 60) and blocks[-1].line == 5
+
+
+def test_spiral_tangent_curvature_and_clipped_ends():
+    from pkm_pin.reference.paths import Spiral
+
+    sp = Spiral(np.array([0.1, 0.0, -0.4]), 0.02, 0.025, E1, E2, 2.5, rise=0.003)
+    L = sp.length
+    h = 1e-6
+    for s in (0.1 * L, 0.5 * L, 0.9 * L):
+        p = sp.eval(s)
+        assert np.linalg.norm(p[1]) == pytest.approx(1.0, abs=1e-9)  # unit tangent: arc length
+        # Central differences at h = 1 µm: truncation ~h²|p'''| ~1e-8, round-off 1e-16/h.
+        np.testing.assert_allclose((sp.eval(s + h)[0] - sp.eval(s - h)[0]) / (2 * h), p[1],
+                                   atol=1e-7)
+        np.testing.assert_allclose((sp.eval(s + h)[1] - sp.eval(s - h)[1]) / (2 * h), p[2],
+                                   atol=1e-4)
+    # Outside [0, L] the segment holds its ends, which are the programmed points.
+    start = np.array([0.12, 0.0, -0.4])
+    end = np.array([0.1 + 0.025 * np.cos(2.5), 0.025 * np.sin(2.5), -0.397])
+    P = sp.eval_many(np.array([-0.01, 0.0, L, L + 0.01]))[0]
+    np.testing.assert_allclose(P[:2], [start, start], atol=1e-15)
+    np.testing.assert_allclose(P[2:], [end, end], atol=1e-15)
+
+
+def test_trajectory_summary_and_its_json(delta, tmp_path):
+    import json
+
+    from pkm_pin.reference.motion import G0
+    from pkm_pin.reference.trajectory import pick_and_place
+
+    tr = pick_and_place(2.5, 1.5, delta.setup).discretize(1e-3)
+    s = tr.summary()
+    assert s["peak_accel_g"] == pytest.approx(tr.peak_accel / G0, rel=1e-15)
+    assert s["peak_accel_g"] == pytest.approx(2.5, rel=1e-3)  # the cycle asked for 2.5 G
+    assert s["n_samples"] == len(tr.t) and s["duration_s"] == tr.duration
+    path = tr.write_json(tmp_path / "t.json", verdict={"feasible": True})
+    text = path.read_text()
+    assert text.endswith("}\n") and text.startswith('{\n  "duration_s": ')  # indent 2
+    assert json.loads(text) == {**json.loads(json.dumps(s)), "feasibility": {"feasible": True}}

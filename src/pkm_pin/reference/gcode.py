@@ -335,11 +335,11 @@ class _Program:
         lines = self._lines_cache
         return lines[lineno - 1] if 0 < lineno <= len(lines) else ""
 
-    def error(self, k: int, message: str, column: int | None = None) -> GCodeError:
+    def error(self, k: int, message: str) -> GCodeError:
         """A located error about block k (its line, first coordinate word)."""
         lineno = int(self.line[k])
         raw = self.source_line(lineno)
-        col = int(self.col[k]) if column is None else column
+        col = int(self.col[k])
         if col <= 0:  # not recorded: the first coordinate word of the source line
             col = 1
             try:
@@ -370,11 +370,11 @@ def _system_key(key) -> int:
     text = str(key).strip().upper().removeprefix("G")
     try:
         code10 = round(float(text) * 10)
-    except ValueError:
-        code10 = -1
-    if code10 not in _WORK_SYSTEMS:
-        raise ParameterError("work_offsets", key, "keys: G54-G59, G59.1-G59.3 (54, 'G55', ...)")
-    return code10
+        if code10 in _WORK_SYSTEMS:
+            return code10
+    except (ValueError, OverflowError):  # not a number, NaN; infinite
+        pass
+    raise ParameterError("work_offsets", key, "keys: G54-G59, G59.1-G59.3 (54, 'G55', ...)")
 
 
 @dataclass(frozen=True)
