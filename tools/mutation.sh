@@ -19,6 +19,9 @@
 #   MUTATION_JOBS  parallel mutant runs (default 1: the machine is shared)
 #   MUTATION_TESTS override the test selection (space-separated paths relative to the repo)
 #   MUTATION_TIMEOUT  stop a target after this many seconds (default: no limit)
+#   MUTATION_SAMPLE   N: mutate a uniform random sample of N of the target's mutants (seed
+#                     MUTATION_SEED, default 0) and report the score with its 95 % interval:
+#                     minutes instead of the hours of a full run
 #   MUTATION_RECHECK  set: re-run the survivors of the previous run in the scratch directory
 #                     against the current tests (after adding tests for them), instead of a
 #                     fresh run; the mutated source stays that run's snapshot
@@ -132,6 +135,24 @@ for target in "${targets[@]}"; do
             echo "    -q"
         } > "$work/setup.cfg"
         add_order_hook "$work/tests"
+        if [ -n "${MUTATION_SAMPLE:-}" ]; then
+            # Generate the mutants and the test map only (a name that matches nothing stops mutmut
+            # right after), then draw a uniform random sample of them with a fixed seed.
+            (cd "$work" && unset PYTHONPATH && "$MUTMUT" run __pkm_pin_generate_only__ \
+                >generate.log 2>&1 || true)
+            mapfile -t run_args < <(cd "$work" && "$MUTMUT" results --all true 2>/dev/null \
+                | sed -n -E 's/^ *([^ :]+): .*$/\1/p' | "$PYTHON" -c '
+import random, sys
+names = sorted(line.strip() for line in sys.stdin if line.strip())
+random.Random(int(sys.argv[2])).shuffle(names)
+print(f"{len(names)}", file=sys.stderr)
+print("\n".join(sorted(names[:int(sys.argv[1])])))' "$MUTATION_SAMPLE" "${MUTATION_SEED:-0}" \
+                2>"$work/population.txt")
+            printf '%s\n' "${run_args[@]}" > "$work/sample.txt"
+            echo "== a uniform random sample of ${#run_args[@]} of $(cat "$work/population.txt")" \
+                 "mutants (seed ${MUTATION_SEED:-0}): $work/sample.txt"
+            [ ${#run_args[@]} -gt 0 ] || { echo "no mutants generated: $work/generate.log" >&2; exit 2; }
+        fi
     fi
     (
         cd "$work"
@@ -147,13 +168,31 @@ for target in "${targets[@]}"; do
         [ "$status" -eq 0 ] || echo "(mutmut run stopped with status $status; 124: MUTATION_TIMEOUT)"
         # The score: killed / all mutants ("no tests": no selected test reaches the mutant, so it
         # counts as a survivor; "not checked": the run stopped before it).
+        # With a sample, over the sampled mutants only, with a 95 % Wilson interval.
+        [ -f sample.txt ] || : > sample.txt
         "$MUTMUT" results --all true 2>/dev/null | awk -F': ' -v t="$target" -v m="$minutes" '
+            BEGIN { while ((getline line < "sample.txt") > 0) if (line != "") {
+                        sample[line] = 1; sampled = 1 } }
+            { name = $1; sub(/^ +/, "", name) }
+            sampled && !(name in sample) { next }
             { n[$NF]++; total++ }
-            END { k = n["killed"] + n["timeout"];
-                  printf "== %s: %d of %d mutants killed (%.1f %%) in %d min;", t, k, total, total ? 100 * k / total : 0, m;
-                  for (s in n) printf " %s %d,", s, n[s]; printf "\n" }'
+            END { k = n["killed"] + n["timeout"]; p = total ? k / total : 0;
+                  printf "== %s: %d of %d %smutants killed (%.1f %%) in %d min;", t, k, total,
+                         sampled ? "sampled " : "", 100 * p, m;
+                  for (s in n) printf " %s %d,", s, n[s]; printf "\n";
+                  if (sampled && total) { z = 1.96; d = 1 + z * z / total;
+                      c = (p + z * z / (2 * total)) / d;
+                      h = z * sqrt(p * (1 - p) / total + z * z / (4 * total * total)) / d;
+                      printf "== 95 %% interval of the score: %.1f-%.1f %%\n", 100 * (c - h), 100 * (c + h) } }'
         # Survivors (and timeouts, suspicious runs) only: killed mutants are not listed.
-        "$MUTMUT" results
+        if [ -s sample.txt ]; then
+            "$MUTMUT" results --all true 2>/dev/null | awk -F': ' '
+                BEGIN { while ((getline line < "sample.txt") > 0) sample[line] = 1 }
+                { name = $1; sub(/^ +/, "", name) }
+                (name in sample) && $NF != "killed"'
+        else
+            "$MUTMUT" results
+        fi
     ) 2>&1 | tee "$work/report.txt"
     echo "== report: $work/report.txt (inspect a survivor: cd $work && $MUTMUT show <name>)"
 done
