@@ -510,3 +510,16 @@ def test_trajectory_summary_and_its_json(delta, tmp_path):
     text = path.read_text()
     assert text.endswith("}\n") and text.startswith('{\n  "duration_s": ')  # indent 2
     assert json.loads(text) == {**json.loads(json.dumps(s)), "feasibility": {"feasible": True}}
+
+
+def test_workspace_check_follows_an_arc_not_its_chord(delta):
+    """An arc (G3) whose ends and chord are reachable but whose bulge is not: the check samples
+    the arc itself (at x = 428 mm the Delta is out of reach at z = -460 mm)."""
+    for x in ((380, -100), (380, 0), (380, 100)):  # the chord
+        assert not _ik_verdict(delta.kin, np.array([*x, -460]) * 1e-3)[0]
+    assert _ik_verdict(delta.kin, np.array([428, 0, -460]) * 1e-3)[0]  # the arc's midpoint
+    text = "G21 G90\nG0 X380 Y-100 Z-460\nG3 X380 Y100 I-80 J100 F600\n"
+    with pytest.raises(GCodeError) as err:
+        check_workspace(parse_program(text, "a.ngc"), delta, "a.ngc", text)
+    assert (err.value.line, err.value.column) == (3, 4)
+    assert "target outside the workspace at (" in str(err.value)
