@@ -523,3 +523,52 @@ def test_workspace_check_follows_an_arc_not_its_chord(delta):
         check_workspace(parse_program(text, "a.ngc"), delta, "a.ngc", text)
     assert (err.value.line, err.value.column) == (3, 4)
     assert "target outside the workspace at (" in str(err.value)
+
+
+def test_arc_and_spiral_third_derivative_is_that_of_the_curvature_vector():
+    """p_sss = d(p_ss)/ds for the circular arc (r k³ (sin e1 - cos e2)) and the spiral (the
+    chain rule through u(s)): against central differences of p_ss."""
+    from pkm_pin.reference.paths import Arc, Spiral
+
+    arc = Arc(np.array([0.1, 0.0, -0.4]), 0.02, E1, E2, 2.0, rise=0.004)
+    sp = Spiral(np.array([0.1, 0.0, -0.4]), 0.02, 0.025, E1, E2, 2.5, rise=0.003)
+    h = 1e-6
+    for seg in (arc, sp):
+        for f in (0.2, 0.5, 0.8):
+            s = f * seg.length
+            fd = (seg.eval(s + h)[2] - seg.eval(s - h)[2]) / (2 * h)
+            # |p_sss| ~ 1/r² = 2.5e3 1/m²; the difference's round-off ~|p_ss| 1e-16/h ~ 5e-9
+            # and truncation h² |p_ssss| ~ 1e-4: 1e-3 absolute is 4e-7 relative.
+            np.testing.assert_allclose(fd, seg.eval(s)[3], atol=1e-3)
+
+
+def test_plans_carry_their_spec(tmp_path):
+    """plan_text / load_gcode record what was planned: the file's name (and path), the feed
+    override and the machine limits; load_gcode starts from the given start point."""
+    from pkm_pin.reference.gcode import MachineLimits, load_gcode, plan_text
+
+    lim = MachineLimits(speed=1.0, accel=19.62, jerk=2000.0)
+    text = "G21 G90\nG0 X0 Y0 Z0\nG1 X10 F600\n"
+    limits = {"speed_m_s": 1.0, "accel_m_s2": 19.62, "jerk_m_s3": 2000.0}
+    plan = plan_text(text, lim, feed_override=0.5)
+    assert {k: plan.spec[k] for k in ("name", "feed_override", "limits")} == {
+        "name": "<gcode>", "feed_override": 0.5, "limits": limits}
+    path = tmp_path / "p.ngc"
+    path.write_text(text)
+    start = np.array([0.0, 0.0, 0.005])
+    plan = load_gcode(path, lim, start=start, feed_override=0.5)
+    assert {k: plan.spec[k] for k in ("name", "source", "feed_override", "limits")} == {
+        "name": "p.ngc", "source": str(path), "feed_override": 0.5, "limits": limits}
+    np.testing.assert_allclose(plan.sample_many(np.array([0.0]))[0][0], start, atol=1e-15)
+    with pytest.raises(GCodeError, match=r"^<gcode>:1:1: "):  # the default name in errors
+        plan_text("G21\nG1 X1\n", lim)
+
+
+def test_adept_cycle_has_no_dwell_by_default(delta):
+    from pkm_pin.reference.trajectory import adept_cycle
+
+    plan = adept_cycle(2.5, 1.5, delta.setup)
+    dwelled = adept_cycle(2.5, 1.5, delta.setup, dwell=0.1)
+    # A dwell between consecutive moves: 5 of them in the 6-move cycle.
+    assert dwelled.duration == pytest.approx(plan.duration + 5 * 0.1, rel=1e-12)
+    assert plan.spec == {"name": "25-305-25", "accel_g": 2.5, "speed_m_s": 1.5}
