@@ -572,3 +572,17 @@ def test_adept_cycle_has_no_dwell_by_default(delta):
     # A dwell between consecutive moves: 5 of them in the 6-move cycle.
     assert dwelled.duration == pytest.approx(plan.duration + 5 * 0.1, rel=1e-12)
     assert plan.spec == {"name": "25-305-25", "accel_g": 2.5, "speed_m_s": 1.5}
+
+
+def test_to_joint_space_names_the_first_unreachable_sample(delta):
+    from pkm_pin.exceptions import TrajectoryInfeasible
+    from pkm_pin.reference.trajectory import pick_and_place
+
+    tr = pick_and_place(2.5, 1.5, delta.setup).discretize(1e-3).head(40)
+    tr.X = tr.X.copy()
+    tr.X[17] = [0.0, 0.0, -2.0]  # 2 m below the base: out of reach
+    tr.X[25] = [0.0, 0.0, -3.0]
+    with pytest.raises(TrajectoryInfeasible) as err:
+        tr.to_joint_space(delta)
+    assert (err.value.t, err.value.quantity) == (pytest.approx(tr.t[17]), "reach")
+    assert "leg" in str(err.value)  # the kinematics' own explanation is kept
