@@ -127,6 +127,9 @@ for target in "${targets[@]}"; do
             # survivor is the dropped dtype, equivalent (numpy promotes in the arithmetic after).
             echo "do_not_mutate_patterns ="
             echo '    ^\s*(\w+) = np\.asarray\(\1, dtype=float\)\s*$'
+            # A mutant that makes a test hang is stopped after 3 x (its tests' time + 1 s) x 2
+            # of CPU (mutmut's default factor 15 let one run 10 min); it counts as detected.
+            echo "timeout_multiplier = 3.0"
             echo "pytest_add_cli_args_test_selection ="
             for t in $tests; do echo "    $t"; done
             echo "pytest_add_cli_args ="
