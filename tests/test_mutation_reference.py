@@ -586,3 +586,43 @@ def test_to_joint_space_names_the_first_unreachable_sample(delta):
         tr.to_joint_space(delta)
     assert (err.value.t, err.value.quantity) == (pytest.approx(tr.t[17]), "reach")
     assert "leg" in str(err.value)  # the kinematics' own explanation is kept
+
+
+def test_plan_chain_dwells_and_a_multi_cycle_discretisation(delta):
+    """Pieces follow each other a dwell apart (at rest on the waypoint during it), and a
+    discretisation over several cycles repeats the first cycle sample for sample."""
+    from pkm_pin.reference.trajectory import pick_and_place
+
+    dwell = 0.05
+    plan = pick_and_place(2.5, 1.5, delta.setup, dwell=dwell)
+    p0, p1 = plan.pieces[0], plan.pieces[1]
+    assert p1.t0 == pytest.approx(p0.t0 + p0.law.duration + dwell, rel=1e-15)
+    X, Xd, *_ = plan.sample(p0.t0 + p0.law.duration + 0.5 * dwell)
+    np.testing.assert_allclose(X, plan.sample(p1.t0)[0], atol=1e-15)
+    assert np.abs(Xd).max() == 0.0
+    T = plan.pieces[-1].t0 + plan.pieces[-1].law.duration
+    one = plan.discretize(1e-3)
+    two = plan.discretize(1e-3, n_cycles=2)
+    assert two.spec["period_s"] == 1e-3 and two.spec["n_cycles"] == 2
+    assert two.spec["cycle_duration_s"] == pytest.approx(T, rel=1e-12)
+    k = int(round(T / 1e-3)) + 5  # a sample of the second cycle
+    np.testing.assert_allclose(two.X[k], plan.sample(two.t[k] - T)[0], atol=1e-12)
+    np.testing.assert_allclose(two.X[: len(one.t) - 1], one.X[:-1], atol=0)
+
+
+def test_curved_feed_moves_keep_both_the_acceleration_and_the_jerk_limit():
+    """On tight arcs the planner's law must satisfy |Ẍ| <= a and |X⃛| <= j together (sampled
+    on the plan, 1e-6 relative for the sampling of the peaks)."""
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    lim = MachineLimits(speed=1.0, accel=20.0, jerk=400.0)
+    text = ("G21 G90 G17\nG0 X0 Y0 Z0\nG1 X5 F30000\nG2 X15 Y0 I5 J0\nG3 X25 Y0 I5 J0\n"
+            "G2 X29 Y0 I2 J0\nG1 X40\n")
+    plan = plan_text(text, lim)
+    t = np.linspace(0.0, plan.duration, 200_001)
+    _, Xd, Xdd, Xddd = plan.sample_many(t)
+    assert np.linalg.norm(Xdd, axis=1).max() <= lim.accel * (1 + 1e-6)
+    assert np.linalg.norm(Xddd, axis=1).max() <= lim.jerk * (1 + 1e-6)
+    # And the binding limit is used (a planner that crawls would pass the two above): here the
+    # jerk, at 400.0 m/s³ exactly (the acceleration reaches 9.58 of its 20 m/s²).
+    assert np.linalg.norm(Xddd, axis=1).max() > 0.99 * lim.jerk
