@@ -620,7 +620,7 @@ def test_curved_feed_moves_keep_both_the_acceleration_and_the_jerk_limit():
             "G2 X29 Y0 I2 J0\nG1 X40\n")
     plan = plan_text(text, lim)
     t = np.linspace(0.0, plan.duration, 200_001)
-    _, Xd, Xdd, Xddd = plan.sample_many(t)
+    *_, Xdd, Xddd = plan.sample_many(t)
     assert np.linalg.norm(Xdd, axis=1).max() <= lim.accel * (1 + 1e-6)
     assert np.linalg.norm(Xddd, axis=1).max() <= lim.jerk * (1 + 1e-6)
     # And the binding limit is used (a planner that crawls would pass the two above): here the
