@@ -501,3 +501,61 @@ def test_hinge_positions_and_damping():
     for n, tip in ((1, 0.0), (3, 0.144)):
         expected = 0.002 * hinge_stiffness(arm, n) / (2 * np.pi * beam_frequency(arm, tip))
         assert hinge_damping(arm, n, tip) == pytest.approx(expected, rel=1e-14)
+
+
+# -- the tree builder and the IK's reach branches ----------------------------------------------
+
+def test_lumped_tree_defaults_to_the_half_split_and_is_for_rigid_arms(delta_params):
+    """build_tree's lumped forearm (Assumption 2 as a degenerate plant) splits each rod's mass
+    half and half by default, refuses a compliant robot, and names the allowed models."""
+    from pkm_pin.description.params import load_params
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.models.tree import build_tree
+
+    default = build_tree(delta_params, forearm="lumped")
+    half = build_tree(delta_params, forearm="lumped", split=0.5)
+    third = build_tree(delta_params, forearm="lumped", split=1.0 / 3.0)
+    masses = [[i.mass for i in m.inertias] for m in (default, half, third)]
+    assert masses[0] == masses[1] and masses[0] != masses[2]
+    with pytest.raises(ParameterError) as err:
+        build_tree(delta_params, forearm="lumpy")
+    assert err.value.allowed == "allowed: ['distributed', 'lumped']"
+    from pathlib import Path
+
+    flex = load_params(Path(__file__).resolve().parent.parent / "tools" / "robots"
+                       / "delta_flex.toml")
+    with pytest.raises(ParameterError, match="the lumped forearm model is for rigid arms: "
+                                             "delta_flex has \\[arm_compliance\\]"):
+        build_tree(flex, forearm="lumped")
+
+
+def test_flex_joint_indices_are_integer_index_arrays(delta, delta_params):
+    from pkm_pin.models.tree import flex_joint_indices
+
+    iq, iv = flex_joint_indices(delta.plant.model, delta_params)  # rigid: none
+    assert iq.size == iv.size == 0 and iq.dtype.kind == iv.dtype.kind == "i"
+    np.zeros(5)[iq]  # usable as an index, even empty
+
+
+def test_ik_on_the_arm_axis_and_too_close_reports_the_reach_excess(delta):
+    """Attachment on leg 0's arm axis (rho = 0: every arm angle is as far, L): out of reach by
+    l - L = 0.24 m. 50 mm off the axis in the arm plane: the farthest elbow point is at
+    0.05 + L, out of reach by l - 0.29 = 0.19 m."""
+    kin = delta.kin
+    on_axis = (kin.R - kin.r) * kin.u[0]
+    with pytest.raises(UnreachableError) as err:
+        kin.ik(on_axis)
+    assert err.value.leg == 0 and err.value.excess == pytest.approx(kin.l - kin.L, abs=1e-12)
+    near = (kin.R - kin.r + 0.05) * kin.u[0]
+    with pytest.raises(UnreachableError) as err:
+        kin.ik(near)
+    assert err.value.leg == 0
+    assert err.value.excess == pytest.approx(kin.l - (0.05 + kin.L), abs=1e-12)
+
+
+def test_singularity_measures_without_the_pose_compute_it(delta):
+    X = np.array([0.02, -0.03, -0.45])
+    q = delta.ik(X)
+    a, b = delta.kin.singularity_measures(q), delta.kin.singularity_measures(q, X)
+    assert a.parallel == pytest.approx(b.parallel, rel=1e-9)
+    assert a.serial == pytest.approx(b.serial, rel=1e-9)
