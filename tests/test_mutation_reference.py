@@ -626,3 +626,55 @@ def test_curved_feed_moves_keep_both_the_acceleration_and_the_jerk_limit():
     # And the binding limit is used (a planner that crawls would pass the two above): here the
     # jerk, at 400.0 m/s³ exactly (the acceleration reaches 9.58 of its 20 m/s²).
     assert np.linalg.norm(Xddd, axis=1).max() > 0.99 * lim.jerk
+
+
+#: (program, the error it must raise, in full): the interpreter's located messages.
+GCODE_ERRORS = [
+    ("G0 X0\nS-100 M3\n", "e.ngc:2:1: spindle speed must be >= 0: 'S-100'"),
+    ("G0 X0\nT1.5 M6\n", "e.ngc:2:1: tool number must be an integer >= 0: 'T1.5'"),
+    ("G0 X0\nG64 P0\n", "e.ngc:2:5: G64 P must be > 0: 'P0'"),
+    ("G0 X0\nG64 P-1\n", "e.ngc:2:5: G64 P must be > 0: 'P-1'"),
+    ("G21\nG0 X0 Y0\nG2 X10 Y0 F100\n",
+     "e.ngc:3:4: arc with no centre: G2 in G17 needs I/J or R: 'X10'"),
+    ("G21\nG0 X0 Y0\nG2 X10 Y0 I3 J0 F100\n",
+     "e.ngc:3:4: arc end is 7.0000 mm from the centre but the start is 3.0000 mm (tolerance "
+     "0.0283 mm or 0.1 % up to 2.828 mm): 'X10'"),
+    ("G0 X0 (unclosed\n", "e.ngc:1:7: unclosed comment: '(unclosed'"),
+    ("G0 X0 ((nested))\n", "e.ngc:1:7: nested comment: '((nested)'"),
+    ("G0 X0\n&X1\n", "e.ngc:2:1: not a G-code word: '&X1'"),
+]
+
+
+@pytest.mark.parametrize("text, message", GCODE_ERRORS)
+def test_gcode_errors_are_located_and_worded(text, message):
+    with pytest.raises(GCodeError) as err:
+        parse_program(text, "e.ngc")
+    assert str(err.value) == message
+
+
+@pytest.mark.parametrize("settings, message", [
+    ({"tool_lengths": {1: "a"}},
+     "parameter 'tool_lengths' = {1: 'a'}: H number (int >= 0) -> length [m] (finite)"),
+    ({"tool_lengths": {-1: 0.1}},
+     "parameter 'tool_lengths' = {-1: 0.1}: H number (int >= 0) -> length [m] (finite)"),
+    ({"blend_tolerance": -1}, "parameter 'blend_tolerance' = -1: must be a finite number > 0 [m]"),
+    ({"arc_tolerance": (1,)}, "parameter 'arc_tolerance' = (1,): must be (absolute [m], "
+                              "relative) finite numbers >= 0, or None (LinuxCNC's)"),
+    ({"g28_position": [0, 0]}, "parameter 'g28_position' = [0, 0]: must be 3 finite numbers [m]"),
+])
+def test_interpreter_settings_are_checked_with_their_message(settings, message):
+    with pytest.raises(ParameterError) as err:
+        parse_program("G0 X0\n", "e.ngc", **settings)
+    assert str(err.value) == message
+
+
+def test_arcs_in_the_other_planes_and_with_r():
+    """G19 (YZ plane) arcs by J/K, and an R arc, end where programmed at the radius asked."""
+    blocks = parse_program("G21\nG0 X0 Y0 Z0\nG19\nG2 Y10 Z0 J5 K0 F100\n", "a.ngc")
+    arc = blocks[-1].segment
+    np.testing.assert_allclose(arc.end(), [0.0, 0.01, 0.0], atol=1e-15)
+    mid = arc.eval(arc.length / 2)[0]
+    assert mid[0] == pytest.approx(0.0, abs=1e-15)  # stays in the YZ plane
+    assert np.linalg.norm(mid - [0.0, 0.005, 0.0]) == pytest.approx(0.005, rel=1e-12)
+    r_arc = parse_program("G21\nG0 X0 Y0\nG2 X10 Y0 R5 F100\n", "r.ngc")[-1].segment
+    assert r_arc.length == pytest.approx(np.pi * 0.005, rel=1e-12)  # a half circle
