@@ -280,3 +280,82 @@ def test_a_matrix_gain_is_refused_with_a_readable_message():
         PIDGains(Kp=[[1.0, 2.0]], Kd=1.0, Ki=1.0)
     assert str(exc.value) == ("parameter 'PIDGains.Kp' = [[1.0, 2.0]]: must be a scalar or a "
                               "vector of per-joint gains")
+
+
+# -- anti-windup of the super-twisting laws, the exact and alpha-beta estimators ---------------
+
+@pytest.mark.parametrize("name", ["ff-st-smc", "ct-st-smc"])
+def test_super_twisting_clamp_freezes_w_while_saturated(name):
+    """A constant 0.1 rad error the drives cannot correct (limit 5 N m): without anti-windup w
+    integrates K3 sign(s) dt every period; with the clamp it stays at 0 (the first output is
+    already beyond the limit, with the sign of the increment)."""
+    from pkm_pin.control.base import JointReference
+    from pkm_pin.control.registry import controller_for
+
+    robot = pkm_pin.load_robot("delta")
+    n = 100
+    q_ref = robot.ik(np.array([0.0, 0.0, -0.45]))
+    ref = JointReference(np.tile(q_ref, (n, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
+    w = {}
+    for mode in ("off", "clamp"):
+        ctl = controller_for(robot, name, anti_windup=mode)
+        ctl.reset(ref, 1e-3, torque_limit=5.0)
+        for k in range(n):
+            ctl.torque(k, q_ref - 0.1, np.zeros(3))
+        w[mode] = ctl.w.copy()
+    K3 = np.asarray(ctl.g["K3"])
+    np.testing.assert_allclose(w["off"], n * 1e-3 * K3 * np.ones(3), rtol=1e-12)
+    np.testing.assert_array_equal(w["clamp"], 0.0)
+
+
+def test_exact_velocity_is_the_true_velocity_and_needs_it():
+    from pkm_pin.control.sensors import ExactVelocity
+
+    est = ExactVelocity(1e-3, None)
+    est.reset(np.zeros(3))
+    qd = np.array([0.5, -1.0, 2.0])
+    out = est.update(np.ones(3), qd)
+    np.testing.assert_array_equal(out, qd)
+    out[0] = 99.0  # a copy: the estimator's state is its own
+    np.testing.assert_array_equal(est.qd, qd)
+    np.testing.assert_array_equal(est.q_prev, np.ones(3))
+    with pytest.raises(ParameterError) as err:
+        est.update(np.ones(3))
+    assert (err.value.key, err.value.value) == ("velocity_estimator", "exact")
+    assert err.value.allowed == "needs the true velocity: Sensors.measure(q_true, qd_true)"
+
+
+def test_alpha_beta_needs_its_acceleration_std_and_is_the_raw_difference_when_ideal():
+    import warnings
+
+    from pkm_pin.control.sensors import AlphaBeta, SensorModel
+
+    for sm in (None, SensorModel(counts_per_rev=1000, velocity_cutoff_hz=None)):
+        with pytest.raises(ParameterError) as err:
+            AlphaBeta(1e-3, None, sm)
+        assert (err.value.key, err.value.value, err.value.allowed) == (
+            "observer_accel_std", None, "the alpha-beta observer needs it [rad/s²]")
+    ideal = SensorModel(counts_per_rev=None, velocity_cutoff_hz=None,
+                        velocity_estimator="alpha-beta", observer_accel_std=100.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no division by the zero measurement noise
+        est = AlphaBeta(1e-3, None, ideal)
+    assert (est.alpha, est.beta) == (1.0, 1.0)  # an ideal encoder is trusted
+    q0, qd0 = np.zeros(3), np.array([1.0, 0.0, -1.0])
+    est.reset(q0, qd0)
+    assert est.x is not est.q_prev and np.array_equal(est.x, q0)
+    q1 = np.array([0.0012, 0.0001, -0.0009])
+    np.testing.assert_allclose(est.update(q1), (q1 - q0) / 1e-3, atol=1e-12)  # raw difference
+
+
+def test_alpha_beta_starts_from_the_given_velocity():
+    from pkm_pin.control.sensors import AlphaBeta, SensorModel
+
+    sm = SensorModel(counts_per_rev=2**17, velocity_cutoff_hz=None,
+                     velocity_estimator="alpha-beta", observer_accel_std=100.0)
+    est = AlphaBeta(1e-3, None, sm)
+    q0, qd0 = np.zeros(3), np.array([1.0, 0.0, -1.0])
+    est.reset(q0, qd0)
+    q1 = np.array([0.0012, 0.0001, -0.0009])
+    pred = q0 + 1e-3 * qd0
+    np.testing.assert_allclose(est.update(q1), qd0 + est.beta / 1e-3 * (q1 - pred), rtol=1e-12)
