@@ -359,3 +359,54 @@ def test_alpha_beta_starts_from_the_given_velocity():
     q1 = np.array([0.0012, 0.0001, -0.0009])
     pred = q0 + 1e-3 * qd0
     np.testing.assert_allclose(est.update(q1), qd0 + est.beta / 1e-3 * (q1 - pred), rtol=1e-12)
+
+
+def test_pidff_clamped_output_is_the_law_with_the_undone_integral():
+    """With the clamp, a saturated period's output is eq. PIDFF with that period's integral
+    increment undone: ff + Kp e + Kd ė + Ki ∫e (the ∫e of the periods before)."""
+    from pkm_pin.control.base import JointReference
+    from pkm_pin.control.registry import controller_for
+
+    robot = pkm_pin.load_robot("delta")
+    n = 5
+    q_ref = robot.ik(np.array([0.0, 0.0, -0.45]))
+    ref = JointReference(np.tile(q_ref, (n, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
+    ctl = controller_for(robot, "pidff", anti_windup="clamp")
+    ctl.reset(ref, 1e-3, torque_limit=5.0)
+    e, ed = np.array([0.1, -0.1, 0.05]), np.array([0.2, 0.0, -0.3])
+    out = ctl.torque(0, q_ref - e, -ed)
+    g = ctl.g
+    np.testing.assert_allclose(ctl.integral, 0.0, atol=0)  # the increment was undone
+    np.testing.assert_allclose(out, ctl.ff[0] + g["Kp"] * e + g["Kd"] * ed, rtol=1e-12)
+
+
+def test_a_given_feedforward_is_used_and_checked():
+    from pkm_pin.control.base import JointReference
+    from pkm_pin.control.registry import controller_for
+
+    robot = pkm_pin.load_robot("delta")
+    n = 4
+    q_ref = robot.ik(np.array([0.0, 0.0, -0.45]))
+    ref = JointReference(np.tile(q_ref, (n, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
+    ff = np.arange(12.0).reshape(4, 3)
+    for name in ("pidff", "ff-st-smc"):
+        ctl = controller_for(robot, name)
+        ctl.reset(ref, 1e-3, feedforward=ff)
+        np.testing.assert_array_equal(ctl.ff, ff)
+        np.testing.assert_allclose(ctl.torque(2, q_ref, np.zeros(3)), ff[2], atol=1e-12)
+        for bad in (ff[:3], np.full((4, 3), np.nan)):
+            with pytest.raises(ParameterError) as err:
+                ctl.reset(ref, 1e-3, feedforward=bad)
+            assert (err.value.key, err.value.value) == ("feedforward",
+                                                        f"array of shape {bad.shape}")
+            assert err.value.allowed == ("needs finite values of the reference's shape (4, 3) "
+                                         "[N m]")
+
+
+def test_sensor_model_from_setup_carries_the_observer_std():
+    from pkm_pin.control.sensors import SensorModel
+
+    robot = pkm_pin.load_robot("delta")
+    assert SensorModel.from_setup(robot.setup).observer_accel_std == 1000.0  # delta.setup.toml
+    sp = pkm_pin.load_robot("spider4")
+    assert SensorModel.from_setup(sp.setup).observer_accel_std == 3.0  # spider4.setup.toml
