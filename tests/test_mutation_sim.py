@@ -271,8 +271,10 @@ def _short(robot_name="delta", k=40, **kwargs):
     return robot, ctl, tr.head(k), simulate(robot, ctl, tr.head(k), **kwargs)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def delta_short():
+    # Function scope on purpose: mutmut credits a function to the tests that call it, and a
+    # module fixture's simulate() call only to the first test using it (docs/mutation.md).
     calls = []
     robot, ctl, tr, run = _short(progress=lambda done, total: calls.append((done, total)),
                                  scenario={"id": 99})
@@ -359,10 +361,11 @@ def test_simulate_refuses_bad_arguments():
     with pytest.raises(ParameterError) as err:
         simulate(robot, ctl, tr.head(5), reading={"delay": 1})
     assert (err.value.key, err.value.value) == ("reading", "dict")
+    assert err.value.allowed == "needs a pkm_pin.sim.Reading"
     with pytest.raises(ParameterError) as err:
         simulate(robot, ctl, tr.head(5), project_redundancy=True)
-    assert err.value.key == "project_redundancy"
-    assert "delta has 3 actuators for 3 DOF" in err.value.allowed
+    assert (err.value.key, err.value.value) == ("project_redundancy", True)
+    assert err.value.allowed == "needs actuation redundancy: delta has 3 actuators for 3 DOF"
 
 
 def test_simulate_stops_at_a_non_finite_torque_and_names_it():
@@ -409,6 +412,15 @@ def test_simulate_on_the_redundant_spider4_records_the_internal_torque(project):
         # 32 N m and 29 N measured; bounds at a tenth of that (an absent or mis-signed
         # decomposition gives 0 or round-off).
         assert internal > 3.0 and np.abs(run.rod_force_internal).max() > 3.0
+        # At t = 0 the plant is at rest: the internal rod forces are the rod forces minus those
+        # of the torque without its internal part (N N^T Γ, whatever the sign of N).
+        N = robot.internal_basis(run.q_meas[0], run.X_meas[0])
+        external = run.tau[0] - N @ (N.T @ run.tau[0])
+        rest = np.zeros(robot.plant.model.nv)
+        np.testing.assert_allclose(
+            run.rod_force_internal[0],
+            run.rod_force[0] - robot.rod_forces(run.q_tree[0], rest, external),
+            atol=1e-6 * np.abs(run.rod_force[0]).max())
 
 
 #: (field, bad value, the message's tail) for each check of RunMeta.validate.
@@ -442,7 +454,8 @@ def test_each_meta_check_names_its_key_value_and_rule(tiny_run, key, value, allo
 
 def test_meta_nested_checks_and_what_they_accept(tiny_run):
     m = tiny_run.meta
-    ok = [{"torque_limit": float("inf")}, {"reference_peak_torque_nm": float("nan")},
+    ok = [{"torque_limit": float("inf")}, {"torque_limit": 0.5},
+          {"reference_peak_torque_nm": float("nan")}, {"reference_peak_torque_nm": 0.0},
           {"payload_kg": 0}, {"scenario": {"id": 3}}, {"scenario": {"id": "sc-1"}},
           {"scenario": None}, {"friction": None}, {"replay": None}, {"error": "diverged"},
           {"robot_params": {k: v for k, v in m.robot_params.items() if k != "name"}}]
@@ -471,3 +484,38 @@ def test_meta_nested_checks_and_what_they_accept(tiny_run):
     # The default name of the file in a meta message is "run".
     with pytest.raises(RunFileError, match=r"^run: meta 'error'"):
         dataclasses.replace(m, error=5).validate()
+
+
+def test_every_metric_on_a_hand_built_run(tiny_run):
+    """Each figure of Run.metrics against its definition, on 4 samples whose errors, torques
+    and forces are set by hand (measured angles non-zero, so e = q_d - q_meas is not q_d +
+    q_meas)."""
+    n = 4
+    run = _cut(tiny_run, n)
+    q_meas = np.full((n, 3), 0.3)
+    ej = np.deg2rad([[1.0, 0, 0], [0, 0, -2.0], [0, 0, 0], [0, 0, 0]])
+    tau = np.array([[1.0, -2.0, 0.5], [0.0, 0.0, 23.0], [-3.0, 0.0, 0.0], [0.0, 0.25, -23.0]])
+    rod = np.array([[1.0, -5.0, 0, 0, 0, 0], [0, 2.0, 0, 0, 0, 0], [0] * 6, [0] * 6])
+    meta = dataclasses.replace(run.meta, torque_limit=23.0, control_period_s=1e-3,
+                               trajectory={**run.meta.trajectory, "n_cycles": 2})
+    run = dataclasses.replace(run, q_meas=q_meas, q_d=q_meas + ej, tau=tau, rod_force=rod,
+                              rod_force_internal=0.5 * rod, meta=meta)
+    m = run.metrics()
+    assert m.rmse_J_deg == pytest.approx(np.sqrt((1 + 4) / 4), rel=1e-12)
+    assert m.max_J_deg == pytest.approx(2.0, rel=1e-12)
+    E = 1 + 2 + 0.5 + 23 + 3 + 0.25 + 23
+    assert m.E_tau == pytest.approx(E, rel=1e-12)
+    assert m.E_tau_per_cycle == pytest.approx(E / 2, rel=1e-12)
+    assert m.E_tau_per_s == pytest.approx(E / (4 * 1e-3), rel=1e-12)
+    # Total variation over time (rows), not across joints.
+    assert m.tv_tau == pytest.approx(np.sum(np.abs(np.diff(tau, axis=0))), rel=1e-12)
+    assert m.saturated_fraction == 0.5  # rows 1 and 3 reach the 23 N m limit
+    assert m.rod_force_max == 5.0
+    assert m.internal_rod_force_rms == pytest.approx(np.sqrt(np.mean((0.5 * rod) ** 2)), rel=1e-12)
+    assert m.internal_rod_force_max == 2.5
+    # Without the number of cycles, the per-cycle figure is not a number.
+    no_cycles = dataclasses.replace(run, meta=dataclasses.replace(meta, trajectory={}))
+    assert np.isnan(no_cycles.metrics().E_tau_per_cycle)
+    # Just below the limit is not saturated (the 1e-12 relative margin is for round-off).
+    below = dataclasses.replace(run, tau=np.where(np.abs(tau) == 23.0, np.sign(tau) * 22.99, tau))
+    assert below.metrics().saturated_fraction == 0.0
