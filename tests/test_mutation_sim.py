@@ -519,3 +519,23 @@ def test_every_metric_on_a_hand_built_run(tiny_run):
     # Just below the limit is not saturated (the 1e-12 relative margin is for round-off).
     below = dataclasses.replace(run, tau=np.where(np.abs(tau) == 23.0, np.sign(tau) * 22.99, tau))
     assert below.metrics().saturated_fraction == 0.0
+
+
+def test_reading_refuses_a_boolean_noise():
+    with pytest.raises(ParameterError) as err:
+        Reading(encoder_noise=True)
+    assert (err.value.key, err.value.value) == ("reading.encoder_noise", True)
+
+
+def test_simulate_without_sensors_needs_the_setup_file(delta_params):
+    import pkm_pin
+    from pkm_pin.control import controller_for
+    from pkm_pin.reference.trajectory import pick_and_place
+    from pkm_pin.sim.closed_loop import simulate
+
+    delta = pkm_pin.load_robot("delta")
+    bare = pkm_pin.load_robot(params=delta_params)  # parameters only: no setup file
+    tr = pick_and_place(2.5, 1.5, delta.setup).discretize(1e-3, bare).head(5)
+    with pytest.raises(ParameterError) as err:
+        simulate(bare, controller_for(delta, "pidff"), tr)
+    assert err.value.allowed.startswith("the default sensor model needs the robot's setup file")
