@@ -410,3 +410,30 @@ def test_sensor_model_from_setup_carries_the_observer_std():
     assert SensorModel.from_setup(robot.setup).observer_accel_std == 1000.0  # delta.setup.toml
     sp = pkm_pin.load_robot("spider4")
     assert SensorModel.from_setup(sp.setup).observer_accel_std == 3.0  # spider4.setup.toml
+
+
+def test_controller_settings_are_checked_with_their_messages():
+    from pkm_pin.control.base import JointReference
+    from pkm_pin.control.registry import controller_for
+    from pkm_pin.control.sensors import SensorModel
+
+    robot = pkm_pin.load_robot("delta")
+    with pytest.raises(ParameterError) as err:
+        controller_for(robot, "pidff", anti_windup="on")
+    assert (err.value.key, err.value.value, err.value.allowed) == (
+        "anti_windup", "on", "allowed: ['off', 'clamp']")
+    ctl = controller_for(robot, "pidff")
+    ref = JointReference(np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
+    for lim in (0.0, -1.0, float("nan")):
+        with pytest.raises(ParameterError) as err:
+            ctl.reset(ref, 1e-3, torque_limit=lim)
+        assert err.value.key == "torque_limit" and err.value.value is lim
+        assert err.value.allowed == "must be > 0 [N m] (inf: none)"
+    ctl.reset(ref, 1e-3, torque_limit=1e-3)  # any positive limit
+    for std in (0.0, -1.0, float("inf")):
+        with pytest.raises(ParameterError) as err:
+            SensorModel(counts_per_rev=None, velocity_cutoff_hz=None, observer_accel_std=std)
+        assert (err.value.key, err.value.value) == ("observer_accel_std", std)
+        assert err.value.allowed == "must be a finite number > 0 [rad/s²] or None"
+    assert SensorModel(counts_per_rev=None, velocity_cutoff_hz=None,
+                       observer_accel_std=0.5).observer_accel_std == 0.5
