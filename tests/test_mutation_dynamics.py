@@ -446,3 +446,47 @@ def test_projection_that_does_not_converge_says_so(delta):
     res = float(str(ei.value).split("residual ")[1].split(" m")[0])
     assert 1e-12 < res < 1e-3  # quadratic convergence: far below the 23 mm, far above the tol
     assert mech.residual_norm(mech.project_position(opened)) < 1e-13  # 20 iterations close it
+
+
+# -- the compliant plant (springs on the arms' hinges) -----------------------------------------
+
+def _flex_robot():
+    from pkm_pin.description.params import ArmCompliance
+    from pkm_pin.robot import robot_setup
+
+    p = pkm_pin.load_robot("delta").params
+    c = ArmCompliance(3, 0.02, 0.0015, 69e9, 2700.0, 0.002)  # the aluminium tube of Table X
+    return pkm_pin.load_robot(params=p.with_(compliance=c), setup=robot_setup("delta"))
+
+
+def test_spring_energy_is_half_k_theta_squared_and_in_the_plants_energy():
+    robot = _flex_robot()
+    plant, sp = robot.plant, robot.plant.springs
+    q = plant.static_equilibrium(robot.ik(np.array([0.0, 0.0, -0.45])))
+    theta = q[sp.idx_q]
+    assert np.all(theta != 0)  # the arms sag
+    assert sp.energy(q) == pytest.approx(0.5 * np.sum(sp.stiffness * theta**2), rel=1e-14)
+    plant.reset(q)
+    kinetic, potential = robot.mechanism.energy(plant.q, plant.v)
+    assert plant.energy() == pytest.approx(kinetic + potential + sp.energy(q), rel=1e-14)
+
+
+def test_a_compliant_plant_starts_with_its_hinges_still():
+    robot = _flex_robot()
+    qa = robot.ik(np.array([0.0, 0.0, -0.45]))
+    robot.plant.reset_actuated(qa, np.array([0.5, -0.2, 0.1]))
+    np.testing.assert_array_equal(robot.plant.v[robot.plant.springs.idx_v], 0.0)
+    np.testing.assert_allclose(robot.plant.qd_act, [0.5, -0.2, 0.1], atol=1e-12)
+
+
+def test_compliance_only_methods_and_their_messages():
+    rigid = pkm_pin.load_robot("delta")
+    with pytest.raises(ParameterError) as err:
+        rigid.plant.static_equilibrium(rigid.ik(np.array([0.0, 0.0, -0.45])))
+    assert (err.value.key, err.value.value, err.value.allowed) == (
+        "springs", None, "a static equilibrium needs springs")
+    flex = _flex_robot()
+    with pytest.raises(ParameterError) as err:
+        flex.plant.inverse_dynamics(np.full(3, 0.5), np.zeros(3), np.zeros(3))
+    assert (err.value.key, err.value.value) == ("plant", "compliant")
+    assert err.value.allowed.startswith("a compliant plant has no inverse dynamics")
