@@ -378,6 +378,16 @@ def test_pidff_clamped_output_is_the_law_with_the_undone_integral():
     g = ctl.g
     np.testing.assert_allclose(ctl.integral, 0.0, atol=0)  # the increment was undone
     np.testing.assert_allclose(out, ctl.ff[0] + g["Kp"] * e + g["Kd"] * ed, rtol=1e-12)
+    # After an unsaturated period has built an integral, a saturated one keeps it (and only it).
+    ctl.reset(ref, 1e-3, torque_limit=5.0)
+    small = np.full(3, 1e-3)
+    ctl.torque(0, q_ref - small, np.zeros(3))
+    integral = ctl.integral.copy()
+    np.testing.assert_allclose(integral, small * 1e-3, rtol=1e-12)
+    out = ctl.torque(1, q_ref - e, -ed)
+    np.testing.assert_allclose(ctl.integral, integral, rtol=1e-9)  # += then -= : round-off
+    np.testing.assert_allclose(out, ctl.ff[1] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * integral,
+                               rtol=1e-12)
 
 
 def test_a_given_feedforward_is_used_and_checked():
