@@ -474,7 +474,8 @@ def test_spring_energy_is_half_k_theta_squared_and_in_the_plants_energy():
 def test_a_compliant_plant_starts_with_its_hinges_still():
     robot = _flex_robot()
     qa = robot.ik(np.array([0.0, 0.0, -0.45]))
-    robot.plant.reset_actuated(qa, np.array([0.5, -0.2, 0.1]))
+    robot.plant.reset_actuated(qa, np.array([0.5, -0.2, 0.1]), t=0.25)
+    assert robot.plant.t == 0.25  # the clock starts where asked
     np.testing.assert_array_equal(robot.plant.v[robot.plant.springs.idx_v], 0.0)
     np.testing.assert_allclose(robot.plant.qd_act, [0.5, -0.2, 0.1], atol=1e-12)
 
