@@ -678,3 +678,54 @@ def test_arcs_in_the_other_planes_and_with_r():
     assert np.linalg.norm(mid - [0.0, 0.005, 0.0]) == pytest.approx(0.005, rel=1e-12)
     r_arc = parse_program("G21\nG0 X0 Y0\nG2 X10 Y0 R5 F100\n", "r.ngc")[-1].segment
     assert r_arc.length == pytest.approx(np.pi * 0.005, rel=1e-12)  # a half circle
+
+
+@pytest.mark.parametrize("text, settings, message", [
+    ("G21\nG0 X0\nG43 H2\nG0 X1\n", {"tool_lengths": {1: 0.01}},
+     "e.ngc:3:5: no tool length for H2 (tool_lengths has [1]): 'H2'"),
+    ("G21\nG0 X0 Y0 Z0\nG53 G1 X1\n", {},
+     "e.ngc:3:8: motion with no feed: program F (units per minute) first: 'X1'"),
+])
+def test_rarer_interpreter_errors_are_located_and_worded(text, settings, message):
+    with pytest.raises(GCodeError) as err:
+        parse_program(text, "e.ngc", **settings)
+    assert str(err.value) == message
+
+
+def test_a_zero_spindle_speed_and_a_word_right_after_a_comment_are_accepted():
+    blocks = parse_program("G21\nG0 X0\nS0 M3\nG0 X1\n", "s.ngc")
+    np.testing.assert_allclose(blocks[-1].segment.end(), [0.001, 0.0, 0.0], atol=1e-15)
+    blocks = parse_program("G21\nG0 X0\n(c)X1\n", "c.ngc")  # no space after the comment
+    assert blocks[-1].line == 3
+    np.testing.assert_allclose(blocks[-1].segment.end(), [0.001, 0.0, 0.0], atol=1e-15)
+
+
+def test_a_planned_programs_workspace_error_quotes_its_line(delta):
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    text = "G21 G90\nG0 X0 Y0 Z-460\nG1 X0 Y0 Z-900 F600\n"
+    with pytest.raises(GCodeError) as err:
+        plan_text(text, MachineLimits(1.0, 19.62, 2000.0), "w.ngc", robot=delta)
+    assert (err.value.line, err.value.column, err.value.text) == (3, 4, "G1 X0 Y0 Z-900 F600")
+
+
+def test_a_latin1_byte_outside_a_comment_is_located(tmp_path):
+    from pkm_pin.reference.gcode import MachineLimits, load_gcode
+
+    p = tmp_path / "l1.ngc"
+    p.write_bytes(b"G21\nG0 X0\n(caf\xe9)\nG0 X\xe91\n")  # the comment's byte is fine
+    with pytest.raises(GCodeError) as err:
+        load_gcode(p, MachineLimits(1.0, 19.62, 2000.0))
+    assert str(err.value) == (f"{p}:4:5: not UTF-8 text: byte outside a comment (only comments "
+                              "may hold other bytes): 'e9'")
+
+
+def test_retiming_model_error_names_the_key(delta):
+    import pkm_pin
+    from pkm_pin.reference.retiming import inverse_dynamics_of
+    from pkm_pin.robot import setup_friction
+
+    rough = pkm_pin.load_robot("delta", friction=setup_friction(delta.setup))
+    with pytest.raises(ParameterError) as err:
+        inverse_dynamics_of(rough, "plant")
+    assert (err.value.key, err.value.value) == ("model", "plant")
