@@ -239,10 +239,14 @@ class Mechanism:
         return Vt[rank:].T
 
     # -- energy -----------------------------------------------------------------------------------
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """The tree's joint-space mass matrix at q (with armature), symmetric (nv x nv)."""
+        M = pin.crba(self.model, self.data, q)  # fills the upper triangle only
+        return np.triu(M) + np.triu(M, 1).T
+
     def energy(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
         """Kinetic (with armature) and potential energy [J] of the tree."""
-        M = pin.crba(self.model, self.data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = self.mass_matrix(q)
         kin = 0.5 * float(v @ M @ v)
         pot = float(pin.computePotentialEnergy(self.model, self.data, q))
         return kin, pot

@@ -271,8 +271,7 @@ class Plant:
         rest configuration q (actuated joints locked): the generalised eigenproblem of
         Wᵀ M W and the stiffness -d(Wᵀ f)/dy by central differences (springs and gravity)."""
         W = self.flex_basis(q)
-        M = pin.crba(self.model, self.data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = self.mech.mass_matrix(q)
         n = W.shape[1]
         Kr = np.zeros((n, n))
         for j in range(n):
