@@ -50,3 +50,18 @@ def test_urdf_without_a_contract_name_says_which_and_the_nearest(tmp_path):
     broken.write_text("<robot name='x'><link name='a'>")
     with pytest.raises(RobotFileError, match=r"broken\.urdf.*cannot be built"):
         build_tree(p, broken)
+
+
+def test_joint_name_patterns_match_the_names_the_generator_writes():
+    """The replay finds motor and hinge joints by naming's patterns: they must match
+    motor_joint/flex_joint for any leg and segment, and not the segments' links."""
+    import re
+
+    from pkm_pin.description import naming as nm
+
+    for leg in (0, 3, 11):
+        assert re.fullmatch(nm.MOTOR_JOINT_PATTERN, nm.motor_joint(leg))
+        for k in (1, 9, 64):
+            assert re.fullmatch(nm.FLEX_JOINT_PATTERN, nm.flex_joint(leg, k))
+            assert not re.fullmatch(nm.FLEX_JOINT_PATTERN, nm.arm_segment(leg, k))
+        assert not re.fullmatch(nm.MOTOR_JOINT_PATTERN, nm.arm_link(leg))

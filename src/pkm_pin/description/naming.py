@@ -22,6 +22,12 @@ def motor_joint(leg: int) -> str:
     return f"leg{leg}_motor"
 
 
+#: :func:`motor_joint` and :func:`flex_joint` names as regular expressions, for code that finds
+#: them among a model's joints without knowing the leg and segment counts.
+MOTOR_JOINT_PATTERN = r"leg\d+_motor"
+FLEX_JOINT_PATTERN = r"leg\d+_flex\d+"
+
+
 def arm_link(leg: int) -> str:
     return f"leg{leg}_arm"
 

@@ -324,7 +324,7 @@ def _check_magnify(magnify) -> float:
 def _flex_idx_q(model) -> np.ndarray:
     """q indices of the compliant arms' hinges (joints ``leg*_flex*``)."""
     return np.array([model.joints[j].idx_q for j in range(1, model.njoints)
-                     if re.fullmatch(r"leg\d+_flex\d+", model.names[j])], dtype=int)
+                     if re.fullmatch(naming.FLEX_JOINT_PATTERN, model.names[j])], dtype=int)
 
 
 def flex_configuration(model, q: np.ndarray, magnify: float,
@@ -404,7 +404,8 @@ def _record(run: Run, fps: float, dt: float, model, gmodel, meshcat, mg, animati
     data = model.createData()
     # The arm segments (geometry on a motor or hinge joint) drawn with magnified hinges.
     arm_geoms = [gi for gi, obj in enumerate(gmodel.geometryObjects)
-                 if re.fullmatch(r"leg\d+_(motor|flex\d+)", model.names[obj.parentJoint])]
+                 if re.fullmatch(f"{naming.MOTOR_JOINT_PATTERN}|{naming.FLEX_JOINT_PATTERN}",
+                                 model.names[obj.parentJoint])]
     if magnify != 1.0:
         mdata, mgdata = model.createData(), gmodel.createData()
         flex_q = _flex_idx_q(model)
