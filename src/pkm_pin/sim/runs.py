@@ -379,8 +379,9 @@ class Run:
         if not np.all(np.isfinite(t)):
             raise RunFileError(f"{where}: array 't' has non-finite values: sample times must "
                                "be finite")
-        if not np.all(np.diff(t.astype(np.float64)) > 0):  # (one sample: nothing to compare)
-            k = int(np.argmin(np.diff(t.astype(np.float64)) > 0))
+        rising = np.diff(t.astype(np.float64)) > 0  # (one sample: nothing to compare)
+        if not np.all(rising):
+            k = int(np.argmin(rising))
             raise RunFileError(f"{where}: array 't' is not strictly increasing (t[{k}] = "
                                f"{float(t[k])!r}, t[{k + 1}] = {float(t[k + 1])!r})")
 

@@ -391,6 +391,8 @@ COLUMN_TYPES = {"key": "str", "robot": "str", "scenario": "int", "label": "str",
                 "reading.feedforward": "str", "reading.delay": "int",
                 "reading.anti_windup": "str", "reading.split": "str", "reading.cycle": "str",
                 "reading.noise_seed": "int", "n_cycles": "int", "status": "str", "error": "str"}
+
+
 def _cell(v: Any, kind: str) -> Any:
     if v is None or (kind != "float" and isinstance(v, float) and math.isnan(v)):
         return None
