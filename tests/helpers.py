@@ -45,3 +45,27 @@ def copy_robot(src: str, dst: str, directory: Path) -> None:
         text = robot_file(src, "toml").with_name(src + suffix).read_text(encoding="utf-8")
         (directory / f"{dst}{suffix}").write_text(re.sub(rf"\b{src}\b", dst, text),
                                                   encoding="utf-8")
+
+
+#: The Delta's aluminium rear arm as a tube (Table X's Al row): 20 mm x 1.5 mm, 69 GPa.
+AL_TUBE = dict(outer_diameter=0.02, wall=0.0015, youngs_modulus=69e9, density=2700.0,
+               loss_factor=0.002)
+
+
+def al_arm():
+    """That tube as a :class:`~pkm_pin.models.beam.TubeArm` of the Delta's arm (0.24 m, 65.3 g)."""
+    from pkm_pin.models.beam import TubeArm
+
+    return TubeArm(length=0.24, mass=0.0653, **AL_TUBE)
+
+
+def compliant_robot(E=69e9, **plant):
+    """The Delta with 3-segment aluminium rear arms (Young's modulus ``E``) in the plant."""
+    import pkm_pin
+    from pkm_pin.description.params import ArmCompliance
+    from pkm_pin.robot import robot_setup
+
+    p = pkm_pin.load_robot("delta").params
+    c = ArmCompliance(3, AL_TUBE["outer_diameter"], AL_TUBE["wall"], E, AL_TUBE["density"],
+                      AL_TUBE["loss_factor"])
+    return pkm_pin.load_robot(params=p.with_(compliance=c), setup=robot_setup("delta"), **plant)

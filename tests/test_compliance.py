@@ -9,13 +9,13 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 import pytest
+from helpers import al_arm, compliant_robot
 
 from pkm_pin.description.params import ArmCompliance, parse_params
 from pkm_pin.description.quantities import read_toml
 from pkm_pin.description.urdfgen import generate_urdf
 from pkm_pin.exceptions import ParameterError
 from pkm_pin.models.beam import (
-    TubeArm,
     beam_frequency,
     beam_tip_deflection,
     chain_frequency,
@@ -26,8 +26,7 @@ from pkm_pin.models.beam import (
 )
 from pkm_pin.robot import arm_springs, load_robot, robot_setup
 
-AL = TubeArm(length=0.24, mass=0.0653, outer_diameter=0.02, wall=0.0015, youngs_modulus=69e9,
-             density=2700.0, loss_factor=0.002)
+AL = al_arm()
 TABLE = {"segments": {"value": 3, "unit": "1", "source": "t"},
          "outer_diameter": {"value": 20.0, "unit": "mm", "source": "t"},
          "wall": {"value": 1.5, "unit": "mm", "source": "t"},
@@ -119,14 +118,8 @@ def test_segmented_arm_has_the_rigid_arms_inertia():
                                    pin.computeGeneralizedGravity(rigid, rd, q), atol=1e-12)
 
 
-def _compliant_robot(E=69e9, **plant):
-    p = load_robot("delta").params
-    c = ArmCompliance(3, 0.02, 0.0015, E, 2700.0, 0.002)
-    return load_robot(params=p.with_(compliance=c), setup=robot_setup("delta"), **plant)
-
-
 def test_springs_are_the_beams_hinges_on_every_leg():
-    robot = _compliant_robot()
+    robot = compliant_robot()
     sp = robot.plant.springs
     assert len(sp.idx_v) == 9  # 3 legs x 3 hinges
     np.testing.assert_allclose(sp.stiffness, hinge_stiffness(AL, 3))
@@ -134,7 +127,7 @@ def test_springs_are_the_beams_hinges_on_every_leg():
 
 
 def test_static_equilibrium_balances_springs_and_gravity():
-    robot = _compliant_robot()
+    robot = compliant_robot()
     qa = robot.ik([0.0, 0.0, -0.45])
     q = robot.plant.static_equilibrium(qa)
     W = robot.plant.flex_basis(q)
@@ -150,7 +143,7 @@ def test_static_equilibrium_balances_springs_and_gravity():
 
 def test_natural_frequencies_scale_with_the_square_root_of_the_stiffness():
     """The springs dominate gravity: E x 4 doubles every frequency (measured 2.000 to 1e-4)."""
-    soft, stiff = _compliant_robot(), _compliant_robot(E=4 * 69e9)
+    soft, stiff = compliant_robot(), compliant_robot(E=4 * 69e9)
     qa = soft.ik([0.0, 0.0, -0.45])
     f1, _ = soft.plant.stiffness_modes(soft.plant.static_equilibrium(qa))
     f4, _ = stiff.plant.stiffness_modes(stiff.plant.static_equilibrium(qa))
@@ -160,7 +153,7 @@ def test_natural_frequencies_scale_with_the_square_root_of_the_stiffness():
 
 
 def test_compliant_plant_has_no_inverse_dynamics():
-    robot = _compliant_robot()
+    robot = compliant_robot()
     with pytest.raises(ParameterError, match="compliant plant has no inverse dynamics"):
         robot.plant.inverse_dynamics(np.full(3, 0.5), np.zeros(3), np.zeros(3))
 
@@ -201,7 +194,7 @@ def test_welded_and_very_stiff_arms_reproduce_the_rigid_plant():
                                                                 0.002, welded=True)),
                         setup=setup)
     assert replay(welded) < 1e-9
-    dev = {f: replay(_compliant_robot(E=f * 69e9, max_step=h)) for f, h in ((100, 5e-6),
+    dev = {f: replay(compliant_robot(E=f * 69e9, max_step=h)) for f, h in ((100, 5e-6),
                                                                             (400, 2.5e-6))}
     assert dev[100] / dev[400] == pytest.approx(4.0, rel=0.05)
     assert dev[400] <= 1e-6
@@ -237,7 +230,7 @@ def test_replay_magnifies_only_the_compliant_arms(tmp_path):
     from pkm_pin.studies.scenarios import get_scenario, scenario_reference
     from pkm_pin.ui.viz import build_scene, export_html, flex_configuration
 
-    robot = _compliant_robot(max_step=5e-5)
+    robot = compliant_robot(max_step=5e-5)
     q = robot.plant.static_equilibrium(robot.ik([0.0, 0.0, -0.45]))
     qm = flex_configuration(robot.mechanism.model, q, 10.0)
     sp = robot.plant.springs

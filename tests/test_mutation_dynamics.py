@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import compliant_robot
 
 import pkm_pin
 from pkm_pin.description.sidefile import ClosureSpec
@@ -450,17 +451,8 @@ def test_projection_that_does_not_converge_says_so(delta):
 
 # -- the compliant plant (springs on the arms' hinges) -----------------------------------------
 
-def _flex_robot():
-    from pkm_pin.description.params import ArmCompliance
-    from pkm_pin.robot import robot_setup
-
-    p = pkm_pin.load_robot("delta").params
-    c = ArmCompliance(3, 0.02, 0.0015, 69e9, 2700.0, 0.002)  # the aluminium tube of Table X
-    return pkm_pin.load_robot(params=p.with_(compliance=c), setup=robot_setup("delta"))
-
-
 def test_spring_energy_is_half_k_theta_squared_and_in_the_plants_energy():
-    robot = _flex_robot()
+    robot = compliant_robot()
     plant, sp = robot.plant, robot.plant.springs
     q = plant.static_equilibrium(robot.ik(np.array([0.0, 0.0, -0.45])))
     theta = q[sp.idx_q]
@@ -472,7 +464,7 @@ def test_spring_energy_is_half_k_theta_squared_and_in_the_plants_energy():
 
 
 def test_a_compliant_plant_starts_with_its_hinges_still():
-    robot = _flex_robot()
+    robot = compliant_robot()
     qa = robot.ik(np.array([0.0, 0.0, -0.45]))
     robot.plant.reset_actuated(qa, np.array([0.5, -0.2, 0.1]), t=0.25)
     assert robot.plant.t == 0.25  # the clock starts where asked
@@ -486,7 +478,7 @@ def test_compliance_only_methods_and_their_messages():
         rigid.plant.static_equilibrium(rigid.ik(np.array([0.0, 0.0, -0.45])))
     assert (err.value.key, err.value.value, err.value.allowed) == (
         "springs", None, "a static equilibrium needs springs")
-    flex = _flex_robot()
+    flex = compliant_robot()
     with pytest.raises(ParameterError) as err:
         flex.plant.inverse_dynamics(np.full(3, 0.5), np.zeros(3), np.zeros(3))
     assert (err.value.key, err.value.value) == ("plant", "compliant")

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import random_workspace_points
+from helpers import al_arm
 
 import pkm_pin
 from pkm_pin.exceptions import KinematicsError, SingularityError, UnreachableError
@@ -341,21 +342,13 @@ def test_tree_layout_names_a_missing_contract_joint(delta, spider4):
 
 # -- the flexible arm (models/beam.py) and the FK saved by a given pose ------------------------
 
-def _al_arm():
-    from pkm_pin.models.beam import TubeArm
-
-    # The Delta's aluminium arm of test_compliance.py.
-    return TubeArm(length=0.24, mass=0.0653, outer_diameter=0.02, wall=0.0015,
-                   youngs_modulus=69e9, density=2700.0, loss_factor=0.002)
-
-
 @pytest.mark.parametrize("n", [1, 3, 8])
 def test_tip_stiffness_is_the_cantilevers_and_the_chains(n):
     """3 EI / L³: the inverse of the Euler–Bernoulli tip deflection per newton, and of the
     hinge chain's (which matches the beam for every N by construction)."""
     from pkm_pin.models.beam import beam_tip_deflection, chain_tip_deflection
 
-    arm = _al_arm()
+    arm = al_arm()
     assert arm.tip_stiffness() == pytest.approx(3.0 * 69e9 * arm.second_moment / 0.24**3,
                                                 rel=1e-14)
     assert arm.tip_stiffness() * beam_tip_deflection(arm, 2.0) == pytest.approx(2.0, rel=1e-14)
@@ -366,7 +359,7 @@ def test_segments_for_searches_up_to_n_max_and_names_the_limit():
     from pkm_pin.exceptions import ParameterError
     from pkm_pin.models.beam import beam_frequency, segments_for
 
-    arm = _al_arm()
+    arm = al_arm()
     assert segments_for(arm, 0.0, n_max=3) == 3  # the answer at the end of the search
     with pytest.raises(ParameterError) as err:
         segments_for(arm, 0.0, n_max=2)
@@ -451,7 +444,7 @@ def test_tube_arm_refuses_each_bad_dimension_naming_it(key, bad):
     from pkm_pin.exceptions import ParameterError
     from pkm_pin.models.beam import TubeArm
 
-    args = {**_al_arm().__dict__, key: bad}
+    args = {**al_arm().__dict__, key: bad}
     with pytest.raises(ParameterError) as err:
         TubeArm(**args)
     assert (err.value.key, err.value.allowed) == (f"arm_compliance.{key}",
@@ -463,7 +456,7 @@ def test_tube_arm_wall_and_loss_factor_bounds():
     from pkm_pin.exceptions import ParameterError
     from pkm_pin.models.beam import TubeArm
 
-    base = _al_arm().__dict__
+    base = al_arm().__dict__
     TubeArm(**{**base, "wall": 0.01})  # wall = D/2: a solid rod
     TubeArm(**{**base, "loss_factor": 0.0})  # no structural damping
     with pytest.raises(ParameterError) as err:
@@ -485,7 +478,7 @@ def test_segment_count_must_be_a_positive_integer(n):
     from pkm_pin.models.beam import hinge_positions
 
     with pytest.raises(ParameterError) as err:
-        hinge_positions(_al_arm(), n)
+        hinge_positions(al_arm(), n)
     assert (err.value.key, err.value.allowed) == ("arm_compliance.segments",
                                                   "must be an integer >= 1")
     assert err.value.value is n
@@ -495,7 +488,7 @@ def test_hinge_positions_and_damping():
     """x_k = (k − ½) L/N (numpy integers count too); c = η k_N / ω₁ with ω₁ = 2π f₁."""
     from pkm_pin.models.beam import beam_frequency, hinge_damping, hinge_positions, hinge_stiffness
 
-    arm = _al_arm()
+    arm = al_arm()
     np.testing.assert_allclose(hinge_positions(arm, np.int64(4)), [0.03, 0.09, 0.15, 0.21],
                                rtol=1e-14)
     for n, tip in ((1, 0.0), (3, 0.144)):
