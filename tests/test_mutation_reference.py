@@ -396,8 +396,9 @@ def test_retiming_model_choice_is_checked(delta):
         inverse_dynamics_of(delta, "rnea")
     assert (err.value.key, err.value.allowed) == ("model", "allowed: 'simplified', 'plant'")
     rough = pkm_pin.load_robot("delta", friction=setup_friction(delta.setup))
-    with pytest.raises(ParameterError, match="without friction"):
+    with pytest.raises(ParameterError, match="without friction") as err:
         inverse_dynamics_of(rough, "plant")
+    assert (err.value.key, err.value.value) == ("model", "plant")
 
 
 def test_trajectory_head_keeps_the_first_samples(delta):
@@ -718,14 +719,3 @@ def test_a_latin1_byte_outside_a_comment_is_located(tmp_path):
         load_gcode(p, MachineLimits(1.0, 19.62, 2000.0))
     assert str(err.value) == (f"{p}:4:5: not UTF-8 text: byte outside a comment (only comments "
                               "may hold other bytes): 'e9'")
-
-
-def test_retiming_model_error_names_the_key(delta):
-    import pkm_pin
-    from pkm_pin.reference.retiming import inverse_dynamics_of
-    from pkm_pin.robot import setup_friction
-
-    rough = pkm_pin.load_robot("delta", friction=setup_friction(delta.setup))
-    with pytest.raises(ParameterError) as err:
-        inverse_dynamics_of(rough, "plant")
-    assert (err.value.key, err.value.value) == ("model", "plant")

@@ -12,6 +12,7 @@ Nothing in the repository is modified.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
@@ -87,10 +88,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--keep", type=Path, help="scratch directory to use and keep")
     args = ap.parse_args(argv)
-    scratch = args.keep or Path(tempfile.mkdtemp(prefix="pkm_pin-planted-"))
-    if scratch.exists():
-        shutil.rmtree(scratch)
-    scratch.mkdir(parents=True)
+    if args.keep is None:
+        scratch = Path(tempfile.mkdtemp(prefix="pkm_pin-planted-"))
+    else:  # a fresh copy in the directory asked for
+        scratch = args.keep
+        shutil.rmtree(scratch, ignore_errors=True)
+        scratch.mkdir(parents=True)
     _copy(scratch)
     env_path = str(scratch / "src")
     missed = 0
@@ -109,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
             proc = subprocess.run(
                 [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests],
                 cwd=scratch, capture_output=True, text=True,
-                env={**__import__("os").environ, "PYTHONPATH": env_path})
+                env={**os.environ, "PYTHONPATH": env_path})
             path.write_text(text)
             caught = proc.returncode == 1  # 1: tests failed; 0 passed; other: did not run
             if proc.returncode not in (0, 1):
