@@ -136,10 +136,7 @@ class Mechanism:
 
     def mobility_basis(self, q: np.ndarray, rcond: float = 1e-10) -> np.ndarray:
         """Orthonormal basis W (nv x m) of the null space of the closure Jacobian at q."""
-        Jc = self.closure_jacobian(q)
-        if Jc.shape[0] == 0:
-            return np.eye(self.model.nv)
-        return self.null_space(Jc, rcond)
+        return self.null_space(self.closure_jacobian(q), rcond)  # no closure: the identity
 
     def project_position(self, q: np.ndarray, tol: float = 1e-13, max_iter: int = 20,
                          fixed: np.ndarray | None = None) -> np.ndarray:
