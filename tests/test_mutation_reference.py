@@ -719,3 +719,235 @@ def test_a_latin1_byte_outside_a_comment_is_located(tmp_path):
         load_gcode(p, MachineLimits(1.0, 19.62, 2000.0))
     assert str(err.value) == (f"{p}:4:5: not UTF-8 text: byte outside a comment (only comments "
                               "may hold other bytes): 'e9'")
+
+
+# --- Session 4: the survivors of the reference sample's recheck (docs/mutation.md) ---------
+
+
+def _line_chunk(length=0.1, z=-0.42):
+    from pkm_pin.reference.paths import Chunk, Line
+
+    return Chunk([Line(np.array([-0.5 * length, 0.0, z]), np.array([0.5 * length, 0.0, z]))])
+
+
+def test_retimed_straight_move_is_the_closed_form_bang_bang_then_smoothed(delta):
+    """A 100 mm line under a 1 m/s, 20 m/s² cap with torque and joint speed unbounded: the
+    time-optimal profile is the trapezoid, L/v + v/a = 0.15 s. TOPP-RA on the default 200-cell
+    grid lands within 1.1e-7 of it (measured; 1.4e-4 on 50 cells), asserted to 1e-6. The
+    default smoothing (a box of 0.1 of the move) costs 10.6 % here (measured), asserted < 16 %
+    (1.5x); the verification runs on samples spanning the whole move, so the binding limits
+    show at the limit (speed 0.9965, accel 0.993 of their caps, measured; > 0.98 asserted)."""
+    from pkm_pin.reference.retiming import RetimeLimits, inverse_dynamics_of, retime_chunk
+
+    L, v, a = 0.1, 1.0, 20.0
+    law, rep = retime_chunk(delta, _line_chunk(L), RetimeLimits(1e6, 1e6, v, a),
+                            inverse_dynamics_of(delta, "simplified"))
+    assert rep.topp_duration == pytest.approx(L / v + v / a, rel=1e-6)
+    assert rep.duration == law.duration
+    assert 1.0 < rep.duration / rep.topp_duration < 1.16
+    assert rep.peaks["speed"] > 0.98 and rep.peaks["accel"] > 0.98
+    assert max(rep.peaks["speed"], rep.peaks["accel"]) <= 0.997  # VERIFY_TARGET
+
+
+def test_unreachable_speed_says_how_long_the_move_would_need_to_be():
+    """A 10 mm line cannot reach 2 m/s at 5 m/s²: accelerating and braking with jerk phases of
+    JERK_RATIO·v/a (0.25) takes v²(1 + 0.25)/a = 1.0 m, which the message says."""
+    from pkm_pin.exceptions import TrajectoryError
+    from pkm_pin.reference.trajectory import time_piece
+
+    with pytest.raises(TrajectoryError) as err:
+        time_piece(_line_chunk(0.01), speed=2.0, accel=5.0)
+    assert "~1000 mm of acceleration and deceleration would be needed" in str(err.value)
+
+
+def test_a_torque_refusal_names_the_joint_and_the_model(delta):
+    """The feasibility check's torque verdict names the joint with the largest |τ| at the first
+    violating sample (recomputed here) and the model it asked."""
+    from pkm_pin.exceptions import TrajectoryInfeasible
+    from pkm_pin.reference.trajectory import pick_and_place
+    from pkm_pin.robot import robot_setup
+
+    tr = pick_and_place(10.0, 2.0, robot_setup("delta")).discretize(1e-3)
+    with pytest.raises(TrajectoryInfeasible) as err:
+        tr.check(delta, torque_limit=1.0)
+    k = int(np.searchsorted(tr.t, err.value.t))
+    tau = delta.simplified.inverse_dynamics_many(tr.q[k:k + 1], tr.qd[k:k + 1], tr.qdd[k:k + 1],
+                                                  X=tr.X[k:k + 1])[0]
+    assert err.value.value == pytest.approx(np.abs(tau).max(), rel=1e-12)
+    assert str(err.value).endswith(f"(joint {int(np.argmax(np.abs(tau))) + 1}, simplified model)")
+
+
+def test_chunk_evaluates_each_arc_length_on_its_own_segment():
+    from pkm_pin.reference.paths import Chunk, Line
+
+    a, b, c = np.zeros(3), np.array([0.1, 0.0, 0.0]), np.array([0.3, 0.0, 0.0])
+    ch = Chunk([Line(a, b), Line(b, c)])
+    X = ch.eval_many(np.array([0.0, 0.05, 0.1, 0.2, 0.3]))[0]
+    np.testing.assert_allclose(X[:, 0], [0.0, 0.05, 0.1, 0.2, 0.3], atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["speed", "accel", "jerk"])
+@pytest.mark.parametrize("bad", [-1.0, 0.0, float("nan"), "1"])
+def test_the_feed_planners_limits_are_checked(name, bad):
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    lim = {"speed": 1.0, "accel": 20.0, "jerk": 2000.0, name: bad}
+    with pytest.raises(ParameterError) as err:
+        plan_text("G21\nG0 X0\nG0 X1\n", MachineLimits(**lim))
+    assert str(err.value) == f"parameter 'limits.{name}' = {bad!r}: must be a finite number > 0"
+
+
+#: More of the interpreter's located messages (the plane named as programmed, R arcs' file).
+GCODE_ERRORS_2 = [
+    ("G21\nG0 X0\nG1.25 X1\n", "e.ngc:3:1: unsupported G-code: 'G1.25'"),
+    ("G21\nG0 X0 Y0\nG18\nG2 X10 Z0 F100\n",
+     "e.ngc:4:4: arc with no centre: G2 in G18 needs K/I or R: 'X10'"),
+    ("G21\nG0 X0 Y0\nG17 G2 X10 Y0 I5 K1 F100\n", "e.ngc:3:18: 'K' is not in the G17 plane: 'K1'"),
+    ("G21\nG0 X0 Y0\nG2 X10 Y0 R1000000000000 F100\n",
+     "e.ngc:3:11: arc radius 1e+09 m is too large to check its end point (largest 5.63e+08 m): "
+     "'R1000000000000'"),
+]
+
+
+@pytest.mark.parametrize("text, message", GCODE_ERRORS_2)
+def test_more_gcode_errors_are_located_and_worded(text, message):
+    with pytest.raises(GCodeError) as err:
+        parse_program(text, "e.ngc")
+    assert str(err.value) == message
+
+
+def test_tool_events_and_the_time_after_a_dwell():
+    """T3 M6 selects and changes tool 3 before the first move; a G4 P0.5 holds the tool at the
+    end of the first move and the events after it (M8) come when it ends, as does the next
+    move: 0.5 s after the first one stops."""
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    p = plan_text("G21\nG0 X0\nT3 M6\nG1 X10 F600\nG4 P0.5\nM8\nG1 X20\n",
+                  MachineLimits(1.0, 20.0, 2000.0), "ev.ngc")
+    t1 = p.pieces[0].t1
+    assert p.events == [
+        {"kind": "tool_select", "line": 3, "time_s": 0.0, "tool": 3},
+        {"kind": "tool_change", "line": 3, "time_s": 0.0, "tool": 3},
+        {"kind": "dwell", "line": 5, "time_s": t1, "seconds": 0.5},
+        {"kind": "coolant_flood", "line": 6, "time_s": t1 + 0.5}]
+    assert p.pieces[1].t0 == pytest.approx(t1 + 0.5, abs=1e-15)
+
+
+def test_tool_length_h0_and_the_g28_intermediate_point_is_a_rapid():
+    """H0 is a tool-length register like any other (H numbers start at 0); G28 with axis words
+    goes through the intermediate point at the rapid speed even in G1, then to the stored
+    position."""
+    blocks = parse_program("G21\nG0 X0 Y0 Z0\nG43 H0\nG0 X1 Z0\n", "h.ngc", tool_lengths={0: 0.01})
+    np.testing.assert_allclose(blocks[-1].segment.end(), [0.001, 0.0, 0.01], atol=1e-15)
+    blocks = parse_program("G21\nG0 X0 Y0 Z0\nG1 X5 F600\nG28 X10\n", "g.ngc",
+                           g28_position=[0.0, 0.0, -0.4])
+    assert [(b.line, b.rapid) for b in blocks] == [(3, False), (4, True), (4, True)]
+    np.testing.assert_allclose(blocks[1].segment.end(), [0.01, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(blocks[2].segment.end(), [0.0, 0.0, -0.4], atol=1e-15)
+
+
+def test_g64_refuses_a_blend_too_tight_for_the_feed_even_with_jerk_to_spare():
+    """A 90° corner at 1 m/s: a clothoid pair within P (0.5-10 mm) has a peak curvature δ/ℓ
+    whose κv² exceeds the a/2 share, so the corner stops exactly (two pieces), though the
+    jerk (1e6 m/s³) would allow the blend; and |Ẍ| stays within 20 m/s²."""
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    lim = MachineLimits(1.0, 20.0, 1e6)
+    for P in (0.5, 2, 10):
+        p = plan_text(f"G21 G64 P{P}\nG0 X0 Y0\nG1 X100 F60000\nG1 X100 Y100\n", lim, "b.ngc")
+        assert len(p.pieces) == 2
+        Xdd = p.sample_many(np.linspace(0.0, p.duration, 100_001))[2]
+        assert np.linalg.norm(Xdd, axis=1).max() <= lim.accel * (1 + 1e-9)
+
+
+def test_g64_blends_two_lines_and_stops_at_an_event_between_them():
+    """Two G1 lines under G64 (the program's only blocks) are one blended piece; an M8 between
+    two corners stops the tool there (the event splits the run into two pieces)."""
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    lim = MachineLimits(1.0, 20.0, 2000.0)
+    p = plan_text("G21 G64 P0.5\nG1 X10 F3000\nG1 X10 Y10\n", lim, "b.ngc", start=np.zeros(3))
+    assert len(p.pieces) == 1
+    t = np.linspace(0.0, p.duration, 20_001)
+    speed = np.linalg.norm(p.sample_many(t)[1], axis=1)
+    assert speed[5_000:15_000].min() > 0.99 * 0.05  # through the corner at the feed, 50 mm/s
+    text = "G21 G64 P0.5\nG0 X0 Y0\nG1 X10 F3000\n{}G1 X10 Y10\nG1 X20 Y10\n"
+    assert len(plan_text(text.format(""), lim, "b.ngc").pieces) == 1
+    p = plan_text(text.format("M8\n"), lim, "b.ngc")
+    assert len(p.pieces) == 2 and p.events[0]["kind"] == "coolant_flood"
+    assert p.events[0]["time_s"] == p.pieces[0].t1 == p.pieces[1].t0
+
+
+def test_blended_chunks_share_the_budgets_and_straight_ones_keep_them():
+    """plan_chunk's shares on a blended run (tangential a_t = min(a/√2, j/(9 κmax v)), jerk
+    j/3, with κmax the blend's peak curvature), while an exact-stop straight move of the same
+    program keeps the full a and j."""
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    lim = MachineLimits(1.0, 20.0, 2000.0)
+    p = plan_text("G21 G64 P1\nG0 X0 Y0\nG1 X50 F6000\nG1 X50 Y50\nG61\nG1 X100 Y50\n", lim,
+                  "b.ngc")
+    assert len(p.pieces) == 2
+    blended, straight = p.pieces
+    kmax, v = blended.chunk.max_curvature(), 0.1
+    assert kmax > 0 and blended.law.v_max == v
+    assert blended.law.a_max == pytest.approx(min(lim.accel / np.sqrt(2.0),
+                                                  lim.jerk / (9.0 * kmax * v)), rel=1e-12)
+    assert blended.law.j_max == pytest.approx(lim.jerk / 3.0, rel=1e-15)
+    assert (straight.law.a_max, straight.law.j_max) == (lim.accel, lim.jerk)
+
+
+def test_plan_chunk_shrinks_a_law_whose_jerk_the_shares_underestimate():
+    """Line, clothoid, line with δ = 0.05 rad and ℓ = 2 mm: the curvature's rate δ/ℓ² puts the
+    first law tried at 1.58 j (v³ dκ/ds is outside the shares); the planner must shrink it
+    until both limits hold on the sampled motion, without raising its budgets above the
+    shares (a_t <= a/√2, j_t <= j/3). A rapid (no feed) runs at the top speed."""
+    from pkm_pin.reference.gcode import MachineLimits, plan_chunk
+    from pkm_pin.reference.paths import Chunk, ClothoidBlend, Line
+    from pkm_pin.reference.timelaw import DoubleS
+    from pkm_pin.reference.trajectory import peak_cartesian
+
+    lim = MachineLimits(1.0, 20.0, 2000.0)
+    delta, ell = 0.05, 0.002
+    u1, u2 = np.array([1.0, 0.0, 0.0]), np.array([np.cos(delta), np.sin(delta), 0.0])
+    cb = ClothoidBlend(np.zeros(3), u1, u2, delta, ell)
+    T = cb.tangent_length()
+    ch = Chunk([Line(-(0.05 + T) * u1, -T * u1), cb, Line(T * u2, (T + 0.05) * u2)])
+    kappa = ch.max_curvature()
+    v0 = min(1.0, np.sqrt(0.5 * lim.accel / kappa), (lim.jerk / (3 * kappa**2)) ** (1 / 3))
+    first = DoubleS.plan(ch.length, v0, min(lim.accel / np.sqrt(2), lim.jerk / (9 * kappa * v0)),
+                         lim.jerk / 3)
+    assert peak_cartesian(ch, first, n=1200)[2] > 1.5 * lim.jerk  # the case needs the loop
+    law = plan_chunk(ch, 1.0, lim)
+    t = np.linspace(0.0, law.duration, 200_001)
+    _, _, Xdd, Xddd = ch.motion(law, t)
+    # The planner verifies on 1200 samples; 200k samples find the peaks within 1e-3.
+    assert np.linalg.norm(Xdd, axis=1).max() <= lim.accel * (1 + 1e-3)
+    assert np.linalg.norm(Xddd, axis=1).max() <= lim.jerk * (1 + 1e-3)
+    assert law.a_max <= lim.accel / np.sqrt(2.0) and law.j_max <= lim.jerk / 3.0
+    assert law.v_max < v0
+    rapid = plan_chunk(_line_chunk(0.1), None, lim)
+    assert (rapid.v_max, rapid.a_max, rapid.j_max) == (lim.speed, lim.accel, lim.jerk)
+
+
+def test_program_stats_bounding_box_includes_an_arcs_bulge():
+    """A CW half circle from (0, 0) to (10, 0) mm about (5, 0) rises to y = 5 mm: the bounding
+    box holds its sampled points, not only the programmed end points."""
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    p = plan_text("G21 G17\nG0 X0 Y0\nG2 X10 Y0 I5 J0 F600\n", MachineLimits(1.0, 20.0, 2000.0))
+    lo, hi = p.program_stats()["bbox_m"]
+    np.testing.assert_allclose(lo, [0.0, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(hi, [0.01, 0.005, 0.0], atol=1e-15)  # the midpoint is a sample
+
+
+@pytest.mark.parametrize("L", [1e-6, 1e-5, 1e-4, 0.003, 0.1])
+def test_vectorised_double_s_equals_the_scalar_plan_down_to_tiny_moves(L):
+    """_double_s_many (the CAM fast path) against DoubleS.plan, from moves too short to reach
+    the acceleration limit (1 µm) to moves that cruise (100 mm)."""
+    from pkm_pin.reference.gcode import _LAW_FIELDS, _double_s_many
+    from pkm_pin.reference.timelaw import DoubleS
+
+    fields = _double_s_many(np.array([L]), np.array([1.0]), 20.0, 2000.0)[0]
+    law = DoubleS.plan(L, 1.0, 20.0, 2000.0)
+    np.testing.assert_allclose(fields, [getattr(law, f) for f in _LAW_FIELDS], rtol=1e-14)
