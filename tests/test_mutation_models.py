@@ -338,6 +338,38 @@ def test_tree_layout_names_a_missing_contract_joint(delta, spider4):
     assert str(ei.value) == ("URDF x.urdf: joint 'leg3_rod0_u1' of the naming contract is "
                              "missing; did you mean 'leg2_rod0_u1' or 'leg1_rod0_u1' or "
                              "'leg0_rod0_u1'? (see pkm_pin.description.naming)")
+    with pytest.raises(RobotFileError, match=r"^URDF <tree>: joint 'leg3_rod0_u1' "):
+        TreeLayout(delta.mechanism.model, spider4.kin, delta.mechanism.idx_q_act)  # no source
+
+
+def test_a_generated_trees_error_names_the_robot_it_was_generated_from(delta_params,
+                                                                        monkeypatch):
+    """With no URDF file the tree is generated from the parameters: an error (here a motor
+    joint renamed in the generated text) names "<generated from NAME>"."""
+    from pkm_pin.description.urdfgen import generate_urdf
+    from pkm_pin.exceptions import RobotFileError
+    from pkm_pin.models import tree
+
+    monkeypatch.setattr(tree, "generate_urdf",
+                        lambda params: generate_urdf(params).replace('"leg0_motor"', '"leg0_m"'))
+    with pytest.raises(RobotFileError) as ei:
+        tree.build_tree(delta_params)
+    assert str(ei.value).startswith(f"URDF <generated from {delta_params.name}>: joint "
+                                    "'leg0_motor' of the naming contract is missing")
+
+
+def test_fk_refuses_collinear_elbows_with_the_measure_and_the_angles(delta):
+    """At these angles (solved for (C2 - C1) x (C3 - C1) = 0 by least squares, residual 5e-17 m²)
+    the three virtual sphere centres are collinear: the three spheres' intersection is not
+    unique. The error gives the measure |ey|/L (8e-16, round-off) under the bound and the q."""
+    from pkm_pin.models.kinematics import SINGULAR_TOL
+
+    q = [2.812130642943571, -0.49806678948644856, 1.0711099506929413]
+    with pytest.raises(SingularityError) as ei:
+        delta.kin.fk(np.array(q))
+    assert ei.value.measure < 1e-12 and ei.value.bound == SINGULAR_TOL
+    assert str(ei.value).startswith(f"forward kinematics (collinear elbows) is singular at "
+                                    f"q = {q} rad: conditioning measure ")
 
 
 # -- the flexible arm (models/beam.py) and the FK saved by a given pose ------------------------
