@@ -152,6 +152,39 @@ def test_natural_frequencies_scale_with_the_square_root_of_the_stiffness():
     assert f1[0] == pytest.approx(f1[1], rel=1e-6) and f1[2] > f1[1]
 
 
+def test_natural_frequencies_are_those_of_the_free_vibration_in_time():
+    """stiffness_modes (a linearised eigenproblem) against the nonlinear constrained plant in
+    time: undamped arms (loss factor 0), motors locked by a 1e6 kg m² rotor inertia, started at
+    the static equilibrium with a 1e-4 velocity along one mode; the modal velocity φᵀMv
+    oscillates at that mode's frequency. Measured from 12 periods' zero crossings: 70.6326 Hz
+    (vertical) and 49.7338 Hz (horizontal) agree to 3.2e-5 and 7.8e-5; asserted to 1e-3. Not the
+    integrator's phase (the same at a 0.05 ms step), little of it the finite rotor inertia
+    (2.9e-5 and 7.8e-5 at 1e8 kg m²); the rest is not attributed (measured in session 4)."""
+    p = load_robot("delta").params
+    c = ArmCompliance(3, AL.outer_diameter, AL.wall, AL.youngs_modulus, AL.density, 0.0)
+    robot = load_robot(params=p.with_(compliance=c, actuator_inertia=1e6),
+                       setup=robot_setup("delta"))
+    plant = robot.plant
+    q0 = plant.static_equilibrium(robot.ik([0.0, 0.0, -0.45]))
+    f, modes = plant.stiffness_modes(q0)
+    M = plant.mech.mass_matrix(q0)
+    dt = 1e-4
+    for m in (2, 0):  # the vertical mode, then one of the two equal horizontal ones
+        phi = modes[:, m] / np.sqrt(modes[:, m] @ M @ modes[:, m])
+        plant.reset(q0, 1e-4 * phi)
+        n = int(12 / f[m] / dt)
+        c_ = np.empty(n)
+        for k in range(n):
+            plant.step(np.zeros(3), dt)
+            c_[k] = phi @ M @ plant.v
+        t = dt * np.arange(1, n + 1)
+        s = np.flatnonzero(np.sign(c_[:-1]) != np.sign(c_[1:]))
+        tz = t[s] - c_[s] * dt / (c_[s + 1] - c_[s])  # linear interpolation of each crossing
+        assert len(tz) >= 23  # 12 periods: 24 crossings (one may fall outside the record)
+        f_time = (len(tz) - 1) / (2.0 * (tz[-1] - tz[0]))
+        assert f_time == pytest.approx(f[m], rel=1e-3)
+
+
 def test_compliant_plant_has_no_inverse_dynamics():
     robot = compliant_robot()
     with pytest.raises(ParameterError, match="compliant plant has no inverse dynamics"):
