@@ -951,3 +951,33 @@ def test_vectorised_double_s_equals_the_scalar_plan_down_to_tiny_moves(L):
     fields = _double_s_many(np.array([L]), np.array([1.0]), 20.0, 2000.0)[0]
     law = DoubleS.plan(L, 1.0, 20.0, 2000.0)
     np.testing.assert_allclose(fields, [getattr(law, f) for f in _LAW_FIELDS], rtol=1e-14)
+
+
+def test_retiming_on_a_coarse_grid_shrinks_until_the_exact_check_holds(delta, monkeypatch):
+    """On 5 grid cells the interpolated torque of a 150 mm vertical move at 23 N m underestimates
+    the exact one: the first law passes the grid's check and fails the exact one (0.998 of the
+    limit, above the 0.997 target), so the scale is shrunk by the square root of the overshoot
+    and the next law holds (0.996, measured). The verification has the last word, and the law
+    stays as fast as the limit allows."""
+    import pkm_pin.reference.retiming as rt
+    from pkm_pin.reference.paths import Chunk, Line
+
+    chunk = Chunk([Line(np.array([0.0, 0.0, -0.35]), np.array([0.0, 0.0, -0.50]))])
+    lim = rt.RetimeLimits(23.0, 30.0, 10.0, 981.0)
+    checks = []
+
+    def spy(*args):
+        peaks = real_check(*args)
+        checks.append(max(peaks[k] for k in ("torque", "joint_speed", "speed", "accel")))
+        return peaks
+
+    real_check = rt._check
+    monkeypatch.setattr(rt, "_check", spy)
+    _, rep = rt.retime_chunk(delta, chunk, lim, rt.inverse_dynamics_of(delta, "simplified"),
+                             n_grid=5)
+    assert len(checks) == 2 and checks[0] > rt.VERIFY_TARGET >= checks[1]
+    assert rep.scale < 1.0 and rep.peaks["torque"] == checks[1]
+    # The inertial torque scales with k²: one square-root shrink with its 0.999 margin lands
+    # just under the target (0.9960, measured); giving away more (0.9855 if the shrink
+    # overshoots and the grid's check pulls it back) is a slower law than the limit allows.
+    assert rep.peaks["torque"] > 0.993
