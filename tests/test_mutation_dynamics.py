@@ -483,3 +483,35 @@ def test_compliance_only_methods_and_their_messages():
         flex.plant.inverse_dynamics(np.full(3, 0.5), np.zeros(3), np.zeros(3))
     assert (err.value.key, err.value.value) == ("plant", "compliant")
     assert err.value.allowed.startswith("a compliant plant has no inverse dynamics")
+
+
+@pytest.mark.parametrize("name, bad", [("stiffness", [1.0, -1.0]), ("damping", [1.0, np.nan]),
+                                        ("stiffness", [1.0])])
+def test_springs_refuse_negative_non_finite_or_missing_values_naming_them(name, bad):
+    from pkm_pin.dynamics.plant import Springs
+
+    good = {"stiffness": [1.0, 2.0], "damping": [0.0, 0.1]}
+    with pytest.raises(ParameterError) as err:
+        Springs([3, 4], [3, 4], **{**good, name: bad})
+    assert str(err.value) == (f"parameter 'springs.{name}' = {np.asarray(bad).tolist()}: "
+                              "must be finite, >= 0, one per joint")
+
+
+def test_static_equilibrium_that_does_not_converge_gives_its_residual():
+    """One Newton step from the rigid assembly leaves a force residual (the step is linear in
+    a nonlinear problem): with max_iter=1 the error says how far it got."""
+    from pkm_pin.exceptions import KinematicsError
+
+    robot = compliant_robot()
+    with pytest.raises(KinematicsError, match=r"^static equilibrium of the compliant structure "
+                       r"does not converge \(force residual \d\.\d{3}e[-+]\d\d\)$"):
+        robot.plant.static_equilibrium(robot.ik(np.array([0.0, 0.0, -0.45])), max_iter=1)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True])
+def test_static_equilibrium_needs_at_least_one_iteration(bad):
+    """max_iter=0 used to end in an UnboundLocalError (the residual was never computed)."""
+    robot = compliant_robot()
+    with pytest.raises(ParameterError) as err:
+        robot.plant.static_equilibrium(robot.ik(np.array([0.0, 0.0, -0.45])), max_iter=bad)
+    assert (err.value.key, err.value.value) == ("max_iter", bad)

@@ -249,10 +249,13 @@ class Plant:
         stiffness, the loops re-closed after each step).
 
         Raises:
-            ParameterError: no springs; KinematicsError: no convergence.
+            ParameterError: no springs, or max_iter not an integer >= 1; KinematicsError: no
+                convergence.
         """
         if self.springs is None:
             raise ParameterError("springs", None, "a static equilibrium needs springs")
+        if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+            raise ParameterError("max_iter", max_iter, "must be an integer >= 1")
         q = self.assemble(q_act)
         K = np.zeros((self.model.nv, self.model.nv))
         K[self.springs.idx_v, self.springs.idx_v] = self.springs.stiffness
