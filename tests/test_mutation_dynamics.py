@@ -514,4 +514,29 @@ def test_static_equilibrium_needs_at_least_one_iteration(bad):
     robot = compliant_robot()
     with pytest.raises(ParameterError) as err:
         robot.plant.static_equilibrium(robot.ik(np.array([0.0, 0.0, -0.45])), max_iter=bad)
-    assert (err.value.key, err.value.value) == ("max_iter", bad)
+    assert (err.value.key, err.value.value, err.value.allowed) == (
+        "max_iter", bad, "must be an integer >= 1")
+
+
+def test_static_equilibrium_is_a_stationary_point_of_the_potential_energy():
+    """Independent of the generalised forces it is solved with: along each freedom of the
+    structure (motors held), the gravity plus spring energy has zero slope at the equilibrium.
+    Central differences at 1e-6: round-off ~1e-16 x 4 J / 1e-6 = 4e-10 N m; asserted 1e-7 N m,
+    against spring torques of ~0.4 N m and the hinges' own gravity torques of ~0.05 N m that a
+    force dropped from the balance would leave."""
+    robot = compliant_robot()
+    plant = robot.plant
+    q = plant.static_equilibrium(robot.ik(np.array([0.0, 0.0, -0.45])))
+    W = plant.flex_basis(q)
+
+    def potential(y, w):
+        qy = robot.mechanism.project_position(plant._integrate(q, y * w), tol=1e-14,
+                                              fixed=plant._iv)
+        return robot.mechanism.energy(qy, np.zeros(robot.mechanism.model.nv))[1] + \
+            plant.springs.energy(qy)
+
+    h = 1e-6
+    slopes = [(potential(h, w) - potential(-h, w)) / (2 * h) for w in W.T]
+    assert np.max(np.abs(slopes)) < 1e-7
+    # And it is a minimum: the structure is stable (the stiffness matrix is positive).
+    assert all(potential(1e-4, w) > potential(0.0, w) for w in W.T)

@@ -60,7 +60,7 @@ add_order_hook() {
     cat >> "$1/conftest.py" <<'PY'
 
 
-def pytest_collection_modifyitems(items):  # added by tools/mutation.sh (scratch copy only)
+def pytest_collection_modifyitems(config, items):  # added by tools/mutation.sh (scratch copy only)
     import json
     import pathlib
 
@@ -74,6 +74,14 @@ def pytest_collection_modifyitems(items):  # added by tools/mutation.sh (scratch
             first[item.module.__name__] = min(first.get(item.module.__name__, d), d)
         items.sort(key=lambda item: (first[item.module.__name__], item.module.__name__,
                                      duration.get(item.nodeid, 0.0)))
+    # A recheck deselects the current tests that fail on the snapshot's unmutated source.
+    listed = pathlib.Path(__file__).with_name("mutation_deselect.txt")
+    if listed.is_file():
+        drop = set(listed.read_text().split())
+        gone = [item for item in items if item.nodeid in drop]
+        if gone:
+            config.hook.pytest_deselected(items=gone)
+            items[:] = [item for item in items if item.nodeid not in drop]
 PY
 }
 
@@ -95,6 +103,17 @@ for target in "${targets[@]}"; do
             rm -rf "$d"; cp -r "$ROOT/tests" "$d"; find "$d" -name __pycache__ -prune -exec rm -rf {} +
             add_order_hook "$d"
         done
+        # Tests written after the snapshot may test code it does not have: mutmut stops when a
+        # selected test fails on the unmutated source, so find those and deselect them in the
+        # copied tests' conftest (not in setup.cfg: mutmut resets every earlier verdict when
+        # its configuration changes).
+        mapfile -t stale < <(cd "$work" && PYTHONPATH="$work/src" "$PYTHON" -m pytest -q \
+            -p no:cacheprovider -rf $tests 2>/dev/null | sed -n -E 's/^FAILED ([^ ]+).*$/\1/p')
+        for d in "$work/tests" "$work/mutants/tests"; do
+            printf '%s\n' "${stale[@]}" > "$d/mutation_deselect.txt"
+        done
+        [ ${#stale[@]} -eq 0 ] || echo "== ${#stale[@]} current test(s) fail on the snapshot's" \
+            "unmutated source (written for later code), deselected: ${stale[*]}"
         mapfile -t run_args < <(cd "$work" && "$MUTMUT" results --all true 2>/dev/null \
             | sed -n -E 's/^ *([^ :]+): (survived|no tests)$/\1/p')
         echo "== rechecking ${#run_args[@]} survivors of the run in $work with the current tests"
