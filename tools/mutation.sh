@@ -77,7 +77,7 @@ def pytest_collection_modifyitems(config, items):  # added by tools/mutation.sh 
     # A recheck deselects the current tests that fail on the snapshot's unmutated source.
     listed = pathlib.Path(__file__).with_name("mutation_deselect.txt")
     if listed.is_file():
-        drop = set(listed.read_text().split())
+        drop = set(listed.read_text().splitlines())
         gone = [item for item in items if item.nodeid in drop]
         if gone:
             config.hook.pytest_deselected(items=gone)
@@ -107,8 +107,22 @@ for target in "${targets[@]}"; do
         # selected test fails on the unmutated source, so find those and deselect them in the
         # copied tests' conftest (not in setup.cfg: mutmut resets every earlier verdict when
         # its configuration changes).
-        mapfile -t stale < <(cd "$work" && PYTHONPATH="$work/src" "$PYTHON" -m pytest -q \
-            -p no:cacheprovider -rf $tests 2>/dev/null | sed -n -E 's/^FAILED ([^ ]+).*$/\1/p')
+        # (Node ids from the JUnit report: parametrised ids may hold spaces.)
+        (cd "$work" && PYTHONPATH="$work/src" "$PYTHON" -m pytest -q -p no:cacheprovider \
+            --junitxml="$work/snapshot-tests.xml" $tests >/dev/null 2>&1 || true)
+        mapfile -t stale < <("$PYTHON" - "$work/snapshot-tests.xml" <<'PY'
+import sys
+import xml.etree.ElementTree as ET
+
+for case in ET.parse(sys.argv[1]).iter("testcase"):
+    if case.find("failure") is not None or case.find("error") is not None:
+        module = case.get("classname", "").split(".")
+        # classname: tests.test_x (a module) or tests.test_x.TestClass
+        path = "/".join(module[:2]) + ".py"
+        rest = "::".join(module[2:] + [case.get("name", "")])
+        print(f"{path}::{rest}")
+PY
+)
         for d in "$work/tests" "$work/mutants/tests"; do
             printf '%s\n' "${stale[@]}" > "$d/mutation_deselect.txt"
         done
