@@ -82,6 +82,24 @@ def pytest_collection_modifyitems(config, items):  # added by tools/mutation.sh 
         if gone:
             config.hook.pytest_deselected(items=gone)
             items[:] = [item for item in items if item.nodeid not in drop]
+
+
+def pytest_runtest_logreport(report):  # added by tools/mutation.sh: a recheck's snapshot run
+    import os
+
+    out = os.environ.get("PKM_PIN_MUTATION_FAILED")
+    if out and report.failed:
+        with open(out, "a") as f:
+            f.write(report.nodeid + "\n")
+
+
+def pytest_collectreport(report):  # added by tools/mutation.sh: a recheck's snapshot run
+    import os
+
+    out = os.environ.get("PKM_PIN_MUTATION_FAILED")
+    if out and report.failed:
+        with open(out + ".collect", "a") as f:
+            f.write(report.nodeid + "\n")
 PY
 }
 
@@ -107,22 +125,20 @@ for target in "${targets[@]}"; do
         # selected test fails on the unmutated source, so find those and deselect them in the
         # copied tests' conftest (not in setup.cfg: mutmut resets every earlier verdict when
         # its configuration changes).
-        # (Node ids from the JUnit report: parametrised ids may hold spaces.)
-        (cd "$work" && PYTHONPATH="$work/src" "$PYTHON" -m pytest -q -p no:cacheprovider \
-            --junitxml="$work/snapshot-tests.xml" $tests >/dev/null 2>&1 || true)
-        mapfile -t stale < <("$PYTHON" - "$work/snapshot-tests.xml" <<'PY'
-import sys
-import xml.etree.ElementTree as ET
-
-for case in ET.parse(sys.argv[1]).iter("testcase"):
-    if case.find("failure") is not None or case.find("error") is not None:
-        module = case.get("classname", "").split(".")
-        # classname: tests.test_x (a module) or tests.test_x.TestClass
-        path = "/".join(module[:2]) + ".py"
-        rest = "::".join(module[2:] + [case.get("name", "")])
-        print(f"{path}::{rest}")
-PY
-)
+        # (The conftest hook below records the failing node ids, exact, spaces and all.)
+        failed="$work/snapshot-failed.txt"
+        rm -f "$failed" "$failed.collect"
+        rc=0
+        (cd "$work" && PYTHONPATH="$work/src" PKM_PIN_MUTATION_FAILED="$failed" "$PYTHON" -m \
+            pytest -q -p no:cacheprovider $tests >"$work/snapshot-tests.log" 2>&1) || rc=$?
+        if [ "$rc" -gt 1 ] || [ -s "$failed.collect" ]; then
+            echo "the current tests do not run on the snapshot in $work (pytest status $rc;" \
+                 "modules that do not import: $(tr '\n' ' ' < "$failed.collect" 2>/dev/null))." \
+                 "See $work/snapshot-tests.log; draw a new sample instead of a recheck." >&2
+            exit 2
+        fi
+        stale=()
+        [ ! -s "$failed" ] || mapfile -t stale < "$failed"
         for d in "$work/tests" "$work/mutants/tests"; do
             printf '%s\n' "${stale[@]}" > "$d/mutation_deselect.txt"
         done
