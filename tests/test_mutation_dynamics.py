@@ -498,17 +498,26 @@ def test_springs_refuse_negative_non_finite_or_missing_values_naming_them(name, 
 
 
 def test_static_equilibrium_that_does_not_converge_gives_its_residual():
-    """One Newton step from the rigid assembly leaves a force residual (the step is linear in
-    a nonlinear problem): with max_iter=1 the error says how far it got."""
+    """Newton from the rigid assembly: the force residual after one step is 1.0e-5 N m, after
+    two 1.8e-10 (quadratic), under the 1e-10 tolerance after three (measured). With max_iter=1
+    the error gives the residual where it stopped, after that step (asserted below 1.5x the
+    measured 1.0e-5 and above the tolerance); with 3 it converges."""
+    import re
+
     from pkm_pin.exceptions import KinematicsError
 
     robot = compliant_robot()
-    with pytest.raises(KinematicsError, match=r"^static equilibrium of the compliant structure "
-                       r"does not converge \(force residual \d\.\d{3}e[-+]\d\d\)$"):
-        robot.plant.static_equilibrium(robot.ik(np.array([0.0, 0.0, -0.45])), max_iter=1)
+    qa = robot.ik(np.array([0.0, 0.0, -0.45]))
+    with pytest.raises(KinematicsError) as err:
+        robot.plant.static_equilibrium(qa, max_iter=1)
+    m = re.fullmatch(r"static equilibrium of the compliant structure does not converge in 1 "
+                     r"Newton steps \(force residual (\d\.\d{3}e[-+]\d\d) N m\)", str(err.value))
+    assert m is not None, str(err.value)
+    assert 1e-10 < float(m.group(1)) < 1.5e-5
+    robot.plant.static_equilibrium(qa, max_iter=np.int64(3))  # numpy integers are integers
 
 
-@pytest.mark.parametrize("bad", [0, -1, 2.5, True])
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True, np.int64(0)])
 def test_static_equilibrium_needs_at_least_one_iteration(bad):
     """max_iter=0 used to end in an UnboundLocalError (the residual was never computed)."""
     robot = compliant_robot()
@@ -519,24 +528,30 @@ def test_static_equilibrium_needs_at_least_one_iteration(bad):
 
 
 def test_static_equilibrium_is_a_stationary_point_of_the_potential_energy():
-    """Independent of the generalised forces it is solved with: along each freedom of the
-    structure (motors held), the gravity plus spring energy has zero slope at the equilibrium.
-    Central differences at 1e-6: round-off ~1e-16 x 4 J / 1e-6 = 4e-10 N m; asserted 1e-7 N m,
-    against spring torques of ~0.4 N m and the hinges' own gravity torques of ~0.05 N m that a
-    force dropped from the balance would leave."""
+    """Independent of the generalised forces it is solved with: in the structure's coordinates y
+    (motors held), the gravity plus spring energy has zero slope at the equilibrium. Central
+    differences at 1e-6: measured at most 2.2e-10 N m, one unit of round-off of the energies
+    (~1 J) over 2e-6; asserted 1e-9 (a few such units: the bound is round-off, not a regression
+    figure), against spring torques of ~0.4 N m and the hinges' own gravity torques of ~0.05 N m
+    that a force dropped from the balance would leave. And a minimum (a stable structure): the
+    finite-difference Hessian is positive definite (eigenvalues 361 to 3148 N m/rad, measured;
+    round-off at h = 1e-4 is ~1e-8)."""
     robot = compliant_robot()
     plant = robot.plant
     q = plant.static_equilibrium(robot.ik(np.array([0.0, 0.0, -0.45])))
     W = plant.flex_basis(q)
+    n = W.shape[1]
 
-    def potential(y, w):
-        qy = robot.mechanism.project_position(plant._integrate(q, y * w), tol=1e-14,
+    def energy(y):
+        qy = robot.mechanism.project_position(plant._integrate(q, W @ y), tol=1e-14,
                                               fixed=plant._iv)
         return robot.mechanism.energy(qy, np.zeros(robot.mechanism.model.nv))[1] + \
             plant.springs.energy(qy)
 
-    h = 1e-6
-    slopes = [(potential(h, w) - potential(-h, w)) / (2 * h) for w in W.T]
-    assert np.max(np.abs(slopes)) < 1e-7
-    # And it is a minimum: the structure is stable (the stiffness matrix is positive).
-    assert all(potential(1e-4, w) > potential(0.0, w) for w in W.T)
+    E = np.eye(n) * 1e-6
+    slopes = [(energy(e) - energy(-e)) / 2e-6 for e in E]
+    assert np.max(np.abs(slopes)) < 1e-9
+    E = np.eye(n) * 1e-4
+    H = np.array([[(energy(E[i] + E[j]) - energy(E[i] - E[j]) - energy(E[j] - E[i])
+                    + energy(-E[i] - E[j])) / (4e-8) for j in range(n)] for i in range(n)])
+    assert np.linalg.eigvalsh(0.5 * (H + H.T)).min() > 0.0

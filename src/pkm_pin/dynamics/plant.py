@@ -19,6 +19,7 @@ accumulate.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -254,20 +255,24 @@ class Plant:
         """
         if self.springs is None:
             raise ParameterError("springs", None, "a static equilibrium needs springs")
-        if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        if isinstance(max_iter, bool) or not isinstance(max_iter, numbers.Integral) or \
+                max_iter < 1:
             raise ParameterError("max_iter", max_iter, "must be an integer >= 1")
         q = self.assemble(q_act)
         K = np.zeros((self.model.nv, self.model.nv))
         K[self.springs.idx_v, self.springs.idx_v] = self.springs.stiffness
-        for _ in range(max_iter):
+        for step in range(max_iter + 1):  # the residual is checked after the last step too
             W = self.flex_basis(q)
             r = W.T @ self._static_force(q)
             if np.max(np.abs(r)) < tol:
                 return q
+            if step == max_iter:
+                break
             dy = np.linalg.solve(W.T @ K @ W, r)
             q = self.mech.project_position(self._integrate(q, W @ dy), tol=1e-13, fixed=self._iv)
         raise KinematicsError(f"static equilibrium of the compliant structure does not converge "
-                              f"(force residual {np.max(np.abs(r)):.3e})")
+                              f"in {max_iter} Newton steps (force residual "
+                              f"{np.max(np.abs(r)):.3e} N m)")
 
     def stiffness_modes(self, q: np.ndarray, eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
         """Natural frequencies [Hz] and mode shapes of the compliant structure linearised at the
