@@ -157,7 +157,8 @@ def test_natural_frequencies_are_those_of_the_free_vibration_in_time():
     time: undamped arms (loss factor 0), motors locked by a 1e6 kg m² rotor inertia, started at
     the static equilibrium with a 1e-4 velocity along one mode; the modal velocity φᵀMv
     oscillates at that mode's frequency. Measured from 12 periods' zero crossings: 70.6326 Hz
-    (vertical) and 49.7338 Hz (horizontal) agree to 3.2e-5 and 7.8e-5; asserted to 1e-3. Not the
+    (vertical) and 49.7338 Hz (horizontal) agree to 3.2e-5 and 7.8e-5; asserted to 1.2e-4 (1.5x the
+    larger). Not the
     integrator's phase (the same at a 0.05 ms step), little of it the finite rotor inertia
     (2.9e-5 and 7.8e-5 at 1e8 kg m²); the rest is not attributed (measured in session 4)."""
     p = load_robot("delta").params
@@ -180,9 +181,9 @@ def test_natural_frequencies_are_those_of_the_free_vibration_in_time():
         t = dt * np.arange(1, n + 1)
         s = np.flatnonzero(np.sign(c_[:-1]) != np.sign(c_[1:]))
         tz = t[s] - c_[s] * dt / (c_[s + 1] - c_[s])  # linear interpolation of each crossing
-        assert len(tz) >= 23  # 12 periods: 24 crossings (one may fall outside the record)
+        assert len(tz) == 24  # 12 periods (the record ends at 11.75 periods past the last)
         f_time = (len(tz) - 1) / (2.0 * (tz[-1] - tz[0]))
-        assert f_time == pytest.approx(f[m], rel=1e-3)
+        assert f_time == pytest.approx(f[m], rel=1.2e-4)
 
 
 def test_compliant_plant_has_no_inverse_dynamics():

@@ -733,7 +733,7 @@ def _line_chunk(length=0.1, z=-0.42):
 def test_retimed_straight_move_is_the_closed_form_bang_bang_then_smoothed(delta):
     """A 100 mm line under a 1 m/s, 20 m/s² cap with torque and joint speed unbounded: the
     time-optimal profile is the trapezoid, L/v + v/a = 0.15 s. TOPP-RA on the default 200-cell
-    grid lands within 1.1e-7 of it (measured; 1.4e-4 on 50 cells), asserted to 1e-6. The
+    grid lands within 1.1e-7 of it (measured; 1.4e-4 on 50 cells), asserted to 2e-7 (1.5x). The
     default smoothing (a box of 0.1 of the move) costs 10.6 % here (measured), asserted < 16 %
     (1.5x); the verification runs on samples spanning the whole move, so the binding limits
     show at the limit (speed 0.9965, accel 0.993 of their caps, measured; > 0.98 asserted)."""
@@ -742,7 +742,7 @@ def test_retimed_straight_move_is_the_closed_form_bang_bang_then_smoothed(delta)
     L, v, a = 0.1, 1.0, 20.0
     law, rep = retime_chunk(delta, _line_chunk(L), RetimeLimits(1e6, 1e6, v, a),
                             inverse_dynamics_of(delta, "simplified"))
-    assert rep.topp_duration == pytest.approx(L / v + v / a, rel=1e-6)
+    assert rep.topp_duration == pytest.approx(L / v + v / a, rel=2e-7)
     assert rep.duration == law.duration
     assert 1.0 < rep.duration / rep.topp_duration < 1.16
     assert rep.peaks["speed"] > 0.98 and rep.peaks["accel"] > 0.98
@@ -761,20 +761,24 @@ def test_unreachable_speed_says_how_long_the_move_would_need_to_be():
 
 
 def test_a_torque_refusal_names_the_joint_and_the_model(delta):
-    """The feasibility check's torque verdict names the joint with the largest |τ| at the first
-    violating sample (recomputed here) and the model it asked."""
+    """The feasibility check's torque verdict comes at the first sample above the limit (a limit
+    at 80 % of the cycle's peak |τ|, above the torque at its start: the samples before pass), and
+    names the joint with the largest |τ| there and the model it asked (recomputed here)."""
     from pkm_pin.exceptions import TrajectoryInfeasible
     from pkm_pin.reference.trajectory import pick_and_place
     from pkm_pin.robot import robot_setup
 
     tr = pick_and_place(10.0, 2.0, robot_setup("delta")).discretize(1e-3)
+    tr.to_joint_space(delta)
+    tau = delta.simplified.inverse_dynamics_many(tr.q, tr.qd, tr.qdd, X=tr.X)
+    peak = np.abs(tau).max(axis=1)
+    limit = 0.8 * peak.max()
+    k = int(np.argmax(peak > limit))
+    assert k > 0 and peak[0] < limit
     with pytest.raises(TrajectoryInfeasible) as err:
-        tr.check(delta, torque_limit=1.0)
-    k = int(np.searchsorted(tr.t, err.value.t))
-    tau = delta.simplified.inverse_dynamics_many(tr.q[k:k + 1], tr.qd[k:k + 1], tr.qdd[k:k + 1],
-                                                  X=tr.X[k:k + 1])[0]
-    assert err.value.value == pytest.approx(np.abs(tau).max(), rel=1e-12)
-    assert str(err.value).endswith(f"(joint {int(np.argmax(np.abs(tau))) + 1}, simplified model)")
+        tr.check(delta, torque_limit=limit)
+    assert err.value.t == tr.t[k] and err.value.value == pytest.approx(peak[k], rel=1e-12)
+    assert str(err.value).endswith(f"(joint {int(np.argmax(np.abs(tau[k]))) + 1}, simplified model)")
 
 
 def test_chunk_evaluates_each_arc_length_on_its_own_segment():
@@ -880,8 +884,9 @@ def test_g64_blends_two_lines_and_stops_at_an_event_between_them():
 
 def test_blended_chunks_share_the_budgets_and_straight_ones_keep_them():
     """plan_chunk's shares on a blended run (tangential a_t = min(a/√2, j/(9 κmax v)), jerk
-    j/3, with κmax the blend's peak curvature), while an exact-stop straight move of the same
-    program keeps the full a and j."""
+    j/3, with κmax the blend's peak curvature: the budget split that plan_chunk and _blends
+    document), while an exact-stop straight move of the same program keeps the full a and j;
+    and the program stays within both limits."""
     from pkm_pin.reference.gcode import MachineLimits, plan_text
 
     lim = MachineLimits(1.0, 20.0, 2000.0)
@@ -895,13 +900,19 @@ def test_blended_chunks_share_the_budgets_and_straight_ones_keep_them():
                                                   lim.jerk / (9.0 * kmax * v)), rel=1e-12)
     assert blended.law.j_max == pytest.approx(lim.jerk / 3.0, rel=1e-15)
     assert (straight.law.a_max, straight.law.j_max) == (lim.accel, lim.jerk)
+    # What the budget split is for: the whole program within a and j, sampled (measured: 0.707 a
+    # on the blend, j exactly on the straight move).
+    _, _, Xdd, Xddd = p.sample_many(np.linspace(0.0, p.duration, 400_001))
+    assert np.linalg.norm(Xdd, axis=1).max() <= lim.accel * (1 + 1e-9)
+    assert np.linalg.norm(Xddd, axis=1).max() <= lim.jerk * (1 + 1e-9)
 
 
-def test_plan_chunk_shrinks_a_law_whose_jerk_the_shares_underestimate():
+def test_plan_chunk_shrinks_a_law_whose_jerk_the_shares_underestimate(monkeypatch):
     """Line, clothoid, line with δ = 0.05 rad and ℓ = 2 mm: the curvature's rate δ/ℓ² puts the
     first law tried at 1.58 j (v³ dκ/ds is outside the shares); the planner must shrink it
     until both limits hold on the sampled motion, without raising its budgets above the
     shares (a_t <= a/√2, j_t <= j/3). A rapid (no feed) runs at the top speed."""
+    import pkm_pin.reference.gcode as gcode
     from pkm_pin.reference.gcode import MachineLimits, plan_chunk
     from pkm_pin.reference.paths import Chunk, ClothoidBlend, Line
     from pkm_pin.reference.timelaw import DoubleS
@@ -918,12 +929,17 @@ def test_plan_chunk_shrinks_a_law_whose_jerk_the_shares_underestimate():
     first = DoubleS.plan(ch.length, v0, min(lim.accel / np.sqrt(2), lim.jerk / (9 * kappa * v0)),
                          lim.jerk / 3)
     assert peak_cartesian(ch, first, n=1200)[2] > 1.5 * lim.jerk  # the case needs the loop
+    verified = []
+    real_peak = gcode.peak_cartesian
+    monkeypatch.setattr(gcode, "peak_cartesian",
+                        lambda *a, **k: verified.append(1) or real_peak(*a, **k))
     law = plan_chunk(ch, 1.0, lim)
+    assert len(verified) >= 2  # the first law was refused
     t = np.linspace(0.0, law.duration, 200_001)
     _, _, Xdd, Xddd = ch.motion(law, t)
-    # The planner verifies on 1200 samples; 200k samples find the peaks within 1e-3.
-    assert np.linalg.norm(Xdd, axis=1).max() <= lim.accel * (1 + 1e-3)
-    assert np.linalg.norm(Xddd, axis=1).max() <= lim.jerk * (1 + 1e-3)
+    # The planner verifies on 1200 samples; 200k find 0.51 a and 0.9978 j (measured).
+    assert np.linalg.norm(Xdd, axis=1).max() <= lim.accel
+    assert np.linalg.norm(Xddd, axis=1).max() <= lim.jerk
     assert law.a_max <= lim.accel / np.sqrt(2.0) and law.j_max <= lim.jerk / 3.0
     assert law.v_max < v0
     rapid = plan_chunk(_line_chunk(0.1), None, lim)
@@ -941,10 +957,11 @@ def test_program_stats_bounding_box_includes_an_arcs_bulge():
     np.testing.assert_allclose(hi, [0.01, 0.005, 0.0], atol=1e-15)  # the midpoint is a sample
 
 
-@pytest.mark.parametrize("L", [1e-6, 1e-5, 1e-4, 0.003, 0.1])
+@pytest.mark.parametrize("L", [1e-6, 1e-5, 1e-4, 0.003, 0.02, 0.1])
 def test_vectorised_double_s_equals_the_scalar_plan_down_to_tiny_moves(L):
     """_double_s_many (the CAM fast path) against DoubleS.plan, from moves too short to reach
-    the acceleration limit (1 µm) to moves that cruise (100 mm)."""
+    the acceleration limit (1 µm to 3 mm) through one that reaches it but not the speed (20 mm)
+    to one that cruises (100 mm); at 1 m/s, 20 m/s², 2000 m/s³."""
     from pkm_pin.reference.gcode import _LAW_FIELDS, _double_s_many
     from pkm_pin.reference.timelaw import DoubleS
 
