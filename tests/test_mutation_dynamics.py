@@ -555,3 +555,13 @@ def test_static_equilibrium_is_a_stationary_point_of_the_potential_energy():
     H = np.array([[(energy(E[i] + E[j]) - energy(E[i] - E[j]) - energy(E[j] - E[i])
                     + energy(-E[i] - E[j])) / (4e-8) for j in range(n)] for i in range(n)])
     assert np.linalg.eigvalsh(0.5 * (H + H.T)).min() > 0.0
+
+
+def test_rigid_plant_energy_is_kinetic_plus_potential(delta):
+    """The total energy of a rigid plant (no springs) is ½ vᵀ M v + the potential, nothing
+    added: energy tests elsewhere use differences, which a constant offset would pass."""
+    plant = delta.plant
+    plant.reset_actuated(delta.ik(np.array([0.02, -0.01, -0.45])), np.array([0.3, -0.2, 0.1]))
+    M = delta.mechanism.mass_matrix(plant.q)
+    potential = delta.mechanism.energy(plant.q, np.zeros(delta.mechanism.model.nv))[1]
+    assert plant.energy() == pytest.approx(0.5 * plant.v @ M @ plant.v + potential, rel=1e-14)
