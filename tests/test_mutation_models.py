@@ -550,8 +550,9 @@ def test_lumped_tree_defaults_to_the_half_split_and_is_for_rigid_arms(delta_para
     flex = load_params(Path(__file__).resolve().parent.parent / "tools" / "robots"
                        / "delta_flex.toml")
     with pytest.raises(ParameterError, match="the lumped forearm model is for rigid arms: "
-                                             "delta_flex has \\[arm_compliance\\]"):
+                                             "delta_flex has \\[arm_compliance\\]") as err:
         build_tree(flex, forearm="lumped")
+    assert (err.value.key, err.value.value) == ("forearm", "lumped")
 
 
 def test_flex_joint_indices_are_integer_index_arrays(delta, delta_params):
@@ -584,3 +585,71 @@ def test_singularity_measures_without_the_pose_compute_it(delta):
     a, b = delta.kin.singularity_measures(q), delta.kin.singularity_measures(q, X)
     assert a.parallel == pytest.approx(b.parallel, rel=1e-9)
     assert a.serial == pytest.approx(b.serial, rel=1e-9)
+
+
+def test_fk_just_outside_the_collinear_bound_is_not_called_singular(delta):
+    """The collinear-elbows test is |ey|/L < SINGULAR_TOL (the measure the error reports): 1e-5
+    rad from the collinear angles the measure is 9.5e-6, above the bound, so the configuration
+    is not singular; it has no assembly instead (the spheres are 28 km short of meeting)."""
+    q = np.array([2.812130642943571, -0.49806678948644856, 1.0711099506929413 + 1e-5])
+    with pytest.raises(KinematicsError, match="no assembly") as ei:
+        delta.kin.fk(q)
+    assert not isinstance(ei.value, SingularityError)
+
+
+def test_fk_without_assembly_says_how_far_the_spheres_are_from_meeting(delta):
+    """Three spheres of radius l about the virtual centres C_i meet iff the circumradius ρ of
+    C1 C2 C3 is at most l; the gap is sqrt(ρ² - l²) (ρ from the triangle: abc / (4 area)). Near
+    the collinear angles ρ is 28 m: the message's figure agrees to 1.7e-8 (its 3 decimals);
+    asserted 1e-6."""
+    import re
+
+    kin = delta.kin
+    q = np.array([2.812130642943571, -0.49806678948644856, 1.0711099506929413 + 1e-2])
+    C = kin.elbows(q) - kin.r * kin.u
+    a, b, c = (np.linalg.norm(C[i] - C[j]) for i, j in ((1, 2), (0, 2), (0, 1)))
+    rho = a * b * c / (2.0 * np.linalg.norm(np.cross(C[1] - C[0], C[2] - C[0])))
+    with pytest.raises(KinematicsError) as ei:
+        kin.fk(q)
+    gap_mm = float(re.search(r"short by ([0-9.]+) mm\)$", str(ei.value)).group(1))
+    assert gap_mm == pytest.approx(np.sqrt(rho**2 - kin.l**2) * 1e3, rel=1e-6)
+
+
+def test_fk_is_the_lower_intersection_even_when_the_centres_turn_over(delta, rng):
+    """Over a wide range of angles (arms up to 160° down: some virtual centres cross the axis and
+    the triangle C1 C2 C3 turns over, its normal pointing down), fk is a point on the three
+    spheres (1e-12 m: round-off of 0.5 m) and the lower of the two (the mirror image across the
+    centres' plane is not below it)."""
+    kin = delta.kin
+    turned = 0
+    for q in rng.uniform(-1.0, 2.8, size=(200, 3)):
+        try:
+            X = kin.fk(q)
+        except KinematicsError:
+            continue
+        C = kin.elbows(q) - kin.r * kin.u
+        np.testing.assert_allclose(np.linalg.norm(X - C, axis=1), kin.l, atol=1e-12)
+        n = np.cross(C[1] - C[0], C[2] - C[0])
+        n /= np.linalg.norm(n)
+        mirror = X - 2.0 * ((X - C[0]) @ n) * n
+        assert X[2] <= mirror[2] + 1e-12
+        turned += n[2] < 0
+    assert turned >= 20  # 38 of the 186 that assemble, with the suite's seed (measured)
+
+
+def test_ik_names_a_leg_stretched_within_round_off(delta):
+    """Leg 0 stretched to 1e-14 of its reach (arm and forearm in line, 1.9 rad down): the IK
+    is singular for that leg, with its measure under the bound and the point; at 1e-12 it is
+    served (q0 = 1.9 rad)."""
+    kin = delta.kin
+
+    def stretched(d):
+        return (kin.R - kin.r) * kin.u[0] + (kin.L + kin.l) * (1 - d) * (
+            np.cos(1.9) * kin.u[0] - np.sin(1.9) * kin.ez)
+
+    with pytest.raises(SingularityError) as ei:
+        kin.ik(stretched(1e-14))
+    assert ei.value.measure < 1e-6
+    assert str(ei.value).startswith("inverse kinematics of leg 0 (serial: arm and forearm "
+                                    "aligned) is singular at X = [")
+    assert kin.ik(stretched(1e-12))[0] == pytest.approx(1.9, abs=1e-5)
