@@ -9,9 +9,26 @@ import pytest
 
 from pkm_pin.exceptions import GCodeError, KinematicsError, ParameterError
 from pkm_pin.models.kinematics import SINGULAR_TOL
-from pkm_pin.reference.gcode import _reach_failures, check_workspace, parse_program, scan_unsupported
+from pkm_pin.reference.gcode import (
+    _LAW_FIELDS,
+    MachineLimits,
+    _double_s_many,
+    _reach_failures,
+    check_workspace,
+    load_gcode,
+    parse_program,
+    plan_chunk,
+    plan_text,
+    program_path,
+    scan_unsupported,
+)
 from pkm_pin.reference.motion import S_ACC_PEAK, S_VEL_PEAK, PointToPointCycle, _s
 from pkm_pin.reference.paths import ClothoidBlend
+
+#: The feed planner's limits most tests plan with: 1 m/s, 2 G, 2000 m/s³; and 20 m/s² (the figures
+#: quoted by the session-4 tests are for this one).
+LIMITS_2G = MachineLimits(1.0, 19.62, 2000.0)
+LIMITS = MachineLimits(1.0, 20.0, 2000.0)
 
 POINTS = np.array([[0.0, 0.0, -0.40], [0.10, 0.0, -0.40], [0.10, 0.05, -0.45]])
 
@@ -236,7 +253,6 @@ def test_gcode_names_in_messages(text, message):
 
 def test_unknown_shipped_program_lists_the_known_ones():
     from pkm_pin.exceptions import UnknownNameError
-    from pkm_pin.reference.gcode import program_path
 
     with pytest.raises(UnknownNameError) as err:
         program_path("no-such-program")
@@ -422,7 +438,7 @@ def test_trajectory_head_keeps_the_first_samples(delta):
 def test_blended_chunk_max_curvature_bounds_the_sampled_curvature():
     """A G64 chunk's max_curvature() is the largest curvature along it: the clothoids' peak
     δ/ℓ, which dense sampling of |p_ss| approaches from below."""
-    from pkm_pin.reference.gcode import MachineLimits, _BlendedChunk, plan_text
+    from pkm_pin.reference.gcode import _BlendedChunk
 
     th = np.linspace(0, np.pi, 25)
     pts = np.column_stack([20 * np.cos(th), 20 * np.sin(th)])
@@ -430,7 +446,7 @@ def test_blended_chunk_max_curvature_bounds_the_sampled_curvature():
     # the half circle as a polyline.
     text = "G21 G90 G64 P0.01\nG0 X20 Y-10 Z0\nF6000\nG1 X20 Y-5\n" + "".join(
         f"G1 X{x:.4f} Y{y:.4f}\n" for x, y in pts)
-    plan = plan_text(text, MachineLimits(speed=1.0, accel=19.62, jerk=2000.0))
+    plan = plan_text(text, LIMITS_2G)
     chunks = [p.chunk for p in plan.pieces if isinstance(p.chunk, _BlendedChunk)]
     assert chunks and any(np.any(c._bl.ell[c._k0 + 1:c._k1] == 0) for c in chunks)
     for chunk in chunks:
@@ -546,9 +562,8 @@ def test_arc_and_spiral_third_derivative_is_that_of_the_curvature_vector():
 def test_plans_carry_their_spec(tmp_path):
     """plan_text / load_gcode record what was planned: the file's name (and path), the feed
     override and the machine limits; load_gcode starts from the given start point."""
-    from pkm_pin.reference.gcode import MachineLimits, load_gcode, plan_text
 
-    lim = MachineLimits(speed=1.0, accel=19.62, jerk=2000.0)
+    lim = LIMITS_2G
     text = "G21 G90\nG0 X0 Y0 Z0\nG1 X10 F600\n"
     limits = {"speed_m_s": 1.0, "accel_m_s2": 19.62, "jerk_m_s3": 2000.0}
     plan = plan_text(text, lim, feed_override=0.5)
@@ -614,7 +629,6 @@ def test_plan_chain_dwells_and_a_multi_cycle_discretisation(delta):
 def test_curved_feed_moves_keep_both_the_acceleration_and_the_jerk_limit():
     """On tight arcs the planner's law must satisfy |Ẍ| <= a and |X⃛| <= j together (sampled
     on the plan, 1e-6 relative for the sampling of the peaks)."""
-    from pkm_pin.reference.gcode import MachineLimits, plan_text
 
     lim = MachineLimits(speed=1.0, accel=20.0, jerk=400.0)
     text = ("G21 G90 G17\nG0 X0 Y0 Z0\nG1 X5 F30000\nG2 X15 Y0 I5 J0\nG3 X25 Y0 I5 J0\n"
@@ -702,21 +716,19 @@ def test_a_zero_spindle_speed_and_a_word_right_after_a_comment_are_accepted():
 
 
 def test_a_planned_programs_workspace_error_quotes_its_line(delta):
-    from pkm_pin.reference.gcode import MachineLimits, plan_text
 
     text = "G21 G90\nG0 X0 Y0 Z-460\nG1 X0 Y0 Z-900 F600\n"
     with pytest.raises(GCodeError) as err:
-        plan_text(text, MachineLimits(1.0, 19.62, 2000.0), "w.ngc", robot=delta)
+        plan_text(text, LIMITS_2G, "w.ngc", robot=delta)
     assert (err.value.line, err.value.column, err.value.text) == (3, 4, "G1 X0 Y0 Z-900 F600")
 
 
 def test_a_latin1_byte_outside_a_comment_is_located(tmp_path):
-    from pkm_pin.reference.gcode import MachineLimits, load_gcode
 
     p = tmp_path / "l1.ngc"
     p.write_bytes(b"G21\nG0 X0\n(caf\xe9)\nG0 X\xe91\n")  # the comment's byte is fine
     with pytest.raises(GCodeError) as err:
-        load_gcode(p, MachineLimits(1.0, 19.62, 2000.0))
+        load_gcode(p, LIMITS_2G)
     assert str(err.value) == (f"{p}:4:5: not UTF-8 text: byte outside a comment (only comments "
                               "may hold other bytes): 'e9'")
 
@@ -793,7 +805,6 @@ def test_chunk_evaluates_each_arc_length_on_its_own_segment():
 @pytest.mark.parametrize("name", ["speed", "accel", "jerk"])
 @pytest.mark.parametrize("bad", [-1.0, 0.0, float("nan"), "1"])
 def test_the_feed_planners_limits_are_checked(name, bad):
-    from pkm_pin.reference.gcode import MachineLimits, plan_text
 
     lim = {"speed": 1.0, "accel": 20.0, "jerk": 2000.0, name: bad}
     with pytest.raises(ParameterError) as err:
@@ -824,10 +835,7 @@ def test_tool_events_and_the_time_after_a_dwell():
     """T3 M6 selects and changes tool 3 before the first move; a G4 P0.5 holds the tool at the
     end of the first move and the events after it (M8) come when it ends, as does the next
     move: 0.5 s after the first one stops."""
-    from pkm_pin.reference.gcode import MachineLimits, plan_text
-
-    p = plan_text("G21\nG0 X0\nT3 M6\nG1 X10 F600\nG4 P0.5\nM8\nG1 X20\n",
-                  MachineLimits(1.0, 20.0, 2000.0), "ev.ngc")
+    p = plan_text("G21\nG0 X0\nT3 M6\nG1 X10 F600\nG4 P0.5\nM8\nG1 X20\n", LIMITS, "ev.ngc")
     t1 = p.pieces[0].t1
     assert p.events == [
         {"kind": "tool_select", "line": 3, "time_s": 0.0, "tool": 3},
@@ -854,7 +862,6 @@ def test_g64_refuses_a_blend_too_tight_for_the_feed_even_with_jerk_to_spare():
     """A 90° corner at 1 m/s: a clothoid pair within P (0.5-10 mm) has a peak curvature δ/ℓ
     whose κv² exceeds the a/2 share, so the corner stops exactly (two pieces), though the
     jerk (1e6 m/s³) would allow the blend; and |Ẍ| stays within 20 m/s²."""
-    from pkm_pin.reference.gcode import MachineLimits, plan_text
 
     lim = MachineLimits(1.0, 20.0, 1e6)
     for P in (0.5, 2, 10):
@@ -867,9 +874,8 @@ def test_g64_refuses_a_blend_too_tight_for_the_feed_even_with_jerk_to_spare():
 def test_g64_blends_two_lines_and_stops_at_an_event_between_them():
     """Two G1 lines under G64 (the program's only blocks) are one blended piece; an M8 between
     two corners stops the tool there (the event splits the run into two pieces)."""
-    from pkm_pin.reference.gcode import MachineLimits, plan_text
 
-    lim = MachineLimits(1.0, 20.0, 2000.0)
+    lim = LIMITS
     p = plan_text("G21 G64 P0.5\nG1 X10 F3000\nG1 X10 Y10\n", lim, "b.ngc", start=np.zeros(3))
     assert len(p.pieces) == 1
     t = np.linspace(0.0, p.duration, 20_001)
@@ -887,9 +893,8 @@ def test_blended_chunks_share_the_budgets_and_straight_ones_keep_them():
     j/3, with κmax the blend's peak curvature: the budget split that plan_chunk and _blends
     document), while an exact-stop straight move of the same program keeps the full a and j;
     and the program stays within both limits."""
-    from pkm_pin.reference.gcode import MachineLimits, plan_text
 
-    lim = MachineLimits(1.0, 20.0, 2000.0)
+    lim = LIMITS
     p = plan_text("G21 G64 P1\nG0 X0 Y0\nG1 X50 F6000\nG1 X50 Y50\nG61\nG1 X100 Y50\n", lim,
                   "b.ngc")
     assert len(p.pieces) == 2
@@ -913,12 +918,11 @@ def test_plan_chunk_shrinks_a_law_whose_jerk_the_shares_underestimate(monkeypatc
     until both limits hold on the sampled motion, without raising its budgets above the
     shares (a_t <= a/√2, j_t <= j/3). A rapid (no feed) runs at the top speed."""
     import pkm_pin.reference.gcode as gcode
-    from pkm_pin.reference.gcode import MachineLimits, plan_chunk
     from pkm_pin.reference.paths import Chunk, ClothoidBlend, Line
     from pkm_pin.reference.timelaw import DoubleS
     from pkm_pin.reference.trajectory import peak_cartesian
 
-    lim = MachineLimits(1.0, 20.0, 2000.0)
+    lim = LIMITS
     delta, ell = 0.05, 0.002
     u1, u2 = np.array([1.0, 0.0, 0.0]), np.array([np.cos(delta), np.sin(delta), 0.0])
     cb = ClothoidBlend(np.zeros(3), u1, u2, delta, ell)
@@ -949,9 +953,8 @@ def test_plan_chunk_shrinks_a_law_whose_jerk_the_shares_underestimate(monkeypatc
 def test_program_stats_bounding_box_includes_an_arcs_bulge():
     """A CW half circle from (0, 0) to (10, 0) mm about (5, 0) rises to y = 5 mm: the bounding
     box holds its sampled points, not only the programmed end points."""
-    from pkm_pin.reference.gcode import MachineLimits, plan_text
 
-    p = plan_text("G21 G17\nG0 X0 Y0\nG2 X10 Y0 I5 J0 F600\n", MachineLimits(1.0, 20.0, 2000.0))
+    p = plan_text("G21 G17\nG0 X0 Y0\nG2 X10 Y0 I5 J0 F600\n", LIMITS)
     lo, hi = p.program_stats()["bbox_m"]
     np.testing.assert_allclose(lo, [0.0, 0.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(hi, [0.01, 0.005, 0.0], atol=1e-15)  # the midpoint is a sample
@@ -962,7 +965,6 @@ def test_vectorised_double_s_equals_the_scalar_plan_down_to_tiny_moves(L):
     """_double_s_many (the CAM fast path) against DoubleS.plan, from moves too short to reach
     the acceleration limit (1 µm to 3 mm) through one that reaches it but not the speed (20 mm)
     to one that cruises (100 mm); at 1 m/s, 20 m/s², 2000 m/s³."""
-    from pkm_pin.reference.gcode import _LAW_FIELDS, _double_s_many
     from pkm_pin.reference.timelaw import DoubleS
 
     fields = _double_s_many(np.array([L]), np.array([1.0]), 20.0, 2000.0)[0]
