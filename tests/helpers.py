@@ -59,13 +59,15 @@ def al_arm():
     return TubeArm(length=0.24, mass=0.0653, **AL_TUBE)
 
 
-def compliant_robot(E=69e9, **plant):
-    """The Delta with 3-segment aluminium rear arms (Young's modulus ``E``) in the plant."""
+def compliant_robot(E=69e9, loss_factor=AL_TUBE["loss_factor"], *, params=None, **plant):
+    """The Delta with 3-segment aluminium rear arms (Young's modulus ``E``, structural
+    ``loss_factor``) in the plant; ``params``: other robot parameters changed (``with_``)."""
     import pkm_pin
     from pkm_pin.description.params import ArmCompliance
     from pkm_pin.robot import robot_setup
 
     p = pkm_pin.load_robot("delta").params
     c = ArmCompliance(3, AL_TUBE["outer_diameter"], AL_TUBE["wall"], E, AL_TUBE["density"],
-                      AL_TUBE["loss_factor"])
-    return pkm_pin.load_robot(params=p.with_(compliance=c), setup=robot_setup("delta"), **plant)
+                      loss_factor)
+    return pkm_pin.load_robot(params=p.with_(compliance=c, **(params or {})),
+                              setup=robot_setup("delta"), **plant)

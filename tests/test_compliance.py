@@ -161,10 +161,7 @@ def test_natural_frequencies_are_those_of_the_free_vibration_in_time():
     larger). Not the
     integrator's phase (the same at a 0.05 ms step), little of it the finite rotor inertia
     (2.9e-5 and 7.8e-5 at 1e8 kg m²); the rest is not attributed (measured in session 4)."""
-    p = load_robot("delta").params
-    c = ArmCompliance(3, AL.outer_diameter, AL.wall, AL.youngs_modulus, AL.density, 0.0)
-    robot = load_robot(params=p.with_(compliance=c, actuator_inertia=1e6),
-                       setup=robot_setup("delta"))
+    robot = compliant_robot(loss_factor=0.0, params={"actuator_inertia": 1e6})
     plant = robot.plant
     q0 = plant.static_equilibrium(robot.ik([0.0, 0.0, -0.45]))
     f, modes = plant.stiffness_modes(q0)

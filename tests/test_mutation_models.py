@@ -16,6 +16,10 @@ from pkm_pin.exceptions import KinematicsError, SingularityError, UnreachableErr
 
 N = 12
 
+#: Delta angles [rad] where the three virtual sphere centres are collinear: (C2 - C1) x (C3 - C1)
+#: = 0 solved by least squares (residual 5e-17 m²).
+COLLINEAR_Q = np.array([2.812130642943571, -0.49806678948644856, 1.0711099506929413])
+
 
 @pytest.fixture(scope="module")
 def spider4():
@@ -359,14 +363,14 @@ def test_a_generated_trees_error_names_the_robot_it_was_generated_from(delta_par
 
 
 def test_fk_refuses_collinear_elbows_with_the_measure_and_the_angles(delta):
-    """At these angles (solved for (C2 - C1) x (C3 - C1) = 0 by least squares, residual 5e-17 m²)
-    the three virtual sphere centres are collinear: the three spheres' intersection is not
-    unique. The error gives the measure |ey|/L (8e-16, round-off) under the bound and the q."""
+    """At COLLINEAR_Q the three virtual sphere centres are collinear: the three spheres'
+    intersection is not unique. The error gives the measure |ey|/L (8e-16, round-off) under
+    the bound and the q."""
     from pkm_pin.models.kinematics import SINGULAR_TOL
 
-    q = [2.812130642943571, -0.49806678948644856, 1.0711099506929413]
+    q = COLLINEAR_Q.tolist()
     with pytest.raises(SingularityError) as ei:
-        delta.kin.fk(np.array(q))
+        delta.kin.fk(COLLINEAR_Q)
     assert ei.value.measure < 1e-12 and ei.value.bound == SINGULAR_TOL
     assert str(ei.value).startswith(f"forward kinematics (collinear elbows) is singular at "
                                     f"q = {q} rad: conditioning measure ")
@@ -591,7 +595,7 @@ def test_fk_just_outside_the_collinear_bound_is_not_called_singular(delta):
     """The collinear-elbows test is |ey|/L < SINGULAR_TOL (the measure the error reports): 1e-5
     rad from the collinear angles the measure is 9.5e-6, above the bound, so the configuration
     is not singular; it has no assembly instead (the spheres are 28 km short of meeting)."""
-    q = np.array([2.812130642943571, -0.49806678948644856, 1.0711099506929413 + 1e-5])
+    q = COLLINEAR_Q + np.array([0.0, 0.0, 1e-5])
     with pytest.raises(KinematicsError, match="no assembly") as ei:
         delta.kin.fk(q)
     assert not isinstance(ei.value, SingularityError)
@@ -605,7 +609,7 @@ def test_fk_without_assembly_says_how_far_the_spheres_are_from_meeting(delta):
     import re
 
     kin = delta.kin
-    q = np.array([2.812130642943571, -0.49806678948644856, 1.0711099506929413 + 1e-2])
+    q = COLLINEAR_Q + np.array([0.0, 0.0, 1e-2])
     C = kin.elbows(q) - kin.r * kin.u
     a, b, c = (np.linalg.norm(C[i] - C[j]) for i, j in ((1, 2), (0, 2), (0, 1)))
     rho = a * b * c / (2.0 * np.linalg.norm(np.cross(C[1] - C[0], C[2] - C[0])))
