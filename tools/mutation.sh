@@ -84,22 +84,21 @@ def pytest_collection_modifyitems(config, items):  # added by tools/mutation.sh 
             items[:] = [item for item in items if item.nodeid not in drop]
 
 
-def pytest_runtest_logreport(report):  # added by tools/mutation.sh: a recheck's snapshot run
+def _record_failure(report, suffix=""):  # added by tools/mutation.sh: a recheck's snapshot run
     import os
 
     out = os.environ.get("PKM_PIN_MUTATION_FAILED")
     if out and report.failed:
-        with open(out, "a") as f:
+        with open(out + suffix, "a") as f:
             f.write(report.nodeid + "\n")
 
 
-def pytest_collectreport(report):  # added by tools/mutation.sh: a recheck's snapshot run
-    import os
+def pytest_runtest_logreport(report):
+    _record_failure(report)
 
-    out = os.environ.get("PKM_PIN_MUTATION_FAILED")
-    if out and report.failed:
-        with open(out + ".collect", "a") as f:
-            f.write(report.nodeid + "\n")
+
+def pytest_collectreport(report):  # a module that does not import
+    _record_failure(report, ".collect")
 PY
 }
 
@@ -125,7 +124,7 @@ for target in "${targets[@]}"; do
         # selected test fails on the unmutated source, so find those and deselect them in the
         # copied tests' conftest (not in setup.cfg: mutmut resets every earlier verdict when
         # its configuration changes).
-        # (The conftest hook below records the failing node ids, exact, spaces and all.)
+        # (add_order_hook's conftest records the failing node ids, exact, spaces and all.)
         failed="$work/snapshot-failed.txt"
         rm -f "$failed" "$failed.collect"
         rc=0
