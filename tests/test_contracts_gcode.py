@@ -155,3 +155,26 @@ def test_cli_trajectory_gcode_uses_the_origin_and_the_feed_override(tmp_path):
     assert rc == 0 and data["feasibility"]["feasible"]
     assert data["spec"]["path_length_m"] == pytest.approx(0.020, abs=1e-12)
     assert data["peak_speed_m_s"] == pytest.approx(0.020, rel=1e-9)
+
+
+def test_spider4_scenarios_run_fig7_at_their_origin_and_feed_override():
+    """The G-code scenarios (SPIDER4 1 and 2: spider4_fig7.ngc) are planned at the setup's work
+    offset and feed override. Fig. 7 by hand: a 200 mm line, circles of diameters 100 and 200
+    mm through P1 = (200, 0) and 150 mm through P0, centres on +Y: x from -75 to 300, y from 0
+    to 200 mm; length 400 + 450π mm. Placed at the origin (-112.5, -100, -750) mm: x ±187.5,
+    y ±100, z -750 mm. F2540 = 42.33 mm/s is the cruise speed of scenario 1 and six times it
+    that of scenario 2 (the arcs' centripetal a = v²/r = 1.3 m/s² at most, within the limits)."""
+    import pkm_pin
+    from pkm_pin.studies.scenarios import scenario_plan
+
+    sp = pkm_pin.load_robot("spider4")
+    for sc, override in ((1, 1.0), (2, 6.0)):
+        plan = scenario_plan(sp, sp.setup, sp.setup.scenarios[sc])
+        assert plan.length == pytest.approx((400 + 450 * np.pi) * MM, rel=1e-9)
+        X, Xd, _, _ = plan.sample_many(np.linspace(0.0, plan.duration, 200_001))
+        np.testing.assert_allclose(X.min(axis=0), np.array([-187.5, -100.0, -750.0]) * MM,
+                                   atol=1e-6)
+        np.testing.assert_allclose(X.max(axis=0), np.array([187.5, 100.0, -750.0]) * MM,
+                                   atol=1e-6)
+        speed = np.linalg.norm(Xd, axis=1).max()
+        assert speed == pytest.approx(override * 2540 * MM / 60, rel=1e-6)

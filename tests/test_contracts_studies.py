@@ -177,3 +177,35 @@ delay = [0, 1]
         assert run.meta.reading == {**Reading().to_dict(), **{
             k.split(".", 1)[1]: v for k, v in r.items() if k.startswith("reading.")}}
     assert rows[0]["rmse_T_mm"] != rows[1]["rmse_T_mm"]  # the delay reached the runs
+
+
+@pytest.mark.slow
+def test_cli_reproduce_summarises_the_studies_it_ran(tmp_path, monkeypatch, capsys):
+    """`pkm-pin reproduce delta --scenarios 3`: with the shipped studies replaced by a small
+    one-at-a-time study (delay 1 around the default, 1 cycle, both controllers), it writes that
+    study's table, prints the robustness table of exactly those rows (the improvement
+    100 (a - b)/a of FF-ST-SMC on PIDFF, worked out here from the table, at the default
+    reading and with delay = 1) and draws the figure. ~10 s: six runs of one cycle and the figure."""
+    import pkm_pin.studies.reproduce as reproduce
+
+    p = tmp_path / "tiny.toml"
+    p.write_text(HEAD.format(design="one-at-a-time").replace('controllers = ["pidff"]\n', "")
+                 .replace('name = "s"', 'name = "tiny"') + "\n[factors]\ndelay = [1]\n")
+    monkeypatch.setattr(reproduce, "robustness_studies", lambda robot: [load_study(p)])
+    default_cases = reproduce.default_cases  # the default reading's runs: 1 cycle too
+    monkeypatch.setattr(reproduce, "default_cases",
+                        lambda *a, **k: default_cases(*a, **{**k, "cycles_override": 1}))
+    out, fig = tmp_path / "out", tmp_path / "r.png"
+    main(["reproduce", "delta", "--scenarios", "3", "--out", str(out), "--figure", str(fig),
+          "--workers", "0"])
+    text = capsys.readouterr().out
+    rows = read_table(out / "tiny.parquet")
+    assert len(rows) == 4 and {r["controller"] for r in rows} == {"pidff", "ff-st-smc"}
+    rmse = {(r["reading.delay"], r["controller"]): r["rmse_T_mm"] for r in rows}
+    imp = {d: 100 * (rmse[d, "pidff"] - rmse[d, "ff-st-smc"]) / rmse[d, "pidff"] for d in (0, 1)}
+    line = next(x for x in text.split("Robustness over")[1].splitlines() if x.startswith("3 "))
+    assert f"{imp[0]:+.1f} %" in line and " 2 " in line
+    wins = sum(v > 0 for v in imp.values())
+    assert f"{wins}/2 ({100 * wins / 2:.0f} %)" in line
+    assert "delay=1" in line
+    assert fig.read_bytes()[:4] == b"\x89PNG"
