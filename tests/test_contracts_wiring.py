@@ -5,6 +5,7 @@ recorded internal forces and eq. 52 in `simulate`. Expected values are worked ou
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -75,6 +76,27 @@ def test_cli_trajectory_time_optimal_retimes_the_program(tmp_path):
     assert abs(data["duration_s"] - to["cycle_time_s"]) <= 1e-3
     assert data["spec"]["timing"] == "time-optimal"
     assert 0.99 <= to["peak_fraction_of_limit"]["accel"] <= 1.0
+
+
+def test_time_optimal_retiming_keeps_each_dwell_and_moves_the_events_with_the_motion(delta):
+    """Documented: retiming is piece by piece, rest to rest, dwells kept. A program with a G4
+    P0.5 after its first move and an exact-stop corner later (no dwell there): the retimed plan
+    waits 0.5 s after the first move and not at the corner; each event (the dwell, M30's end)
+    is at the end of the retimed move it followed, as in the program (an event is a stop)."""
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    text = "G21 G90\nG0 X0 Y0 Z-450\nG1 X10 F600\nG4 P0.5\nG1 Y10\nG1 X0\nM30\n"
+    plan = plan_text(text, MachineLimits.from_setup(delta.setup))
+    gaps = [b.t0 - a.t1 for a, b in itertools.pairwise(plan.pieces)]
+    assert gaps == [pytest.approx(0.5, abs=1e-12), 0.0]  # the program's, by its own plan
+    new, _ = plan.retime_time_optimal(delta)
+    p = new.pieces
+    assert [b.t0 - a.t1 for a, b in itertools.pairwise(p)] == \
+        [pytest.approx(0.5, abs=1e-12), pytest.approx(0.0, abs=1e-12)]
+    assert new.duration == pytest.approx(sum(x.law.duration for x in p) + 0.5, abs=1e-12)
+    times = {e["kind"]: e["time_s"] for e in new.spec["events"]}
+    assert times["dwell"] == pytest.approx(p[0].t1, abs=1e-12)
+    assert times["end"] == pytest.approx(new.duration, abs=1e-12)
 
 
 # -- replay --magnify (compliance) ----------------------------------------------------------------

@@ -20,6 +20,7 @@ Per piece (rest to rest), on a grid of the arc length s:
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -320,7 +321,7 @@ def retime_plan(plan, robot, torque_limit: float | None = None,
         model: "simplified" or "plant" (see :func:`inverse_dynamics_of`).
         smoothing: width of the smoothing box as a fraction of each move's duration.
     """
-    from .trajectory import Plan
+    from .trajectory import Piece, Plan
 
     if torque_limit is None:
         torque_limit = robot.params.torque_limit
@@ -330,20 +331,36 @@ def retime_plan(plan, robot, torque_limit: float | None = None,
         raise ParameterError("smoothing", smoothing, "must be in (0, 1): a fraction of a move")
     lim = RetimeLimits(float(torque_limit), float(joint_speed_limit), float(speed), float(accel))
     inv_dyn = inverse_dynamics_of(robot, model)
-    laws, reports = [], []
-    dwells = [b.t0 - a.t1 for a, b in zip(plan.pieces, plan.pieces[1:], strict=False)]
-    dwell = max(dwells) if dwells else 0.0
-    for piece in plan.pieces:
+    reports, pieces = [], []
+    old = plan.pieces
+    # Each piece's own dwell after it (a G-code program's G4 P, not the largest one everywhere).
+    gaps = [b.t0 - a.t1 for a, b in itertools.pairwise(old)] + [0.0]
+    t0 = old[0].t0 if old else 0.0
+    for piece, gap in zip(old, gaps, strict=True):
         law, rep = retime_chunk(robot, piece.chunk, lim, inv_dyn, n_grid=n_grid,
                                 smoothing=smoothing)
-        laws.append(law)
+        pieces.append(Piece(piece.chunk, law, t0))
+        t0 += law.duration + gap
         reports.append(rep)
-    new = Plan.chain([p.chunk for p in plan.pieces], laws, dwell,
-                     {**plan.spec, "timing": "time-optimal", "model": model,
-                      "limits": {"torque_nm": lim.torque, "joint_speed_rad_s": lim.joint_speed,
-                                 "speed_m_s": lim.speed, "accel_m_s2": lim.accel},
-                      "smoothing": smoothing})
+    spec = {**plan.spec, "timing": "time-optimal", "model": model,
+            "limits": {"torque_nm": lim.torque, "joint_speed_rad_s": lim.joint_speed,
+                       "speed_m_s": lim.speed, "accel_m_s2": lim.accel},
+            "smoothing": smoothing}
+    if "events" in spec:  # stop points: at the same offset after the end of their move
+        spec["events"] = [{**e, "time_s": _retimed(e["time_s"], old, pieces)}
+                          for e in spec["events"]]
+    new = Plan(pieces, spec)
     return new, RetimeReport(new.duration, reports, lim, model)
+
+
+def _retimed(t: float, old: list, new: list) -> float:
+    """Time ``t`` [s] of the plan ``old`` (an event: a stop, at or after a piece's end, or before
+    the first) in the retimed pieces ``new``."""
+    ends = [p.t1 for p in old]
+    k = int(np.searchsorted(ends, t + 1e-12, side="right")) - 1
+    if k < 0:
+        return t - old[0].t0 + new[0].t0
+    return new[k].t1 + (t - old[k].t1)
 
 
 def active_constraints(traj, robot, limits: RetimeLimits, model: str = "simplified") -> dict:
