@@ -189,3 +189,39 @@ def test_simulate_records_internal_rod_forces_that_put_nothing_on_the_nacelle():
     _, auto = _spider4_run(None)
     assert auto.meta.redundancy_projection is True
     assert np.abs(auto.tau_internal).max() < 1e-9 < np.abs(run.tau_internal).max()
+
+
+def test_replay_colours_each_rod_by_its_own_recorded_prestress():
+    """`pkm-pin replay` of a SPIDER4 run without eq. 52 colours rod k (the closure named in the
+    side file, body "<name>_0") from orange to red by the RMS of its recorded internal force
+    (documented in ui/viz.py): the rod of the largest RMS is the hot red (0.85, 0.05, 0.05)
+    and the green channel, (1 - w) 0.55 + w 0.05 with w = RMS/max, falls as the RMS grows
+    (within its 8-bit rounding). With eq. 52 there is no prestress: no rod is coloured."""
+    pytest.importorskip("meshcat")
+    import umsgpack
+
+    from pkm_pin.ui.viz import build_scene
+
+    def colours(run):
+        rec = build_scene(run)
+        out = {}
+        for path in rec.order:
+            if len(path) == 4 and path[:3] == ("meshcat", "pkm", "bodies"):
+                node = rec._node(path)
+                if node.object is not None:
+                    out[path[3]] = umsgpack.unpackb(node.object)["object"]["materials"][0]["color"]
+        return out
+
+    robot, run = _spider4_run(False)
+    names = [c.name + "_0" for c in robot.mechanism.closures]
+    rms = np.sqrt(np.mean(run.rod_force_internal**2, axis=0))
+    col = colours(run)
+    hot = int(0.85 * 255) << 16 | int(0.05 * 255) << 8 | int(0.05 * 255)
+    assert col[names[int(np.argmax(rms))]] == hot
+    green = np.array([(col[n] >> 8) & 0xFF for n in names])
+    expect = (1 - rms / rms.max()) * 0.55 + rms / rms.max() * 0.05
+    np.testing.assert_allclose(green, np.floor(expect * 255), atol=1.0)
+    _, auto = _spider4_run(None)
+    plain = colours(auto)
+    assert hot not in {plain[n] for n in names}
+    assert len({plain[n] for n in names}) == 1  # every rod its URDF colour
