@@ -127,6 +127,7 @@ def test_summary_leaves_out_failed_and_unpaired_runs_and_formats_the_figures():
 
 # -- wiring: `pkm-pin study` applies the reading to the runs ----------------------------------------
 
+@pytest.mark.slow
 def test_cli_study_runs_every_case_under_its_reading_baseline_included(tmp_path):
     """A full factorial over delay with a [baseline] of six other fields, on the 30 G sweep
     point with the 210 g payload, one cycle, PIDFF: both runs (kept with --keep-runs) were made

@@ -78,6 +78,7 @@ def test_cli_trajectory_time_optimal_retimes_the_program(tmp_path):
     assert 0.99 <= to["peak_fraction_of_limit"]["accel"] <= 1.0
 
 
+@pytest.mark.slow
 def test_time_optimal_retiming_keeps_each_dwell_and_moves_the_events_with_the_motion(delta):
     """Documented: retiming is piece by piece, rest to rest, dwells kept. A program with a G4
     P0.5 after its first move and an exact-stop corner later (no dwell there): the retimed plan
