@@ -4,6 +4,7 @@ plant and the simplified model, assembled (the facade over ``description``, ``mo
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -249,3 +250,53 @@ def _check_nominal_pose(robot: Robot) -> None:
         raise ParameterError(where, "nominal pose", f"parallel-singularity measure "
                              f"{measure.parallel:.3g} below {bound:g} at X = {X.tolist()} m",
                              robot.setup.file if robot.setup is not None else robot.params.file)
+
+
+class ClosedLoopRobot:
+    """Any closed-loop robot read from its files: the tree and closures, the constrained plant,
+    the kinematics and the exact model in actuated coordinates.
+
+    Use :func:`load_closed_loop` to build one.
+
+    Attributes:
+        files: what was read (:class:`~pkm_pin.description.formats.ClosedLoopFiles`).
+        mechanism: the Pinocchio tree + closures.
+        kin: assembly, FK, Jacobian and IK in actuated coordinates.
+        exact: the exact model (M_a, C_a, G_a, inverse dynamics) the controllers can use.
+        plant: the high-fidelity constrained plant.
+    """
+
+    def __init__(self, files, frame: str | None = None, plant_options: dict[str, Any] | None = None):
+        from .models.generic import ClosedLoopKinematics, ExactModel
+
+        self.files = files
+        src = Path(files.sources[0])
+        # The collection names every robot robot.urdf: its folder names it then.
+        self.name = src.parent.name if src.stem == "robot" and src.parent.name else src.stem
+        self.mechanism = Mechanism(files.model, files.side.closures, files.side.actuated,
+                                   end_effector=files.side.end_effector,
+                                   source=files.sources[-1])
+        self.kin = ClosedLoopKinematics(self.mechanism, frame)
+        self.exact = ExactModel(self.kin)
+        self.plant = Plant(self.mechanism, assemble=self.kin.assemble, **(plant_options or {}))
+
+    @property
+    def n(self) -> int:
+        """Number of actuated joints."""
+        return self.mechanism.n_act
+
+
+def load_closed_loop(path: str, closures: str | None = None, *, frame: str | None = None,
+                     plant_options: dict[str, Any] | None = None) -> ClosedLoopRobot:
+    """Load any closed-loop robot: URDF + ``.closures.toml``, Extended URDF (URDF + YAML), or
+    MJCF with equality constraints (:mod:`~pkm_pin.description.formats`).
+
+    Args:
+        path: the URDF or MJCF file.
+        closures: the closure file of a URDF (default: the one beside it).
+        frame: the end-effector frame for FK, the Jacobian and IK (default: the files').
+        plant_options: keyword arguments of :class:`~pkm_pin.dynamics.plant.Plant`.
+    """
+    from .description.formats import load_closed_loop_files
+
+    return ClosedLoopRobot(load_closed_loop_files(path, closures), frame, plant_options)

@@ -9,18 +9,23 @@ from pathlib import Path
 
 from ..exceptions import ClosureFileError
 
-CLOSURE_TYPES = ("point",)
+#: Closure types: "point" (the origins of two frames coincide: a ball joint, 3 rows) and "6d"
+#: (the two frames coincide in position and orientation: a weld, 6 rows).
+CLOSURE_TYPES = ("point", "6d")
+#: Constraint rows of each closure type.
+CLOSURE_ROWS = {"point": 3, "6d": 6}
 
 
 @dataclass(frozen=True)
 class ClosureSpec:
-    """One loop closure: the origins of two frames of the tree coincide (a ball joint).
+    """One loop closure: two frames of the tree coincide (origins for "point", whole poses for
+    "6d").
 
     Attributes:
         name: closure name.
         frame1: frame on one side of the loop (e.g. a rod end).
         frame2: frame on the other side (e.g. a plate attachment).
-        type: "point" (3 constraint rows).
+        type: "point" (3 constraint rows) or "6d" (6 rows).
     """
 
     name: str

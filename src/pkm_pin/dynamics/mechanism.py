@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..description.sidefile import ClosureSpec
+from ..description.sidefile import CLOSURE_ROWS, ClosureSpec
 from ..exceptions import ClosureFileError, KinematicsError, did_you_mean
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -78,18 +78,23 @@ class Mechanism:
                 f"{did_you_mean(end_effector, frame_names(model))}")
         self.ee_frame = model.getFrameId(end_effector) if end_effector else None
         self.n_act = len(self.idx_v_act)
-        self.n_rows = 3 * len(self.closures)
+        #: Rows of each closure (3 for a point closure, 6 for a 6d one), and their total.
+        self.closure_rows = tuple(CLOSURE_ROWS[c.type] for c in self.closures)
+        self.n_rows = int(sum(self.closure_rows))
+        self._has_6d = any(r == 6 for r in self.closure_rows)
         S = np.zeros((model.nv, self.n_act))
         S[self.idx_v_act, np.arange(self.n_act)] = 1.0
         self.S = S  #: actuation selection (nv x n_act): tree torque = S τ
 
     # -- constraint models for Pinocchio's constrained dynamics --------------------------------
     def rigid_constraint_models(self) -> list[pin.RigidConstraintModel]:
-        """One CONTACT_3D ``RigidConstraintModel`` per closure (LOCAL frame of frame1)."""
+        """One ``RigidConstraintModel`` per closure (LOCAL frame of frame1): CONTACT_3D for a
+        point closure, CONTACT_6D for a 6d one."""
         out = []
         for c, (f1, f2) in zip(self.closures, self.frame_pairs, strict=True):
             F1, F2 = self.model.frames[f1], self.model.frames[f2]
-            cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, self.model,
+            kind = pin.ContactType.CONTACT_6D if c.type == "6d" else pin.ContactType.CONTACT_3D
+            cm = pin.RigidConstraintModel(kind, self.model,
                                           F1.parentJoint, F1.placement, F2.parentJoint,
                                           F2.placement, pin.ReferenceFrame.LOCAL)
             cm.name = c.name
@@ -102,36 +107,69 @@ class Mechanism:
         pin.updateFramePlacements(self.model, self.data)
 
     def closure_residual(self, q: np.ndarray) -> np.ndarray:
-        """Stacked p1 - p2 of every closure in the world frame [m], shape (3k,)."""
+        """Stacked closure errors in the world frame, shape (n_rows,): p1 - p2 [m] for every
+        closure, followed for a 6d closure by log3(R1 R2ᵀ) [rad] (the world-frame rotation that
+        takes frame2's orientation to frame1's)."""
         self._fk(q)
         of = self.data.oMf
-        return np.concatenate([of[a].translation - of[b].translation
-                               for a, b in self.frame_pairs]) if self.frame_pairs else np.zeros(0)
+        if not self._has_6d:
+            return np.concatenate([of[a].translation - of[b].translation
+                                   for a, b in self.frame_pairs]) if self.frame_pairs \
+                else np.zeros(0)
+        out = []
+        for (a, b), rows in zip(self.frame_pairs, self.closure_rows, strict=True):
+            out.append(of[a].translation - of[b].translation)
+            if rows == 6:
+                out.append(pin.log3(of[a].rotation @ of[b].rotation.T))
+        return np.concatenate(out)
+
+    def _split_residual(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-closure position error norms [m] and orientation error norms [rad] (0 for a
+        point closure) of a stacked residual."""
+        if not self._has_6d:
+            return np.linalg.norm(r.reshape(-1, 3), axis=1), np.zeros(len(self.closures))
+        pos, ang, i = [], [], 0
+        for rows in self.closure_rows:
+            pos.append(np.linalg.norm(r[i:i + 3]))
+            ang.append(np.linalg.norm(r[i + 3:i + rows]) if rows == 6 else 0.0)
+            i += rows
+        return np.array(pos), np.array(ang)
 
     def residual_norm(self, q: np.ndarray) -> float:
-        """Largest closure position error [m] (max over closures of |p1 - p2|)."""
+        """Largest closure position error [m] (max over closures of |p1 - p2|); see
+        :meth:`angle_residual_norm` for the orientation error of 6d closures."""
         r = self.closure_residual(q)
-        return float(np.max(np.linalg.norm(r.reshape(-1, 3), axis=1))) if r.size else 0.0
+        return float(np.max(self._split_residual(r)[0])) if r.size else 0.0
+
+    def angle_residual_norm(self, q: np.ndarray) -> float:
+        """Largest orientation error of the 6d closures [rad] (0 without one)."""
+        r = self.closure_residual(q)
+        return float(np.max(self._split_residual(r)[1])) if r.size else 0.0
 
     def closure_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """d(p1 - p2)/dv in the world frame, shape (3k, nv) (translation rows)."""
+        """d(p1 - p2)/dv in the world frame, shape (n_rows, nv): the translation rows of each
+        closure, then for a 6d one the rows of ω1 - ω2 (world frame; the derivative of the
+        orientation residual where it vanishes)."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         rows = []
-        for a, b in self.frame_pairs:
-            Ja = pin.getFrameJacobian(self.model, self.data, a, LWA)[:3]
-            Jb = pin.getFrameJacobian(self.model, self.data, b, LWA)[:3]
+        for (a, b), n in zip(self.frame_pairs, self.closure_rows, strict=True):
+            Ja = pin.getFrameJacobian(self.model, self.data, a, LWA)[:n]
+            Jb = pin.getFrameJacobian(self.model, self.data, b, LWA)[:n]
             rows.append(Ja - Jb)
         return np.vstack(rows) if rows else np.zeros((0, self.model.nv))
 
     def closure_bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Classical acceleration of p1 - p2 at zero joint acceleration [m/s²], shape (3k,)."""
+        """Classical acceleration of p1 - p2 at zero joint acceleration [m/s²], and for a 6d
+        closure that of ω1 - ω2 [rad/s²], shape (n_rows,)."""
         pin.forwardKinematics(self.model, self.data, q, v, np.zeros(self.model.nv))
         out = []
-        for a, b in self.frame_pairs:
-            aa = pin.getFrameClassicalAcceleration(self.model, self.data, a, LWA).linear
-            ab = pin.getFrameClassicalAcceleration(self.model, self.data, b, LWA).linear
-            out.append(aa - ab)
+        for (a, b), n in zip(self.frame_pairs, self.closure_rows, strict=True):
+            aa = pin.getFrameClassicalAcceleration(self.model, self.data, a, LWA)
+            ab = pin.getFrameClassicalAcceleration(self.model, self.data, b, LWA)
+            out.append(aa.linear - ab.linear)
+            if n == 6:
+                out.append(aa.angular - ab.angular)
         return np.concatenate(out) if out else np.zeros(0)
 
     def mobility_basis(self, q: np.ndarray, rcond: float = 1e-10) -> np.ndarray:

@@ -93,6 +93,30 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_check(args: argparse.Namespace) -> int:
+    import json
+
+    from ..io import atomic_write_text
+    from ..models.structure import analyse
+    from ..robot import load_closed_loop
+
+    if args.swing < 0 or args.swing > 60:
+        raise _UserError(f"--swing {args.swing}: allowed 0 to 60 s")
+    robot = load_closed_loop(args.file, args.closures)
+    rep = analyse(robot, swing_s=args.swing)
+    if args.json:
+        text = json.dumps(rep.to_dict(), indent=2, sort_keys=True) + "\n"
+        if args.json == "-":
+            sys.stdout.write(text)
+        else:
+            atomic_write_text(args.json, text)
+            if not args.quiet:
+                print(f"wrote {args.json}")
+    if not args.json or (args.json != "-" and not args.quiet):
+        print(rep.format_text())
+    return 0
+
+
 def _cmd_model_error(args: argparse.Namespace) -> int:
     from ..robot import robot_setup
     from ..studies.model_error import model_error
@@ -662,6 +686,26 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="example:\n  pkm-pin info",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser(
+        "check", help="structure analysis of any closed-loop robot file",
+        description="Load a closed-loop robot (URDF + .closures.toml, Extended URDF = URDF + "
+        "YAML, or MJCF with <equality>) and report its structure: tree DOF, closure rows and "
+        "their rank (redundant rows named), the mobility, whether the actuated joints "
+        "parameterise the motion, the degree of actuation redundancy, the assembly residual, "
+        "and a torque-free swing's energy and closure drift.",
+        epilog="examples:\n  pkm-pin check urdf/delta.urdf\n"
+        "  pkm-pin check robot.urdf --closures robot.yaml --json -\n"
+        "  pkm-pin check fivebar.xml --swing 0",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", help="the URDF or MJCF file")
+    p.add_argument("--closures", metavar="FILE",
+                   help="the URDF's closure file (.closures.toml or Extended-URDF .yaml; "
+                   "default: the one beside it)")
+    p.add_argument("--swing", type=float, default=1.0, metavar="S",
+                   help="length of the torque-free swing [s] (0: none; default 1)")
+    p.add_argument("--json", metavar="PATH", help="write the figures as JSON ('-': stdout)")
+    p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser(
         "model-error", help="cross-check the simplified model against the plant",

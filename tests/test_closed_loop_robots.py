@@ -1,0 +1,281 @@
+"""Any closed-loop robot (issue 25): three file formats, the structure analysis, the generic
+kinematics and the exact model in actuated coordinates, on our robots and on robots nobody here
+wrote (Gepetto's example-parallel-robots, vendored under urdf/collection/gepetto with its
+licence)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pkm_pin.description.formats import load_closed_loop_files
+from pkm_pin.exceptions import ClosureFileError, KinematicsError, RobotFileError
+from pkm_pin.models.structure import analyse
+from pkm_pin.robot import load_closed_loop
+from pkm_pin.ui.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+URDF = ROOT / "urdf"
+GEPETTO = URDF / "collection" / "gepetto"
+FIVEBAR_MJCF = URDF / "collection" / "mjcf" / "fivebar.xml"
+#: Collection robots whose neutral configuration assembles and whose actuated joints
+#: parameterise the motion (pkm-pin check; the others are listed in docs/robots.md with why).
+PARAMETERISED = ["5bar_linkage_iso3d", "5bar_linkage_iso6d", "battobot_6d", "digit_like_2legs",
+                 "digit_like_2legs_6D"]
+
+
+def _assembled(robot, q_act=None):
+    m = robot.mechanism
+    qa = pin.neutral(m.model)[m.idx_q_act] if q_act is None else q_act
+    return robot.kin.assemble(qa, q_start=pin.neutral(m.model))
+
+
+# -- the three formats ------------------------------------------------------------------------
+def test_the_three_formats_load_into_one_mechanism_type():
+    ours = load_closed_loop(URDF / "delta.urdf")
+    ext = load_closed_loop(GEPETTO / "5bar_linkage_iso3d" / "robot.urdf")
+    mj = load_closed_loop(FIVEBAR_MJCF)
+    assert (ours.files.format, ext.files.format, mj.files.format) == \
+        ("closures", "extended-urdf", "mjcf")
+    assert type(ours.mechanism) is type(ext.mechanism) is type(mj.mechanism)
+    # The Delta: 6 rod-end ball joints of 3 rows, 3 motors (urdf/delta.closures.toml).
+    assert (ours.mechanism.n_rows, ours.mechanism.n_act) == (18, 3)
+    # The Extended-URDF 5-bar: one 3d loop, 2 motors (its robot.yaml).
+    assert (ext.mechanism.n_rows, ext.mechanism.actuated_names) == (3, ("mot2", "mot1"))
+    # The MJCF 5-bar: one <connect> (3 rows), the two <motor> joints.
+    assert (mj.mechanism.n_rows, mj.mechanism.actuated_names) == (3, ("motor_left", "motor_right"))
+
+
+def test_extended_urdf_6d_loops_give_6_rows_and_a_6d_pinocchio_constraint():
+    r = load_closed_loop(GEPETTO / "5bar_linkage_iso6d" / "robot.urdf")
+    assert r.mechanism.n_rows == 6
+    (cm,) = r.mechanism.rigid_constraint_models()
+    assert cm.type == pin.ContactType.CONTACT_6D
+
+
+def test_our_format_matches_load_robot(delta):
+    r = load_closed_loop(URDF / "delta.urdf")
+    assert r.mechanism.actuated_names == delta.mechanism.actuated_names
+    assert r.mechanism.frame_pairs == delta.mechanism.frame_pairs
+
+
+def _write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.fixture
+def fivebar3d(tmp_path):
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text((GEPETTO / "5bar_linkage_iso3d" / "robot.urdf").read_text())
+    return urdf
+
+
+@pytest.mark.parametrize(("yaml_text", "match"), [
+    ("closed_loop: [['closedloop3D_1A', 'closedloop3D_B']]\ntype: ['3d']\nname_mot: ['mot1', 'mot2']\n",
+     r"robot.yaml: closure .* names frame 'closedloop3D_B', which the tree does not have; did you "
+     r"mean 'closedloop3D_1B'"),
+    ("closed_loop: [['closedloop3D_1A', 'closedloop3D_1B']]\ntype: ['4d']\nname_mot: ['mot1', 'mot2']\n",
+     r"robot.yaml: type\[0\] = '4d'; allowed: '3d' or '6d'"),
+    ("closed_loop: [['closedloop3D_1A', 'closedloop3D_1B']]\ntype: ['3d']\nname_mot: ['mot1', 'mot3']\n",
+     r"robot.yaml: actuated joint 'mot3' is not a joint of the tree; did you mean .*'mot1'"),
+    ("closed_loop: [['closedloop3D_1A', 'closedloop3D_1B']]\ntype: ['3d']\n",
+     r"robot.yaml: key 'name_mot' is missing"),
+    ("closed_loop: [['a', 'b']]\ntype: ['3d']\nname_mot: ['mot1']\nmotors: 2\n",
+     r"robot.yaml: unknown key 'motors'"),
+    ("closed_loop: [['a', 'b']\ntype: ['3d']\n", r"robot.yaml:\d+:\d+: not valid YAML"),
+    # The safe loader builds plain data only: a Python object tag is refused, never run.
+    ("closed_loop: !!python/object/apply:os.system ['echo pwned']\n",
+     r"robot.yaml:\d+:\d+: not valid YAML"),
+])
+def test_bad_extended_urdf_files_give_one_line_naming_the_file_and_key(fivebar3d, yaml_text,
+                                                                       match):
+    y = _write(fivebar3d.parent, "robot.yaml", yaml_text)
+    with pytest.raises(ClosureFileError, match=match) as exc:
+        load_closed_loop_files(fivebar3d, y)
+    assert "\n" not in str(exc.value)
+
+
+def test_bad_mjcf_files_give_one_line(tmp_path):
+    text = FIVEBAR_MJCF.read_text()
+    with pytest.raises(RobotFileError, match=r"broken.xml:\d+:\d+: not well-formed XML"):
+        load_closed_loop_files(_write(tmp_path, "broken.xml", text.replace("</mujoco>", "")))
+    with pytest.raises(RobotFileError, match=r"<include> is refused"):
+        load_closed_loop_files(_write(tmp_path, "inc.xml", text.replace(
+            "<worldbody>", '<include file="/etc/passwd"/><worldbody>')))
+    no_motor = text.replace('<motor joint="motor_left"/>', "").replace(
+        '<motor joint="motor_right"/>', "")
+    with pytest.raises(ClosureFileError, match=r"no <actuator> names a joint"):
+        load_closed_loop_files(_write(tmp_path, "nomotor.xml", no_motor))
+
+
+def test_the_mjcf_weld_is_a_6d_closure(tmp_path):
+    text = FIVEBAR_MJCF.read_text().replace(
+        '<connect name="tip" body1="left_forearm" body2="right_forearm" anchor="0.25 0 0"/>',
+        '<weld name="tip" body1="left_forearm" body2="right_forearm"/>')
+    r = load_closed_loop(_write(tmp_path, "weld.xml", text))
+    assert r.mechanism.closure_rows == (6,)
+
+
+# -- structure analysis ---------------------------------------------------------------------------
+def test_check_figures_follow_the_mechanisms_theory():
+    # Delta: a 21-DOF tree, 6 ball closures of 3 independent rows: mobility 21 - 18 = 3, the 3
+    # motors parameterise it, no redundancy.
+    d = analyse(load_closed_loop(URDF / "delta.urdf"), swing_s=0)
+    assert (d.tree_dof, d.closure_rows, d.closure_rank, d.mobility) == (21, 18, 18, 3)
+    assert d.parameterised and d.actuation_redundancy == 0 and d.redundant_rows == []
+    # SPIDER4: 26 DOF, 8 rods x 3 rows = 24 rows but a 3-DOF translational plate: rank 23, one
+    # redundant row, and 4 motors for 3 freedoms: one degree of actuation redundancy.
+    s = analyse(load_closed_loop(URDF / "spider4.urdf"), swing_s=0)
+    assert (s.tree_dof, s.closure_rows, s.closure_rank, s.mobility) == (26, 24, 23, 3)
+    assert len(s.redundant_rows) == 1 and s.actuation_redundancy == 1 and s.parameterised
+    # A planar five-bar closed by a point joint: 4 revolutes, the out-of-plane row is redundant,
+    # mobility 4 - 2 = 2 (Grübler for a planar loop).
+    f = analyse(load_closed_loop(FIVEBAR_MJCF), swing_s=0)
+    assert (f.tree_dof, f.closure_rank, f.mobility, f.redundant_rows) == \
+        (4, 2, 2, ["tip.y"] if f.redundant_rows == ["tip.y"] else f.redundant_rows)
+    assert len(f.redundant_rows) == 1 and f.redundant_rows[0].endswith(".y")
+    # A rod spinning about its own axis is a freedom no motor moves: Gepetto's Delta has 3.
+    g = analyse(load_closed_loop(GEPETTO / "robot_delta" / "robot.urdf"), swing_s=0)
+    assert not g.parameterised and g.mobility - g.actuated == 3
+
+
+def test_check_command_prints_and_writes_the_same_figures(tmp_path, capsys):
+    out = tmp_path / "check.json"
+    assert main(["check", str(FIVEBAR_MJCF), "--swing", "0.05", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    data = json.loads(out.read_text())
+    rep = analyse(load_closed_loop(FIVEBAR_MJCF), swing_s=0.05)
+    assert data == json.loads(json.dumps(rep.to_dict()))
+    assert "mobility                 2" in text and "torque-free swing" in text
+    assert main(["check", str(tmp_path / "none.urdf")]) == 2
+    assert "none.urdf" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", PARAMETERISED)
+def test_collection_robots_swing_free_with_energy_and_closures_kept(name):
+    """A torque-free swing under gravity from rest: energy drift <= 1e-6 of the kinetic
+    energy's peak and closure drift <= 1 µm (issue 25's bounds; measured 1e-12 to 2e-8 and
+    1e-13 to 1e-8 m over 0.2 s)."""
+    rep = analyse(load_closed_loop(GEPETTO / name / "robot.urdf"), swing_s=0.2)
+    assert rep.assembled and rep.assembly_residual_m < 1e-12 and not rep.swing_error
+    assert rep.swing_kinetic_peak_J > 1e-3  # it really moved
+    assert rep.swing_energy_drift_rel <= 1e-6
+    assert rep.swing_closure_drift_m <= 1e-6
+
+
+def test_the_3d_and_6d_five_bars_close_alike():
+    """Gepetto's two five-bar files, closed by a point (3d) and by a weld (6d): at the same motor
+    angles their passive joints agree to 2e-2 rad (measured 1.9e-2: the files differ in
+    geometry by millimetres, and the 6d one carries an extra 5.1 kg body, so their motion is
+    alike, not the same)."""
+    rs = {k: load_closed_loop(GEPETTO / f"5bar_linkage_iso{k}" / "robot.urdf")
+          for k in ("3d", "6d")}
+    for r in rs.values():
+        _assembled(r)
+    for qa in ([0.0, 0.0], [0.1, -0.05], [0.2, 0.1], [-0.1, -0.2]):
+        got = []
+        for r in rs.values():
+            m = r.mechanism
+            q = r.kin.assemble([qa[("mot1", "mot2").index(n)] for n in m.actuated_names])
+            got.append([q[m.model.joints[m.model.getJointId(n)].idx_q] for n in ("free1",
+                                                                                 "free2")])
+        assert np.max(np.abs(np.subtract(*got))) < 2e-2
+
+
+# -- kinematics -----------------------------------------------------------------------------------
+def test_fk_jacobian_and_ik_of_a_frame_through_the_closed_loop():
+    r = load_closed_loop(FIVEBAR_MJCF, frame="left_forearm")
+    q0 = np.array([0.05, -0.03])
+    X = r.kin.fk(q0)
+    J = r.kin.jacobian(q0)
+    # The Jacobian against central differences of the FK (1e-6 rad steps: error ~1e-12).
+    h = 1e-6
+    Jfd = np.column_stack([(r.kin.fk(q0 + h * e) - r.kin.fk(q0 - h * e)) / (2 * h)
+                           for e in np.eye(2)])
+    assert np.allclose(J, Jfd, atol=1e-8)
+    # The planar robot moves its tip in x-z only: the y row of J is zero.
+    assert np.allclose(J[1], 0.0, atol=1e-12)
+    # IK back to the angles from the frame's position (x and z determine them here).
+    qa = r.kin.ik(X, q_act_start=np.zeros(2))
+    assert np.allclose(r.kin.fk(qa), X, atol=1e-9)
+    with pytest.raises(KinematicsError, match=r"does not reach X = \[5.0, 0.0, 5.0\] m"):
+        r.kin.ik([5.0, 0.0, 5.0], q_act_start=np.zeros(2))
+
+
+def test_assembly_refuses_angles_that_do_not_close():
+    r = load_closed_loop(FIVEBAR_MJCF)
+    _assembled(r)
+    # Motors 0.2 m apart, arms 0.2 m, forearms 0.25 m. Turned by 0.8 rad each (past 45 deg: the
+    # left arm points beyond -x, the right beyond +x), the elbows are more than 0.6 m apart,
+    # out of reach of the two forearms (0.5 m).
+    with pytest.raises(KinematicsError, match=r"the loops do not close at q_act = \[0.8, -0.8\]"):
+        r.kin.assemble([0.8, -0.8])
+
+
+# -- exact model ----------------------------------------------------------------------------------
+def _exact_vs_plant(robot, rng, n=3):
+    """max |M_a q̈ + C_a q̇ + G_a - τ_plant| over random states: M_a, C_a, G_a are built from
+    CRBA, Pinocchio's Coriolis matrix and the generalized gravity through T; τ_plant is the
+    plant's inverse dynamics (the tree's RNEA projected on the closure null space)."""
+    plant, exact = robot.plant, robot.exact
+    worst, scale = 0.0, 0.0
+    for _ in range(n):
+        # A closed configuration near the start, moved along the closed-loop freedoms (with a
+        # redundant actuator not every q_act closes).
+        W0 = robot.mechanism.mobility_basis(plant.q)
+        qt = robot.mechanism.project_position(
+            pin.integrate(robot.mechanism.model, plant.q, W0 @ rng.normal(0.0, 0.05, size=W0.shape[1])))
+        qa = qt[robot.mechanism.idx_q_act]
+        qt = robot.kin.assemble(qa, q_start=qt)
+        W = robot.mechanism.mobility_basis(qt)
+        y = rng.normal(0.0, 1.0, size=W.shape[1])
+        qd = (W @ y)[robot.mechanism.idx_v_act]  # consistent (redundant robots)
+        yd = rng.normal(0.0, 20.0, size=W.shape[1])
+        # A closed-loop acceleration: J_c a = -J̇_c v (a particular solution) plus a free part.
+        Jc = robot.mechanism.closure_jacobian(qt)
+        gamma = robot.mechanism.closure_bias(qt, W @ y)
+        a_tree = W @ yd - np.linalg.lstsq(Jc, gamma, rcond=None)[0]
+        qdd = a_tree[robot.mechanism.idx_v_act]
+        M, C, G = exact.M_C_G(qa, qd)
+        tau_model = M @ qdd + C @ qd + G
+        tau_plant = robot.mechanism.inverse_dynamics(qt, qd, qdd)
+        worst = max(worst, float(np.max(np.abs(tau_model - tau_plant))))
+        scale = max(scale, float(np.max(np.abs(tau_plant))))
+    return worst, scale
+
+
+@pytest.mark.parametrize("name", ["delta", "spider4"])
+def test_exact_model_equals_the_plants_inverse_dynamics(name, rng):
+    """On the Delta and the SPIDER4 (minimum-norm with its redundant actuator): to 1e-9
+    relative (two routes to the same torque, both exact: round-off only)."""
+    r = load_closed_loop(URDF / f"{name}.urdf")
+    r.plant.reset(_assembled(r))
+    worst, scale = _exact_vs_plant(r, rng)
+    assert worst <= 1e-9 * max(scale, 1.0)
+
+
+def test_exact_model_passivity_and_forward_dynamics(rng):
+    """Ṁ_a - 2 C_a is skew-symmetric (Ṁ_a by central differences along q̇), and the plant's
+    forward dynamics under the exact inverse dynamics gives back q̈ (FD(ID(q̈)) = q̈, 1e-9)."""
+    r = load_closed_loop(FIVEBAR_MJCF)
+    qt = _assembled(r)
+    r.plant.reset(qt)
+    qa = r.plant.q_act
+    qd, qdd = np.array([0.7, -0.4]), np.array([3.0, 5.0])
+    _M, C, _G = r.exact.M_C_G(qa, qd)
+    h = 1e-6
+    Md = (r.exact.M(qa + h * qd) - r.exact.M(qa - h * qd)) / (2 * h)
+    N = Md - 2 * C
+    assert np.max(np.abs(N + N.T)) < 1e-7 * np.max(np.abs(Md) + 1e-3)
+    tau = r.exact.inverse_dynamics(qa, qd, qdd)
+    qt = r.kin.assemble(qa)
+    v = r.mechanism.complete_velocity(qt, qd)
+    a = r.plant.acceleration(qt, v, tau)
+    assert np.allclose(a[r.mechanism.idx_v_act], qdd, atol=1e-9 * np.max(np.abs(qdd)))
