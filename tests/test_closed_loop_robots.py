@@ -279,3 +279,46 @@ def test_exact_model_passivity_and_forward_dynamics(rng):
     v = r.mechanism.complete_velocity(qt, qd)
     a = r.plant.acceleration(qt, v, tau)
     assert np.allclose(a[r.mechanism.idx_v_act], qdd, atol=1e-9 * np.max(np.abs(qdd)))
+
+
+# -- replay ---------------------------------------------------------------------------------------
+def _shot(html_file: Path, tmp_path: Path) -> np.ndarray:
+    import os
+    import shutil
+    import subprocess
+
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is required in CI (.ci/run installs Debian's package)")
+        pytest.skip("chromium not installed (apt-get install chromium)")
+    shot = tmp_path / "shot.png"
+    subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                    "--no-first-run", "--disable-background-networking",
+                    "--disable-component-update", "--disable-sync",
+                    f"--user-data-dir={tmp_path / 'profile'}", "--use-angle=swiftshader",
+                    "--enable-unsafe-swiftshader", "--proxy-server=127.0.0.1:9",
+                    "--host-resolver-rules=MAP * ~NOTFOUND", "--window-size=800,600",
+                    "--virtual-time-budget=8000", f"--screenshot={shot}", html_file.as_uri()],
+                   check=True, timeout=120, capture_output=True)
+    import matplotlib.image
+
+    return (matplotlib.image.imread(shot)[..., :3] * 255).astype(int)
+
+
+@pytest.mark.slow
+def test_check_replay_of_a_collection_robot_renders_in_a_browser(tmp_path, capsys):
+    """`pkm-pin check ... --replay` on Gepetto's 5-bar: the page draws the robot (joint spheres
+    near black, actuated links blue), not a blank scene; two exports are byte-identical."""
+    path = GEPETTO / "5bar_linkage_iso3d" / "robot.urdf"
+    a, b = tmp_path / "a.html", tmp_path / "b.html"
+    for out in (a, b):
+        assert main(["check", str(path), "--swing", "0.1", "--replay", str(out), "-q"]) == 0
+    assert a.read_bytes() == b.read_bytes()
+    img = _shot(a, tmp_path)
+    r, g, bl = img[..., 0], img[..., 1], img[..., 2]
+    dark = int(np.sum((r < 60) & (g < 60) & (bl < 60)))
+    blue = int(np.sum((bl > 120) & (bl - r > 60)))
+    # A 5-bar's 5 joint spheres and its two blue motor links cover a few hundred pixels at
+    # 800x600 (measured: hundreds); a blank page has none of either.
+    assert dark > 30 and blue > 10, (dark, blue)

@@ -40,7 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             rep = analyse(load_closed_loop(path), swing_s=args.swing)
         except PkmError as exc:
-            print(f"| {name} | | | | | | | | | | | does not load: {exc} |")
+            msg = str(exc).replace(f"{ROOT}/", "")  # paths as in the repository
+            print(f"| {name} | | | | | | | | | | | does not load: {msg} |")
             continue
         if not rep.assembled:
             note = "neutral configuration does not assemble: " + rep.assembly_error.split(": ")[-1]

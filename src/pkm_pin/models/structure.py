@@ -162,24 +162,45 @@ def analyse(robot, swing_s: float = 1.0, swing_step: float = 2.5e-4,
     return rep
 
 
-def _swing(robot, q: np.ndarray, rep: StructureReport, duration: float, h: float) -> None:
+def free_swing(robot, q: np.ndarray, duration: float, h: float = 2.5e-4
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A torque-free swing of the plant under gravity from rest at the closed configuration q.
+
+    Returns:
+        t [s] (N+1,), q (N+1, nq), v (N+1, nv) and the closure drift [m] (N+1,) of every step.
+
+    Raises:
+        DivergenceError: the plant's (with the time and the last finite state).
+    """
     plant: Plant = robot.plant
-    rep.swing_s = float(duration)
     n = max(1, int(round(duration / h)))
     tau = np.zeros(robot.n)
+    plant.reset(q, np.zeros(plant.model.nv))
+    ts, qs, vs, drift = [0.0], [plant.q.copy()], [plant.v.copy()], \
+        [plant.mech.residual_norm(plant.q)]
+    for _ in range(n):
+        rpt = plant.step(tau, h)
+        ts.append(plant.t)
+        qs.append(plant.q.copy())
+        vs.append(plant.v.copy())
+        drift.append(rpt.drift)
+    return np.array(ts), np.array(qs), np.array(vs), np.array(drift)
+
+
+def _swing(robot, q: np.ndarray, rep: StructureReport, duration: float, h: float) -> None:
+    rep.swing_s = float(duration)
     try:
-        plant.reset(q, np.zeros(plant.model.nv))
-        e0 = plant.energy()
-        drift_e, kin_peak, drift_c = 0.0, 0.0, plant.mech.residual_norm(plant.q)
-        for _ in range(n):
-            rpt = plant.step(tau, h)
-            k, _p = plant.mech.energy(plant.q, plant.v)
-            kin_peak = max(kin_peak, k)
-            drift_e = max(drift_e, abs(plant.energy() - e0))
-            drift_c = max(drift_c, rpt.drift)
+        _t, qs, vs, drift = free_swing(robot, q, duration, h)
     except Exception as exc:  # reported, not raised: the check goes on
         rep.swing_error = str(exc).splitlines()[0]
         return
+    mech, springs = robot.plant.mech, robot.plant.springs
+    energy = np.array([mech.energy(a, b) for a, b in zip(qs, vs, strict=True)])
+    total = energy.sum(axis=1)
+    if springs is not None:
+        total = total + np.array([springs.energy(a) for a in qs])
+    kin_peak = float(energy[:, 0].max())
     rep.swing_kinetic_peak_J = kin_peak
-    rep.swing_energy_drift_rel = drift_e / kin_peak if kin_peak > 0 else 0.0
-    rep.swing_closure_drift_m = drift_c
+    rep.swing_energy_drift_rel = float(np.max(np.abs(total - total[0]))) / kin_peak \
+        if kin_peak > 0 else 0.0
+    rep.swing_closure_drift_m = float(drift.max())

@@ -100,10 +100,30 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from ..models.structure import analyse
     from ..robot import load_closed_loop
 
-    if args.swing < 0 or args.swing > 60:
+    if not 0 <= args.swing <= 60:
         raise _UserError(f"--swing {args.swing}: allowed 0 to 60 s")
+    if not 1e-6 <= args.swing_step <= 1e-2:
+        raise _UserError(f"--swing-step {args.swing_step}: allowed 1e-6 to 1e-2 s")
+    if args.swing / args.swing_step > 2e6:
+        raise _UserError(f"--swing {args.swing} --swing-step {args.swing_step}: more than "
+                         "2e6 steps")
     robot = load_closed_loop(args.file, args.closures)
-    rep = analyse(robot, swing_s=args.swing)
+    rep = analyse(robot, swing_s=args.swing, swing_step=args.swing_step)
+    if args.replay:
+        import pinocchio as pin
+
+        from ..models.structure import free_swing
+        from .viz_closed_loop import export_closed_loop_html
+
+        if not rep.assembled or rep.swing_error or args.swing <= 0:
+            raise _UserError(f"--replay {args.replay}: no swing to replay ("
+                             + (rep.assembly_error or rep.swing_error or "--swing 0") + ")")
+        neutral = pin.neutral(robot.mechanism.model)
+        q0 = robot.kin.assemble(neutral[robot.mechanism.idx_q_act], q_start=neutral)
+        t, q, _v, _d = free_swing(robot, q0, args.swing, args.swing_step)
+        export_closed_loop_html(robot, t, q, args.replay)
+        if not args.quiet:
+            print(f"wrote {args.replay}")
     if args.json:
         text = json.dumps(rep.to_dict(), indent=2, sort_keys=True) + "\n"
         if args.json == "-":
@@ -705,6 +725,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--swing", type=float, default=1.0, metavar="S",
                    help="length of the torque-free swing [s] (0: none; default 1)")
     p.add_argument("--json", metavar="PATH", help="write the figures as JSON ('-': stdout)")
+    p.add_argument("--swing-step", type=float, default=2.5e-4, metavar="H",
+                   help="the plant's RK4 step in the swing [s] (default 2.5e-4)")
+    p.add_argument("--replay", metavar="HTML",
+                   help="write the swing's replay as one offline HTML file")
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser(
