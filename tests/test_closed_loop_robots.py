@@ -322,3 +322,53 @@ def test_check_replay_of_a_collection_robot_renders_in_a_browser(tmp_path, capsy
     # A 5-bar's 5 joint spheres and its two blue motor links cover a few hundred pixels at
     # 800x600 (measured: hundreds); a blank page has none of either.
     assert dark > 30 and blue > 10, (dark, blue)
+
+
+def _stl_tetrahedron() -> bytes:
+    """A binary STL of one tetrahedron (4 facets), written by hand from the format: an 80-byte
+    header, the facet count, then per facet a normal, three vertices and a 2-byte attribute."""
+    import struct
+
+    v = np.array([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0, 0, 0.05]], dtype=np.float32)
+    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    body = b"".join(struct.pack("<12fH", 0, 0, 0, *v[a], *v[b], *v[c], 0) for a, b, c in faces)
+    return b"pkm_pin test tetrahedron".ljust(80, b" ") + struct.pack("<I", len(faces)) + body
+
+
+def test_replay_embeds_meshes_inside_the_robots_folder_only(tmp_path):
+    from pkm_pin.models.structure import free_swing
+    from pkm_pin.ui.viz_closed_loop import build_closed_loop_scene, urdf_meshes
+
+    robot_dir = tmp_path / "fivebar"
+    robot_dir.mkdir()
+    text = (GEPETTO / "5bar_linkage_iso3d" / "robot.urdf").read_text()
+    # One mesh escapes the folder by "..", one by a link pointing out of it, one is absolute.
+    (tmp_path / "secret.stl").write_bytes(_stl_tetrahedron())
+    (robot_dir / "link.stl").symlink_to(tmp_path / "secret.stl")
+    text = text.replace("package:///part_2.stl", "../secret.stl", 1) \
+        .replace("package:///part_3.stl", "link.stl", 1) \
+        .replace("package:///part_4.stl", str(tmp_path / "secret.stl"), 1)
+    (robot_dir / "robot.urdf").write_text(text)
+    (robot_dir / "robot.yaml").write_text(
+        (GEPETTO / "5bar_linkage_iso3d" / "robot.yaml").read_text())
+    (robot_dir / "part_1.stl").write_bytes(_stl_tetrahedron())
+    meshes, skipped = urdf_meshes(robot_dir / "robot.urdf")
+    assert [m[1].name for m in meshes] == ["part_1.stl"] * len(meshes) and meshes
+    assert any("../secret.stl" in s for s in skipped)
+    assert any(s.startswith("link.stl") for s in skipped)
+    assert any(str(tmp_path / "secret.stl") in s for s in skipped)
+    r = load_closed_loop(robot_dir / "robot.urdf")
+    t, q, _v, _d = free_swing(r, _assembled(r), 0.01)
+    rec = build_closed_loop_scene(r, t, q)
+    page = rec.static_html()
+    import base64
+    import re
+
+    import umsgpack
+
+    kinds = [umsgpack.unpackb(base64.b64decode(b)).get("object", {}).get("geometries", [{}])
+             for b in re.findall(r'fetch\("data:application/octet-binary;base64,([^"]*)"\)',
+                                 page)]
+    stl = [g for gs in kinds for g in gs if g.get("type") == "_meshfile"]
+    assert len(stl) == len(meshes)
+    assert all(getattr(g["data"], "data", g["data"]) == _stl_tetrahedron() for g in stl)
