@@ -51,11 +51,11 @@ class UnknownNameError(PkmError, KeyError):
     """
 
     def __init__(self, kind: str, name: object, known: Iterable[str], fix: str = "",
-                 source: str | None = None):
+                 source: str | None = None, show: int = 12):
         self.kind, self.name, self.known = kind, name, sorted(known)
         where = f" in {source}" if source else ""
-        listed = ", ".join(repr(k) for k in self.known[:12])
-        if len(self.known) > 12:
+        listed = ", ".join(repr(k) for k in self.known[:show])
+        if len(self.known) > show:
             listed += f", ... ({len(self.known)} in all)"
         msg = (f"unknown {kind} {name!r}{where}{did_you_mean(name, self.known)}; "
                f"known: {listed or 'none'}")
@@ -66,6 +66,20 @@ class UnknownNameError(PkmError, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return self.message
+
+
+class UnknownArgumentError(UnknownNameError, TypeError):
+    """An unknown keyword argument of a public function: names it, the nearest and every allowed
+    one (a TypeError too, as Python's own)."""
+
+    def __init__(self, function: str, name: str, known: Iterable[str]):
+        known = list(known)
+        super().__init__(f"keyword argument of {function}", name, known, show=len(known))
+
+
+class OutputPathError(PkmError, ValueError):
+    """An output path that would replace an input of the same command, or another of its
+    outputs, or that cannot be written (names both paths)."""
 
 
 class ClosureFileError(PkmError, ValueError):
@@ -88,13 +102,14 @@ class UnreachableError(KinematicsError):
         excess: by how much it is out of reach [m] (always > 0).
     """
 
-    def __init__(self, leg: int, excess: float, X: np.ndarray, detail: str):
+    def __init__(self, leg: int, excess: float, X: np.ndarray, detail: str, hint: str = ""):
         self.leg = leg
         self.excess = float(excess)
         self.X = np.asarray(X, dtype=float).copy()
+        self.detail, self.hint = detail, hint
         super().__init__(
             f"X = {np.array2string(self.X, precision=6)} m is unreachable: leg {leg} is out of "
-            f"reach by {self.excess * 1e3:.3f} mm ({detail})"
+            f"reach by {self.excess * 1e3:.3f} mm ({detail})" + (f"; {hint}" if hint else "")
         )
 
 

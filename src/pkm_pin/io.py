@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
+
+from .exceptions import OutputPathError
 
 
 def _pid_alive(pid: int) -> bool:
@@ -88,3 +90,51 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically."""
     return atomic_write(path, lambda p: p.write_bytes(data))
+
+
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether two paths name one file: equal once resolved (symlinks, ``./x`` against ``x``,
+    ``..``), or, when both exist, one inode (hard links, bind mounts, case-insensitive names)."""
+    try:
+        if Path(a).resolve() == Path(b).resolve():
+            return True
+    except (OSError, RuntimeError):  # a symlink loop: compare the inodes below
+        pass
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):  # one does not exist (yet), or a NUL in the name
+        return False
+
+
+def check_outputs(outputs: Iterable[tuple[str, str | Path | None]],
+                  inputs: Iterable[tuple[str, str | Path | None]] = ()) -> None:
+    """Refuse, before any work, outputs that cannot be written or would replace a file the
+    command reads or writes otherwise.
+
+    Args:
+        outputs: (label, path) of each output the command will write ("--json", ...); None
+            paths (an output not asked for) are skipped.
+        inputs: (label, path) of each file it reads ("--gcode", "robot file", ...).
+
+    Raises:
+        OutputPathError: an output's directory does not exist, the output is a directory, is
+            one of the inputs, or is another output (names both).
+    """
+    outs = [(label, Path(p)) for label, p in outputs if p is not None]
+    ins = [(label, Path(p)) for label, p in inputs if p is not None]
+    for k, (label, out) in enumerate(outs):
+        parent = out.parent if str(out.parent) else Path(".")
+        if not parent.is_dir():
+            raise OutputPathError(f"{label} {out}: cannot be written: directory {parent} does "
+                                  "not exist")
+        if out.is_dir():
+            raise OutputPathError(f"{label} {out}: cannot be written: it is a directory")
+        for in_label, inp in ins:
+            if same_file(out, inp):
+                raise OutputPathError(f"{label} {out} is the input {in_label} {inp}: writing it "
+                                      "would replace it; give another output path")
+        for other_label, other in outs[:k]:
+            if same_file(out, other):
+                raise OutputPathError(f"{label} {out} and {other_label} {other} are the same "
+                                      "file: the second would replace the first; give two "
+                                      "paths")

@@ -97,6 +97,7 @@ def _cmd_model_error(args: argparse.Namespace) -> int:
     from ..robot import robot_setup
     from ..studies.model_error import model_error
 
+    _check_outputs({"--json": args.json, "--plot": args.plot}, {}, args.robot)
     accels = tuple(args.accel) if args.accel else None
     grid = robot_setup(args.robot).workspace_grid((3, 3, 1)) if args.quick else None
 
@@ -129,17 +130,21 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
     from ..reference.trajectory import adept_cycle, pick_and_place
     from ..robot import load_robot
 
-    robot = load_robot(args.robot)
-    setup = robot.require_setup("pkm-pin trajectory")
     if (args.cycle is None) == (args.gcode is None):
         raise _UserError("give exactly one of --cycle (pick-place, adept) or --gcode FILE")
+    program = None
+    if args.gcode is not None:
+        program = Path(args.gcode)
+        if not program.exists():
+            program = program_path(args.gcode)
+    _check_outputs({"--json": args.json, "--plot": args.plot}, {"--gcode": program}, args.robot)
+    robot = load_robot(args.robot)
+    setup = robot.require_setup("pkm-pin trajectory")
     lim = MachineLimits.from_setup(setup)
     speed = lim.speed if args.speed is None else args.speed
     accel = lim.accel if args.accel_g is None else args.accel_g * G0
     if args.gcode is not None:
-        path = Path(args.gcode)
-        if not path.exists():
-            path = program_path(args.gcode)
+        path = program
         origin = None if args.origin is None else np.array(args.origin) * 1e-3
         limits = MachineLimits(speed=speed, accel=accel,
                                jerk=lim.jerk if args.jerk is None else args.jerk)
@@ -206,17 +211,32 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
 
 def _check_output(path, inputs=()) -> None:
     """Fail before the work, not after it, when an output cannot be written or would overwrite
-    one of the command's inputs."""
-    from pathlib import Path
+    one of the command's inputs (see :func:`_check_outputs`)."""
+    _check_outputs({"output": path}, {"input": list(inputs)})
 
-    out = Path(path)
-    parent = out.parent
-    if not parent.is_dir():
-        raise _UserError(f"cannot write {path}: directory {parent} does not exist")
-    for inp in inputs:
-        p = Path(inp)
-        if p.resolve() == out.resolve() or (p.exists() and out.exists() and p.samefile(out)):
-            raise _UserError(f"output {path} is the input {inp}: give another output path")
+
+def _robot_inputs(name: str) -> list:
+    """The files of robot ``name`` (a command reads them; none for an unknown name, which the
+    command refuses on its own)."""
+    from ..description.resources import ROBOT_FILES, robot_file
+
+    try:
+        return [robot_file(name, kind) for kind in ROBOT_FILES]
+    except PkmError:
+        return []
+
+
+def _check_outputs(outputs: dict, inputs: dict, robot: str | None = None) -> None:
+    """One check for every command (pkm_pin.io.check_outputs), before its work: each output
+    (option -> path or None) can be written and is neither an input (label -> path or list of
+    paths; with ``robot``, that robot's files too) nor another output."""
+    from ..io import check_outputs
+
+    ins = [(label, p) for label, v in inputs.items()
+           for p in (v if isinstance(v, list | tuple) else [v])]
+    if robot is not None:
+        ins += [("robot file", p) for p in _robot_inputs(robot)]
+    check_outputs(outputs.items(), ins)
 
 
 def _load_results(path):
@@ -247,7 +267,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..robot import robot_setup
     from ..studies.scenarios import get_scenario, run_scenario
 
-    _check_output(args.out)
+    _check_outputs({"--out": args.out}, {}, args.robot)
     setup = robot_setup(args.robot)
     sc = get_scenario(setup, args.scenario)
     sensors = SensorModel.from_setup(setup, noise_std=args.noise, seed=args.seed)
@@ -316,9 +336,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from ..studies.reproduce import default_cases, results_of, robustness_studies
     from ..studies.scenarios import results_table, write_results_json
 
-    for name in ("json", "figure"):
-        if getattr(args, name):
-            _check_output(getattr(args, name))
+    _check_outputs({"--json": args.json, "--figure": args.figure}, {}, args.robot)
     kw = {"sweep_accels": (2.5, 30.0), "cycles_override": 1} if args.quick else {}
     studies = [] if args.default_only or args.quick else robustness_studies(args.robot)
     cache = None if args.out is None and not studies else CaseCache(
@@ -466,6 +484,7 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     from ..studies.scenarios import get_scenario, scenario_plan
     from ..studies.workspace import analyse_workspace
 
+    _check_outputs({"--json": args.json, "--plot": args.plot}, {}, args.robot)
     robot = load_robot(args.robot)
     setup = robot.require_setup("pkm-pin workspace")
     path = None
@@ -473,9 +492,6 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
         sc = get_scenario(setup, min(setup.scenarios) if args.scenario is None else args.scenario)
         plan = scenario_plan(robot, setup, sc)
         path = plan.sample_many(np.linspace(0.0, plan.duration, 4000))[0]
-    for name in ("json", "plot"):
-        if getattr(args, name):
-            _check_output(getattr(args, name))
     rep = analyse_workspace(robot, counts=tuple(args.counts), bound=args.bound, path_points=path)
     s = rep.summary()
     if not args.quiet:
@@ -529,9 +545,7 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
     path = Path(args.file)
     if not path.exists():
         path = program_path(args.file)
-    for out in (args.json, args.plot):
-        if out:
-            _check_output(out, inputs=[str(path)])
+    _check_outputs({"--json": args.json, "--plot": args.plot}, {"FILE": path}, args.robot)
     lim = MachineLimits.from_setup(load_robot(args.robot).require_setup("pkm-pin gcode"))
     limits = MachineLimits(speed=lim.speed if args.speed is None else args.speed,
                            accel=lim.accel if args.accel is None else args.accel,
@@ -595,7 +609,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
     from .viz import export_html
 
-    _check_output(args.html, inputs=[args.run])
+    _check_outputs({"--html": args.html}, {"RUN": args.run})
     t0 = time.perf_counter()
     path = export_html(args.run, args.html, fps=args.fps, magnify=args.magnify)
     if not args.quiet:
@@ -614,9 +628,9 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise _UserError(f"--out {out}: not a directory")
     out.mkdir(parents=True, exist_ok=True)
-    for p in args.runs:
-        for name in ("tracking.png", "torques.png", "rmse_sweep.png"):
-            _check_output(out / name, inputs=[p] + ([args.reproduce] if args.reproduce else []))
+    _check_outputs({f"--out {name}": out / name for name in ("tracking.png", "torques.png",
+                                                             "rmse_sweep.png")},
+                   {"run file": list(args.runs), "--reproduce": args.reproduce})
     runs = [Run.load(p) for p in args.runs]
     written = plot_runs(runs, out) if runs else []
     if args.reproduce:
