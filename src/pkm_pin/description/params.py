@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ParameterError
-from .quantities import quantity, read_toml
+from .quantities import MAGNITUDE, number, quantity, read_toml
 
 #: A robot's name names its files and URDF elements.
 NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
@@ -45,6 +45,57 @@ _SCHEMA: dict[tuple[str, str], tuple[str, Any, str]] = {
     ("plate", "inertia"): ("inertia", 3, "positive"),
     ("plate", "payload_mass"): ("mass", None, "nonnegative"),
 }
+
+
+#: Field of :class:`RobotParams` -> its (section, key) of the file (the dimension and check of
+#: :data:`_SCHEMA`), so that a value set in Python (``with_``) is checked as the file's would be.
+_FIELDS: dict[str, tuple[str, str]] = {
+    "n_legs": ("base", "n_legs"), "base_radius": ("base", "radius"),
+    "leg_azimuths": ("base", "leg_azimuths"), "gravity": ("base", "gravity"),
+    "arm_length": ("rear_arm", "length"), "arm_mass": ("rear_arm", "mass"),
+    "arm_com": ("rear_arm", "com_distance"), "arm_inertia_axis": ("rear_arm", "inertia_motor_axis"),
+    "arm_inertia_long": ("rear_arm", "inertia_along_arm"),
+    "actuator_inertia": ("rear_arm", "actuator_inertia"),
+    "torque_limit": ("rear_arm", "torque_limit"), "forearm_length": ("forearm", "length"),
+    "forearm_mass": ("forearm", "mass"), "rod_spacing": ("forearm", "rod_spacing"),
+    "rod_radius": ("forearm", "rod_radius"), "plate_mass": ("plate", "mass"),
+    "plate_radius": ("plate", "attachment_radius"), "plate_inertia": ("plate", "inertia"),
+    "payload_mass": ("plate", "payload_mass"),
+}
+
+
+def _check_field(params: RobotParams, name: str, src: str) -> Any:
+    """One field, SI, checked as :func:`~pkm_pin.description.quantities.quantity` checks the
+    file's value: real, finite, within the dimension's magnitude, of the schema's sign; the
+    value in its canonical type (int count, float, float array)."""
+    section, key = _FIELDS[name]
+    dim, shape, check = _SCHEMA[(section, key)]
+    full, value, limit = f"{section}.{key}", getattr(params, name), MAGNITUDE[dim]
+    if shape is None:
+        x = number(value.item() if isinstance(value, np.generic) else value, full, src)
+        if abs(x) > limit:
+            raise ParameterError(full, value, f"must be at most {limit:g} in SI units of {dim} "
+                                 "in magnitude", src)
+        if check.startswith("count>="):
+            if not x.is_integer() or x < int(check[len("count>="):]):
+                raise ParameterError(full, value, f"must be an integer "
+                                     f"{check[len('count'):]}", src)
+            return int(x)
+        if (check == "positive" and not x > 0) or (check == "nonnegative" and not x >= 0):
+            raise ParameterError(full, value, "must be > 0" if check == "positive" else
+                                 "must be >= 0", src)
+        return x
+    arr = np.asarray(value)
+    shown = arr.tolist() if isinstance(value, np.ndarray) else value
+    if arr.dtype.kind not in "iuf" or arr.ndim != 1:
+        raise ParameterError(full, shown, "must be a list of finite real numbers", src)
+    arr = arr.astype(float)
+    if not (np.all(np.isfinite(arr)) and np.all(np.abs(arr) <= limit)):
+        raise ParameterError(full, shown, f"every entry must be finite and at most {limit:g} "
+                             f"in SI units of {dim} in magnitude", src)
+    if check == "positive" and not np.all(arr > 0):
+        raise ParameterError(full, shown, "every entry must be > 0", src)
+    return arr
 
 
 #: The optional ``[arm_compliance]`` section: a compliant rear arm in the plant only (the
@@ -153,6 +204,11 @@ class RobotParams:
     def validate(self) -> None:
         """Check the cross-field physical consistency; raise :class:`ParameterError`."""
         src = self.file or self.name
+        if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
+            raise ParameterError("robot.name", self.name, f"must match {NAME_PATTERN.pattern} (it "
+                                 "names files and URDF elements)", src if self.file else None)
+        for name in _FIELDS:  # each value as the file's is checked (a with_() from Python)
+            object.__setattr__(self, name, _check_field(self, name, src))
         if self.leg_azimuths.shape != (self.n_legs,):
             raise ParameterError("base.leg_azimuths", self.leg_azimuths.tolist(),
                                  f"needs one azimuth per leg ({self.n_legs})", src)

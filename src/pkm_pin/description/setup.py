@@ -32,9 +32,17 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ParameterError
-from .quantities import number, points, quantity, read_toml
+from .quantities import MAGNITUDE, number, points, quantity, read_toml
 
 TIMINGS = ("double-s", "time-optimal")
+#: Largest magnitude of the plain numbers of a setup file (those not in a {value, unit} table),
+#: as :data:`~pkm_pin.description.quantities.MAGNITUDE` bounds the others: beyond it the models'
+#: arithmetic overflows (a norm of 1e300) or the value is no robot's.
+MAX_DIRECTION = 1e6  # a direction's components (normalised at load)
+MAX_ACCEL_G = 1e3  # peak accelerations [G]
+MAX_GAIN = 1e9  # controller gains, in their own units (Table III's are below 1e4)
+MAX_REPORTED = 1e9  # the paper's figures [mm, deg, N m]
+MAX_FEED_OVERRIDE = 1e3
 SECTIONS = ("robot", "control", "limits", "gains", "friction", "sensors", "workspace",
             "model_error", "pick_and_place", "adept", "gcode", "scenarios", "scenario", "sweep",
             "replay", "plant")
@@ -242,13 +250,26 @@ def _q(sec, section, key, dim, length, check, source):
                     source)
 
 
+def _bounded(x: float, key: str, limit: float, unit: str, source: str, shown: Any = None
+             ) -> float:
+    """``x`` if its magnitude is at most ``limit``, else a :class:`ParameterError`."""
+    if not abs(x) <= limit:
+        raise ParameterError(key, x if shown is None else shown,
+                             f"must be at most {limit:g}{unit} in magnitude", source)
+    return x
+
+
 def _unit_vector(value: Any, key: str, source: str) -> np.ndarray:
+    allowed = (f"must be a direction: a list of 3 finite numbers of magnitude at most "
+               f"{MAX_DIRECTION:g}, not all zero")
     if not isinstance(value, list) or len(value) != 3:
-        raise ParameterError(key, value, "must be a list of 3 numbers (a direction)", source)
+        raise ParameterError(key, value, allowed, source)
     v = np.array([number(x, f"{key}[{i}]", source) for i, x in enumerate(value)])
+    if not np.max(np.abs(v)) <= MAX_DIRECTION:  # its norm would overflow, or lose precision
+        raise ParameterError(key, value, allowed, source)
     norm = np.linalg.norm(v)
     if not norm > 0:
-        raise ParameterError(key, value, "must be a non-zero direction", source)
+        raise ParameterError(key, value, allowed, source)
     return v / norm
 
 
@@ -258,12 +279,16 @@ def _string_list(value: Any, key: str, source: str) -> tuple[str, ...]:
     return tuple(value)
 
 
-def _numbers(value: Any, key: str, source: str, positive: bool = True) -> tuple[float, ...]:
+def _numbers(value: Any, key: str, source: str, positive: bool = True,
+             limit: float = MAX_ACCEL_G, unit: str = "") -> tuple[float, ...]:
     if not isinstance(value, list) or not value:
         raise ParameterError(key, value, "must be a non-empty list of numbers", source)
     out = tuple(number(x, f"{key}[{i}]", source) for i, x in enumerate(value))
     if positive and not all(x > 0 for x in out):
         raise ParameterError(key, value, "every entry must be > 0", source)
+    if not all(abs(x) <= limit for x in out):
+        raise ParameterError(key, value, f"every entry must be at most {limit:g}{unit} in "
+                             "magnitude", source)
     return out
 
 
@@ -296,9 +321,11 @@ def _scenario(entry: Any, k: int, source: str) -> Scenario:
         if not isinstance(vals, list) or len(vals) not in (1, 2, 3):
             raise ParameterError(f"{key}.paper.{ctl}", vals, "must be [RMSE_T mm], [RMSE_T mm, "
                                  "RMSE_J deg] or [RMSE_T mm, RMSE_J deg, E_tau N m]", source)
-        nums = [number(v, f"{key}.paper.{ctl}", source) for v in vals]
+        nums = [_bounded(number(v, f"{key}.paper.{ctl}", source), f"{key}.paper.{ctl}",
+                         MAX_REPORTED, "", source) for v in vals]
         table[ctl] = (*nums, *([float("nan")] * (3 - len(nums))))
-    payload = number(_get(entry, key, "payload_kg", source), f"{key}.payload_kg", source)
+    payload = _bounded(number(_get(entry, key, "payload_kg", source), f"{key}.payload_kg",
+                              source), f"{key}.payload_kg", MAGNITUDE["mass"], " kg", source)
     if payload < 0:
         raise ParameterError(f"{key}.payload_kg", payload, "must be >= 0 [kg]", source)
     common = {"id": _int(_get(entry, key, "id", source), f"{key}.id", source),
@@ -317,7 +344,9 @@ def _scenario(entry: Any, k: int, source: str) -> Scenario:
         if not isinstance(program, str) or not program:
             raise ParameterError(f"{key}.program", program, "must be a shipped G-code program "
                                  "name", source)
-        override = number(entry.get("feed_override", 1.0), f"{key}.feed_override", source)
+        override = _bounded(number(entry.get("feed_override", 1.0), f"{key}.feed_override",
+                                   source), f"{key}.feed_override", MAX_FEED_OVERRIDE, "",
+                            source)
         if not override > 0:
             raise ParameterError(f"{key}.feed_override", override, "must be > 0", source)
         origin = None
@@ -325,8 +354,10 @@ def _scenario(entry: Any, k: int, source: str) -> Scenario:
             origin = tuple(float(x) for x in quantity(entry["origin"], f"{key}.origin", "length",
                                                        3, "any", source))
         return Scenario(program=program, feed_override=override, origin=origin, **common)
-    accel = number(_get(entry, key, "accel_g", source), f"{key}.accel_g", source)
-    speed = number(_get(entry, key, "speed_m_s", source), f"{key}.speed_m_s", source)
+    accel = _bounded(number(_get(entry, key, "accel_g", source), f"{key}.accel_g", source),
+                     f"{key}.accel_g", MAX_ACCEL_G, " G", source)
+    speed = _bounded(number(_get(entry, key, "speed_m_s", source), f"{key}.speed_m_s", source),
+                     f"{key}.speed_m_s", MAGNITUDE["speed"], " m/s", source)
     for name, val in (("accel_g", accel), ("speed_m_s", speed)):
         if not val > 0:
             raise ParameterError(f"{key}.{name}", val, "must be > 0", source)
@@ -379,9 +410,11 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
                 if len(v) not in (1, n_legs):
                     raise ParameterError(f"{key}.{g}", v, f"needs 1 value or one per actuated "
                                          f"joint ({n_legs})", source)
-                values[g] = [number(x, f"{key}.{g}[{i}]", source) for i, x in enumerate(v)]
+                values[g] = [_bounded(number(x, f"{key}.{g}[{i}]", source), f"{key}.{g}",
+                                      MAX_GAIN, "", source, v) for i, x in enumerate(v)]
             else:
-                values[g] = number(v, f"{key}.{g}", source)
+                values[g] = _bounded(number(v, f"{key}.{g}", source), f"{key}.{g}", MAX_GAIN,
+                                     "", source)
         gains[ctl_name] = GainTable(ctl_name, values, src)
 
     fr = _section(data, "friction", source)
@@ -425,11 +458,11 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
         raise ParameterError("model_error.program", me_program, "must be a G-code program name",
                              source)
     me_overrides = _numbers(me.get("feed_overrides", [1.0]), "model_error.feed_overrides",
-                            source)
+                            source, limit=MAX_FEED_OVERRIDE)
     me_origin = None if "origin" not in me else quantity(me["origin"], "model_error.origin",
                                                          "length", 3, "any", source)
     me_accels = _numbers(_get(me, "model_error", "accelerations_g", source),
-                         "model_error.accelerations_g", source)
+                         "model_error.accelerations_g", source, unit=" G")
 
     picks = places = arc_height = paper_picks = paper_places = None
     if "pick_and_place" in data:
@@ -479,8 +512,9 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
     split = number(_get(sc, "scenarios", "model_split", source), "scenarios.model_split", source)
     if not 0 <= split <= 1:
         raise ParameterError("scenarios.model_split", split, "must be in [0, 1]", source)
-    model_payload = number(_get(sc, "scenarios", "model_payload_kg", source),
-                           "scenarios.model_payload_kg", source)
+    model_payload = _bounded(number(_get(sc, "scenarios", "model_payload_kg", source),
+                                    "scenarios.model_payload_kg", source),
+                             "scenarios.model_payload_kg", MAGNITUDE["mass"], " kg", source)
     if model_payload < 0:
         raise ParameterError("scenarios.model_payload_kg", model_payload, "must be >= 0 [kg]",
                              source)
@@ -504,18 +538,21 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
                                                             for p in pts):
             raise ParameterError("sweep.speed_points", pts, "must be a list of [accel G, speed "
                                  "m/s] pairs", source)
-        pairs = tuple((number(a, "sweep.speed_points", source),
-                       number(v, "sweep.speed_points", source)) for a, v in pts)
+        pairs = tuple((_bounded(number(a, "sweep.speed_points", source), "sweep.speed_points",
+                                MAX_ACCEL_G, " G (accelerations)", source, pts),
+                       _bounded(number(v, "sweep.speed_points", source), "sweep.speed_points",
+                                MAGNITUDE["speed"], " m/s (speeds)", source, pts))
+                      for a, v in pts)
         if any(b[0] <= a[0] for a, b in itertools.pairwise(pairs)) or \
                 any(v <= 0 for _, v in pairs):
             raise ParameterError("sweep.speed_points", pts, "accelerations must increase and "
                                  "speeds be > 0", source)
         payloads = _numbers(_get(sw, "sweep", "payloads_kg", source), "sweep.payloads_kg",
-                            source, positive=False)
+                            source, positive=False, limit=MAGNITUDE["mass"], unit=" kg")
         if any(p < 0 for p in payloads):
             raise ParameterError("sweep.payloads_kg", list(payloads), "must be >= 0 [kg]", source)
         sweep = Sweep(_numbers(_get(sw, "sweep", "accelerations_g", source),
-                               "sweep.accelerations_g", source), payloads,
+                               "sweep.accelerations_g", source, unit=" G"), payloads,
                       _int(_get(sw, "sweep", "cycles", source), "sweep.cycles", source), pairs)
 
     rp = _section(data, "replay", source)
