@@ -13,7 +13,7 @@ import pkm_pin
 
 PKG = Path(pkm_pin.__file__).resolve().parent
 #: Lower rank = lower layer; a module may import its own layer or lower ones only.
-LAYERS = {"exceptions": 0, "registry": 0, "io": 0, "_version": 0, "description": 1,
+LAYERS = {"exceptions": 0, "registry": 0, "io": 0, "checks": 0, "_version": 0, "description": 1,
           "dynamics": 2, "models": 3, "robot": 4, "reference": 5, "control": 6, "sim": 7,
           "studies": 8, "ui": 9, "__init__": 10}
 UI_ONLY = ("matplotlib", "meshcat", "tqdm", "umsgpack", "IPython")

@@ -4,19 +4,22 @@ plant and the simplified model, assembled (the facade over ``description``, ``mo
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from .checks import real_number
 from .description.params import RobotParams, load_params
+from .description.quantities import MAGNITUDE
 from .description.resources import robot_file
 from .description.setup import RobotSetup, load_setup
 from .description.sidefile import parse_side_file, read_side_file
 from .description.urdfgen import generate_closures
 from .dynamics.mechanism import Mechanism
 from .dynamics.plant import Friction, Plant, Springs
-from .exceptions import ClosureFileError, KinematicsError, ParameterError
+from .exceptions import ClosureFileError, KinematicsError, ParameterError, UnknownArgumentError
 from .models.beam import TubeArm, hinge_damping, hinge_stiffness
 from .models.kinematics import SINGULAR_TOL, DeltaKinematics
 from .models.simplified import SimplifiedModel
@@ -188,8 +191,16 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
 
     Raises:
         UnknownNameError: no such robot (lists the nearest and the known ones).
-        ParameterError, ClosureFileError, RobotFileError: a robot file is invalid (names it).
+        UnknownArgumentError: an unknown keyword (names it, the nearest and every allowed one).
+        ParameterError: an argument out of range or of the wrong type (names it); or a robot
+            file is invalid (names it, as ClosureFileError and RobotFileError do).
     """
+    _check_plant_options(plant_options)
+    payload = real_number(payload, "payload", unit="kg", low=0.0, high=MAGNITUDE["mass"])
+    if simplified_payload is not None:
+        simplified_payload = real_number(simplified_payload, "simplified_payload", unit="kg",
+                                         low=0.0, high=MAGNITUDE["mass"])
+    split = real_number(split, "split", low=0.0, high=1.0)
     if params is None:
         toml = robot_file(name, "toml")
         params = load_params(toml)
@@ -219,6 +230,20 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
                   simplified_payload=simplified_payload, plant_options=plant_options)
     _check_nominal_pose(robot)
     return robot
+
+
+#: The Plant's keywords that load_robot sets itself (from the robot's files and layout).
+_PLANT_SET_HERE = ("self", "mechanism", "assemble", "springs", "friction")
+
+
+def _check_plant_options(options: dict[str, Any]) -> None:
+    """Unknown keywords of :func:`load_robot` (``**plant_options`` goes to the Plant): named,
+    with the nearest and every allowed one, before any file is read."""
+    plant = [k for k in inspect.signature(Plant.__init__).parameters if k not in _PLANT_SET_HERE]
+    own = [k for k in inspect.signature(load_robot).parameters if k != "plant_options"]
+    for key in options:
+        if key not in plant:
+            raise UnknownArgumentError("load_robot", key, own + plant)
 
 
 def _check_nominal_pose(robot: Robot) -> None:

@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..description.setup import RobotSetup
-from ..exceptions import ParameterError
+from ..exceptions import ParameterError, UnknownNameError
 from ..registry import Registry
 
 
@@ -166,7 +166,17 @@ class SensorModel:
     def from_setup(cls, setup: RobotSetup, noise_std: float = 0.0, seed: int = 0,
                    velocity_estimator: str | None = None) -> SensorModel:
         """The robot's sensors (``[sensors]`` of its setup file), with optional noise and
-        another velocity estimator than the file's."""
+        another velocity estimator than the file's.
+
+        Raises:
+            UnknownNameError: an unknown ``velocity_estimator`` (names the argument and lists the
+                estimators), or the setup file's (names the file and its key).
+        """
+        if velocity_estimator is not None and velocity_estimator not in VELOCITY_ESTIMATORS:
+            raise UnknownNameError(VELOCITY_ESTIMATORS.kind, velocity_estimator,
+                                   VELOCITY_ESTIMATORS.names(), VELOCITY_ESTIMATORS.fix,
+                                   source="argument velocity_estimator of "
+                                   "SensorModel.from_setup")
         try:
             return cls(counts_per_rev=setup.counts_per_rev,
                        velocity_cutoff_hz=setup.velocity_cutoff_hz,

@@ -27,6 +27,8 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
+from ..checks import as_real_array, real_array, real_number
+from ..description.quantities import MAGNITUDE
 from ..exceptions import DivergenceError, KinematicsError, ParameterError
 from .integrators import INTEGRATORS
 from .mechanism import Mechanism
@@ -150,13 +152,21 @@ class Plant:
                  projection_threshold: float = 1e-8,
                  prox_mu: float = 1e-8, prox_iter: int = 10, integrator: str = "rk4",
                  max_substeps: int = 100_000):
-        if not residual_bound > 0:
+        if not (isinstance(residual_bound, int | float | np.number) and residual_bound > 0):
             raise ParameterError("residual_bound", residual_bound, "must be > 0 [m]")
-        if not (np.isfinite(max_step) and max_step > 0):
+        if not (isinstance(max_step, int | float | np.number) and np.isfinite(max_step)
+                and max_step > 0):
             raise ParameterError("max_step", max_step, "must be a finite number > 0 [s]")
-        if not prox_mu > 0:
+        if not (isinstance(prox_mu, int | float | np.number) and prox_mu > 0):
             raise ParameterError("prox_mu", prox_mu,
                                  "must be > 0 (mu = 0 gives NaN with redundant closure rows)")
+        projection_threshold = real_number(projection_threshold, "projection_threshold",
+                                           unit="m", low=0.0)
+        baumgarte = tuple(real_array(baumgarte, "baumgarte", (2,),
+                                     what="gains (Kp [1/s²], Kd [1/s])"))
+        if isinstance(prox_iter, bool) or not isinstance(prox_iter, int | np.integer) or \
+                prox_iter < 1:
+            raise ParameterError("prox_iter", prox_iter, "must be an integer >= 1")
         if isinstance(max_substeps, bool) or not isinstance(max_substeps, int) or max_substeps < 1:
             raise ParameterError("max_substeps", max_substeps, "must be an integer >= 1")
         self.max_substeps = max_substeps
@@ -206,11 +216,21 @@ class Plant:
     def reset(self, q: np.ndarray, v: np.ndarray | None = None, t: float = 0.0,
               check: bool = True) -> None:
         """Set the tree state. With ``check``, the closure residual must be within the bound."""
-        q = np.array(q, dtype=float)
-        v = np.zeros(self.model.nv) if v is None else np.array(v, dtype=float)
-        if q.shape != (self.model.nq,) or v.shape != (self.model.nv,):
-            raise ParameterError("state", (q.shape, v.shape),
-                                 f"needs q of size {self.model.nq} and v of size {self.model.nv}")
+        nq, nv = self.model.nq, self.model.nv
+        qa = as_real_array(q)
+        va = np.zeros(nv) if v is None else as_real_array(v)
+        for name, arr, given in (("q", qa, q), ("v", va, v)):
+            if arr is None:
+                raise ParameterError(name, given, "needs real numbers (the tree's coordinates "
+                                     "[rad, m] and velocities [rad/s, m/s])")
+        if qa.shape != (nq,) or va.shape != (nv,):
+            raise ParameterError("state", (qa.shape, va.shape),
+                                 f"needs q of size {nq} and v of size {nv}")
+        q = np.array(real_array(qa, "q", (nq,), what="tree coordinates [rad, m]",
+                                limit=MAGNITUDE["angle"]))
+        v = np.array(real_array(va, "v", (nv,), what="tree velocities [rad/s, m/s]",
+                                limit=MAGNITUDE["angular_speed"]))
+        t = real_number(t, "t", unit="s", high=1e9)
         self.q, self.v, self.t = q, v, float(t)
         if check:
             res = self.mech.residual_norm(q)
@@ -220,7 +240,12 @@ class Plant:
     def reset_actuated(self, q_act: np.ndarray, qd_act: np.ndarray | None = None,
                        t: float = 0.0) -> None:
         """Reset from actuated joint angles [rad] and velocities [rad/s] (tree completed)."""
-        qd = np.zeros(len(self._iv)) if qd_act is None else np.asarray(qd_act, dtype=float)
+        n = len(self._iv)
+        q_act = real_array(q_act, "q_act", (n,), what="joint angles [rad]",
+                           limit=MAGNITUDE["angle"])
+        qd = np.zeros(n) if qd_act is None else real_array(
+            qd_act, "qd_act", (n,), what="joint velocities [rad/s]",
+            limit=MAGNITUDE["angular_speed"])
         if self.springs is None:
             q = self.assemble(q_act)
             self.reset(q, self.mech.complete_velocity(q, qd), t)
@@ -362,10 +387,9 @@ class Plant:
             DivergenceError: non-finite state or closure drift above ``residual_bound``.
         """
         n_act = len(self._iv)
-        try:
-            tau = np.asarray(tau_act, dtype=float)
-        except (TypeError, ValueError):
-            raise ParameterError("tau_act", tau_act, f"needs {n_act} torques [N m]") from None
+        tau = as_real_array(tau_act)  # a float64 array as is; not bool, complex, str
+        if tau is None:
+            raise ParameterError("tau_act", tau_act, f"needs {n_act} torques [N m], real numbers")
         if tau.shape != (n_act,):
             raise ParameterError("tau_act", tau.tolist(), f"needs {n_act} torques [N m]")
         if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating) or \
@@ -419,13 +443,18 @@ class Plant:
         if self.springs is not None:
             raise ParameterError("plant", "compliant", "a compliant plant has no inverse "
                                  "dynamics (more freedoms than actuators): use the rigid robot")
+        n = len(self._iv)
+        q = real_array(q, "q", (n,), what="joint angles [rad]", limit=MAGNITUDE["angle"])
+        qd = real_array(qd, "qd", (n,), what="joint velocities [rad/s]",
+                        limit=MAGNITUDE["angular_speed"])
+        qdd = real_array(qdd, "qdd", (n,), what="joint accelerations [rad/s²]",
+                         limit=MAGNITUDE["angular_acceleration"])
         qt = self.assemble(q)
-        qd = np.asarray(qd, dtype=float)
         extra = None
         if self.friction is not None:
             extra = np.zeros(self.model.nv)
             extra[self._iv] = -self.friction.torque(qd)
-        tau = self.mech.inverse_dynamics(qt, qd, np.asarray(qdd, dtype=float), extra)
+        tau = self.mech.inverse_dynamics(qt, qd, qdd, extra)
         if internal is not None:
             N = self.internal_force_basis(q)
             lam = np.asarray(internal, dtype=float).reshape(-1)

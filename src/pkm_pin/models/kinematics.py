@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import as_real_array
 from ..description.params import RobotParams, leg_frames
 from ..exceptions import KinematicsError, SingularityError, UnreachableError
 
@@ -92,13 +93,20 @@ class DeltaKinematics:
         return np.stack([x, self.t, z], axis=2)
 
     def _check_q(self, q: np.ndarray) -> np.ndarray:
-        q = np.asarray(q, dtype=float).reshape(-1)
+        real = as_real_array(q)  # a float64 array as is; None: str, bool, complex, None
+        if real is None:
+            raise KinematicsError(f"q = {q!r}: needs {self.n} finite joint angles [rad] (real "
+                                  "numbers)")
+        q = real.reshape(-1)
         if q.shape != (self.n,) or not np.all(np.isfinite(q)):
             raise KinematicsError(f"q = {q!r}: needs {self.n} finite joint angles [rad]")
         return q
 
     def _check_X(self, X: np.ndarray) -> np.ndarray:
-        X = np.asarray(X, dtype=float).reshape(-1)
+        real = as_real_array(X)
+        if real is None:
+            raise KinematicsError(f"X = {X!r}: needs 3 finite coordinates [m] (real numbers)")
+        X = real.reshape(-1)
         if X.shape != (3,) or not np.all(np.isfinite(X)):
             raise KinematicsError(f"X = {X!r}: needs 3 finite coordinates [m]")
         if np.max(np.abs(X)) > MAX_COORDINATE:
@@ -148,8 +156,21 @@ class DeltaKinematics:
             raise SingularityError(f"inverse kinematics of leg {i} (serial: arm and forearm "
                                    "aligned)", serial[i], SINGULAR_TOL, f"X = {X.tolist()} m")
         if unreachable is not None:
-            raise unreachable
+            raise self._units_hint(unreachable)
         return q
+
+    def _units_hint(self, err: UnreachableError) -> UnreachableError:
+        """``err`` with a hint when X looks like millimetres: ~1000 times beyond the robot's
+        size (base radius + arm + forearm), and X / 1000 within it."""
+        size = self.R + self.L + self.l
+        dist = float(np.linalg.norm(err.X))
+        if not (dist > 100.0 * size and dist * 1e-3 <= 2.0 * size):
+            return err
+        mm = [round(float(x) * 1e-3, 9) for x in err.X]
+        return UnreachableError(err.leg, err.excess, err.X, err.detail,
+                                f"X is in metres: {dist:.4g} m from the base, for a reach of "
+                                f"about {size:.3g} m; if it was given in mm, pass X / 1000 = "
+                                f"{mm} m")
 
     # -- forward kinematics -------------------------------------------------------------------
     def fk(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:

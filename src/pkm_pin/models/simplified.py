@@ -17,9 +17,35 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checks import as_real_array, is_float64_array, real_array, real_number
 from ..description.params import RobotParams
+from ..description.quantities import MAGNITUDE
 from ..exceptions import ParameterError
 from .kinematics import DeltaKinematics
+
+_WHAT = {"q": ("joint angles [rad]", MAGNITUDE["angle"]),
+         "qd": ("joint velocities [rad/s]", MAGNITUDE["angular_speed"]),
+         "qdd": ("joint accelerations [rad/s²]", MAGNITUDE["angular_acceleration"])}
+
+
+def _joint(x, name: str, n: int, fast: bool = False) -> np.ndarray:
+    """A joint vector argument (n,) of real, finite numbers of a sane size; with ``fast``, a
+    float64 array of shape (n,) is taken as is (the once-per-period calls of a controller: a
+    non-finite value gives a non-finite torque, which the closed loop refuses)."""
+    if fast and is_float64_array(x) and x.shape == (n,):
+        return x
+    what, limit = _WHAT[name]
+    return real_array(x, name, (n,), what=what, limit=limit)
+
+
+def _joints(x, name: str, n: int) -> np.ndarray:
+    """A batch argument (N, n) of real numbers (rows of a joint vector)."""
+    arr = as_real_array(x)
+    if arr is None or arr.size % n:
+        raise ParameterError(name, x if not isinstance(x, np.ndarray) else
+                             f"<array of shape {x.shape}, dtype {x.dtype}>",
+                             f"needs rows of {n} real {_WHAT[name][0]}")
+    return arr.reshape(-1, n)
 
 
 class SimplifiedModel:
@@ -34,10 +60,13 @@ class SimplifiedModel:
 
     def __init__(self, params: RobotParams, kinematics: DeltaKinematics, split: float = 0.5,
                  payload: float = 0.0):
+        split, payload = real_number(split, "split"), real_number(payload, "payload", unit="kg")
         if not 0.0 <= split <= 1.0:
             raise ParameterError("split", split, "must be in [0, 1] (fraction at the elbow)")
         if not payload >= 0.0:
             raise ParameterError("payload", payload, "must be >= 0 [kg]")
+        if not payload <= MAGNITUDE["mass"]:
+            raise ParameterError("payload", payload, f"must be at most {MAGNITUDE['mass']:g} [kg]")
         self.params = params
         self.kin = kinematics
         self.split = float(split)
@@ -64,8 +93,9 @@ class SimplifiedModel:
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """M(q), C(q, q̇) and G(q) from one factorisation of the kinematics (for controllers
         that evaluate the model online on measured states)."""
-        q = np.asarray(q, dtype=float)
-        J, Jd = self.kin.jacobian_and_jdot(q, qd, X)
+        if not is_float64_array(q):  # a float64 array is checked in the jacobian
+            q = self.kin._check_q(q)
+        J, Jd = self.kin.jacobian_and_jdot(q, _joint(qd, "qd", self.kin.n, fast=True), X)
         return self._M(J), self.m_tp * J.T @ Jd, self._gravity(q, J)
 
     def potential(self, q: np.ndarray) -> float:
@@ -82,7 +112,7 @@ class SimplifiedModel:
     def G(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
         """Gravity torques ∂V/∂q [N m] (the torque that holds the robot still); X = fk(q) if
         already known."""
-        q = np.asarray(q, dtype=float)
+        q = self.kin._check_q(q)
         return self._gravity(q, self.kin.jacobian(q, X))
 
     def _gravity(self, q: np.ndarray, J: np.ndarray) -> np.ndarray:
@@ -95,8 +125,9 @@ class SimplifiedModel:
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                          X: np.ndarray | None = None) -> np.ndarray:
         """Γ = M(q) q̈ + C(q, q̇) q̇ + G(q) [N m]; X = fk(q) [m] if already known."""
-        q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
-        X = self.kin.fk(q) if X is None else np.asarray(X, dtype=float)
+        n = self.kin.n
+        q, qd, qdd = self.kin._check_q(q), _joint(qd, "qd", n), _joint(qdd, "qdd", n)
+        X = self.kin.fk(q) if X is None else self.kin._check_X(X)
         J, Jd = self.kin.jacobian_and_jdot(q, qd, X)
         Xdd = J @ qdd + Jd @ qd
         return self.I_arm * qdd + self.m_tp * J.T @ Xdd + self._gravity(q, J)
@@ -106,7 +137,7 @@ class SimplifiedModel:
         """:meth:`inverse_dynamics` of N samples at once (rows of q, q̇, q̈; X = fk(q) when not
         given): Γ (N, n) [N m]."""
         k = self.kin
-        q, qd, qdd = (np.asarray(a, dtype=float).reshape(-1, k.n) for a in (q, qd, qdd))
+        q, qd, qdd = _joints(q, "q", k.n), _joints(qd, "qd", k.n), _joints(qdd, "qdd", k.n)
         X = k.fk_many(q) if X is None else np.asarray(X, dtype=float).reshape(-1, 3)
         J, Jd = k.jacobian_and_jdot_many(q, qd, X)
         Xdd = np.einsum("kij,kj->ki", J, qdd) + np.einsum("kij,kj->ki", Jd, qd)
