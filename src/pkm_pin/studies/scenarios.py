@@ -207,7 +207,9 @@ def run_scenario(robot_name: str, scenario: int, controller: str,
     if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int)
                                or cycles < 1):
         raise ParameterError("cycles", cycles, "must be an integer >= 1")
-    return _run(robot_name, controller, sc, cycles, sensors, progress, record=True,
+    if cycles is not None:  # the run's scenario is the one run: its metadata says so
+        sc = replace(sc, cycles=cycles)
+    return _run(robot_name, controller, sc, None, sensors, progress, record=True,
                 reading=reading)
 
 

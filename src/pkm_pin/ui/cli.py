@@ -263,6 +263,8 @@ def _load_results(path):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from ..control.sensors import SensorModel
     from ..robot import robot_setup
     from ..studies.scenarios import get_scenario, run_scenario
@@ -270,6 +272,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     _check_outputs({"--out": args.out}, {}, args.robot)
     setup = robot_setup(args.robot)
     sc = get_scenario(setup, args.scenario)
+    if args.cycles is not None:  # what is run, and printed below
+        sc = replace(sc, cycles=args.cycles)
     sensors = SensorModel.from_setup(setup, noise_std=args.noise, seed=args.seed)
     factory = _progress_factory(args)
     run = run_scenario(args.robot, args.scenario, args.controller, sensors,
