@@ -422,12 +422,16 @@ class Run:
             internal_rod_force_max=float(np.max(np.abs(self.rod_force_internal))),
         )
 
-    def plot(self, path: str | Path | None = None, others: list[Run] | None = None):
-        """Tracking errors and torques of this run (and ``others`` overlaid); see
+    def plot(self, path: str | Path | None = None, others: list[Run] | None = None,
+             label: str | list[str] | None = None):
+        """Tracking errors and torques of this run (and ``others`` overlaid): the two figures,
+        and with ``path`` = ``x.png`` (or ``x``) the files ``x_tracking.png`` and
+        ``x_torques.png``; ``label``: the legend's (a string: this run's; a list: one per run,
+        this one first; default: controller and scenario). See
         :func:`pkm_pin.ui.plots.plot_run`."""
         from ..ui.plots import plot_run
 
-        return plot_run(self, path, others)
+        return plot_run(self, path, others, label)
 
     # -- file ---------------------------------------------------------------------------------
     def to_bytes(self) -> bytes:

@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..exceptions import PkmError
+from ..exceptions import ParameterError, PkmError
 from ..io import atomic_write
 from ..reference.motion import G0
 from ..sim.runs import Run
@@ -34,6 +34,23 @@ def _label(run: Run) -> str:
     tail = f", scenario {sc['id']}" if "id" in sc else ""
     # A '$' would start matplotlib's mathtext (a parse error when the figure is drawn).
     return f"{run.meta.controller}{tail}".replace("$", r"\$")
+
+
+def _labels(runs: list[Run], label) -> list[str]:
+    """The legend's label of each run: ``label`` (a string: the first run's; a list: one per
+    run) or the controller and scenario of each; '$' shown as typed (no mathtext)."""
+    default = [_label(r) for r in runs]
+    if label is None:
+        return default
+    if isinstance(label, str):
+        given = [label]
+    elif isinstance(label, list | tuple) and all(isinstance(x, str) for x in label) \
+            and len(label) == len(runs):
+        given = list(label)
+    else:
+        raise ParameterError("label", label, f"must be a string (the first run's label) or a "
+                             f"list of {len(runs)} strings, one per run")
+    return [x.replace("$", r"\$") for x in given] + default[len(given):]
 
 
 def _checked(runs: list[Run]) -> list[Run]:
@@ -55,14 +72,16 @@ def _checked(runs: list[Run]) -> list[Run]:
     return runs
 
 
-def _overlay(runs: list[Run], series, ylabels: list[str], title: str, path, hlines=()):
+def _overlay(runs: list[Run], series, ylabels: list[str], title: str, path, hlines=(),
+             labels=None):
     """One subplot per component of ``series(run)`` (N, k) against t, runs overlaid."""
+    names = _labels(runs, labels)
     fig = Figure(figsize=(10, 2.2 * len(ylabels) + 0.6))
     axes = fig.subplots(len(ylabels), 1, sharex=True, squeeze=False)[:, 0]
-    for run in runs:
+    for run, name in zip(runs, names, strict=True):
         y = series(run)
         for i, ax in enumerate(axes):
-            ax.plot(run.t, y[:, i], lw=0.8, label=_label(run))
+            ax.plot(run.t, y[:, i], lw=0.8, label=name)
     for ax, lab in zip(axes, ylabels, strict=True):
         for h in hlines:
             ax.axhline(h, color="k", lw=0.6, ls=":")
@@ -75,21 +94,27 @@ def _overlay(runs: list[Run], series, ylabels: list[str], title: str, path, hlin
     return save_figure(fig, path)
 
 
-def plot_tracking(runs: list[Run], path: str | Path | None = None):
-    """Cartesian tracking error X_d − FK(q_meas) per axis [mm], runs overlaid."""
+def plot_tracking(runs: list[Run], path: str | Path | None = None,
+                  labels: str | list[str] | None = None):
+    """Cartesian tracking error X_d − FK(q_meas) per axis [mm], runs overlaid; ``labels``: the
+    legend's (a string: the first run's; a list: one per run; default: controller, scenario)."""
     runs = _checked(runs)
     return _overlay(runs, lambda r: (r.X_d - r.X_meas) * 1e3,
-                    [f"e_{a} [mm]" for a in "xyz"], "Cartesian tracking errors", path)
+                    [f"e_{a} [mm]" for a in "xyz"], "Cartesian tracking errors", path,
+                    labels=labels)
 
 
-def plot_torques(runs: list[Run], path: str | Path | None = None):
-    """Applied joint torques Γ_j [N m], runs overlaid, with the saturation limit (if finite)."""
+def plot_torques(runs: list[Run], path: str | Path | None = None,
+                 labels: str | list[str] | None = None):
+    """Applied joint torques Γ_j [N m], runs overlaid, with the saturation limit (if finite);
+    ``labels`` as :func:`plot_tracking`'s."""
     runs = _checked(runs)
     lim = runs[0].meta.torque_limit
     n = runs[0].tau.shape[1]
     shown = lim is not None and bool(np.isfinite(lim))
     return _overlay(runs, lambda r: r.tau, [f"Γ{j + 1} [N m]" for j in range(n)],
-                    "Control input torques", path, (-lim, lim) if shown else ())
+                    "Control input torques", path, (-lim, lim) if shown else (),
+                    labels=labels)
 
 
 def _sweep_point(scenario: str) -> tuple[float, str]:
@@ -142,15 +167,37 @@ def plot_runs(runs: list[Run], out_dir: str | Path) -> list[Path]:
     return paths
 
 
-def plot_run(run: Run, path: str | Path | None = None, others: list[Run] | None = None):
-    """Tracking errors and torques of ``run`` (and ``others`` overlaid): the two figures, also
-    written as ``<path>_tracking.png`` / ``<path>_torques.png`` with a path."""
+def run_plot_paths(path: str | Path) -> tuple[Path, Path]:
+    """The two files :func:`plot_run` writes for ``path``: ``x.png`` (or the stem ``x``) gives
+    ``x_tracking.png`` and ``x_torques.png`` beside it.
+
+    Raises:
+        ParameterError: a suffix other than .png (the figures are PNG).
+    """
+    p = Path(path)
+    if p.suffix.lower() == ".png":
+        p = p.with_suffix("")
+    elif p.suffix:
+        raise ParameterError("path", str(path), "must be a PNG path (x.png: written as "
+                             "x_tracking.png and x_torques.png) or a stem without suffix (x)")
+    if not p.name:
+        raise ParameterError("path", str(path), "must name a file (x.png or x), not a directory")
+    return p.with_name(p.name + "_tracking.png"), p.with_name(p.name + "_torques.png")
+
+
+def plot_run(run: Run, path: str | Path | None = None, others: list[Run] | None = None,
+             label: str | list[str] | None = None):
+    """Tracking errors and torques of ``run`` (and ``others`` overlaid): the two figures; with a
+    path ``x.png`` (or ``x``) also written as ``x_tracking.png`` and ``x_torques.png``
+    (:func:`run_plot_paths`). ``label``: the legend's (a string: this run's; a list: one per
+    run, this one first)."""
     runs = [run, *(others or [])]
+    _labels(runs, label)  # a bad label is refused before any file is written
     if path is None:
-        return plot_tracking(runs), plot_torques(runs)
-    stem = Path(path)
-    return (plot_tracking(runs, stem.with_name(stem.name + "_tracking.png")),
-            plot_torques(runs, stem.with_name(stem.name + "_torques.png")))
+        return plot_tracking(runs, labels=label), plot_torques(runs, labels=label)
+    tracking, torques = run_plot_paths(path)
+    return (plot_tracking(runs, tracking, labels=label),
+            plot_torques(runs, torques, labels=label))
 
 
 def plot_trajectory(traj, path: str | Path | None = None, constraints: dict | None = None
