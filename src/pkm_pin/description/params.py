@@ -64,13 +64,21 @@ _FIELDS: dict[str, tuple[str, str]] = {
 }
 
 
+#: A value set from Python may exceed the file's bound (:data:`MAGNITUDE`, which states a robot)
+#: by this factor: room for numerical devices (a motor locked by a 1e6 kg m² rotor), while every
+#: product of the models stays finite.
+PYTHON_MAGNITUDE_FACTOR = 1e6
+
+
 def _check_field(params: RobotParams, name: str, src: str) -> Any:
     """One field, SI, checked as :func:`~pkm_pin.description.quantities.quantity` checks the
-    file's value: real, finite, within the dimension's magnitude, of the schema's sign; the
-    value in its canonical type (int count, float, float array)."""
+    file's value: real, finite, of the schema's sign, within the dimension's magnitude (times
+    :data:`PYTHON_MAGNITUDE_FACTOR`); the value in its canonical type (int count, float, float
+    array)."""
     section, key = _FIELDS[name]
     dim, shape, check = _SCHEMA[(section, key)]
-    full, value, limit = f"{section}.{key}", getattr(params, name), MAGNITUDE[dim]
+    full, value = f"{section}.{key}", getattr(params, name)
+    limit = MAGNITUDE[dim] * PYTHON_MAGNITUDE_FACTOR
     if shape is None:
         x = number(value.item() if isinstance(value, np.generic) else value, full, src)
         if abs(x) > limit:
