@@ -243,6 +243,8 @@ def plant():
     (lambda p: p.step(np.array([1 + 1j, 0, 0]), 1e-3), "tau_act"),
     (lambda p: p.step([True, False, True], 1e-3), "tau_act"),
     (lambda p: p.reset("abc"), "q"),
+    (lambda p: p.assemble([0.5, "a", 0.5]), "q_act"),
+    (lambda p: p.assemble([np.nan] * 3), "q_act"),
     (lambda p: p.inverse_dynamics([0.5] * 3, "a", [0.0] * 3), "qd"),
     (lambda p: p.inverse_dynamics([0.5] * 3, [0.0] * 3, [1j, 0, 0]), "qdd"),
     (lambda p: p.inverse_dynamics("abc", [0.0] * 3, [0.0] * 3), "q"),
@@ -257,6 +259,21 @@ def test_plant_arguments_are_refused_naming_them_before_any_change(plant, call, 
     np.testing.assert_array_equal(plant.q, q0)
     np.testing.assert_array_equal(plant.v, v0)
     assert plant.t == t0
+
+
+@pytest.mark.parametrize(("kwargs", "key"), [
+    ({"viscous": "a", "coulomb": [0.0]}, "friction.viscous"),
+    ({"viscous": [0.1], "coulomb": [1j]}, "friction.coulomb"),
+    ({"viscous": [0.1], "coulomb": [0.0], "smoothing": "0.05"}, "friction.smoothing"),
+])
+def test_friction_arguments_are_refused_naming_them(kwargs, key):
+    from pkm_pin.dynamics.plant import Friction
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ParameterError) as err:
+            Friction(**kwargs)
+    assert err.value.key == key, str(err.value)
 
 
 @pytest.mark.parametrize(("call", "key"), [

@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from ..checks import as_real_array, real_array, real_number
+from ..checks import as_real_array, is_real_number, real_array, real_number
 from ..description.quantities import MAGNITUDE
 from ..exceptions import DivergenceError, KinematicsError, ParameterError
 from .integrators import INTEGRATORS
@@ -69,11 +69,14 @@ class Friction:
 
     def __post_init__(self):
         for name in ("viscous", "coulomb"):
-            arr = np.asarray(getattr(self, name), dtype=float)
+            arr = as_real_array(getattr(self, name))
+            if arr is None:
+                raise ParameterError(f"friction.{name}", getattr(self, name),
+                                     "must be real numbers, finite and >= 0")
             if np.any(arr < 0) or not np.all(np.isfinite(arr)):
                 raise ParameterError(f"friction.{name}", arr.tolist(), "must be finite and >= 0")
             object.__setattr__(self, name, arr)
-        if not self.smoothing > 0:
+        if not (is_real_number(self.smoothing) and self.smoothing > 0):
             raise ParameterError("friction.smoothing", self.smoothing, "must be > 0 [rad/s]")
 
     def torque(self, qd_act: np.ndarray) -> np.ndarray:
@@ -319,7 +322,8 @@ class Plant:
 
     def assemble(self, q_act: np.ndarray) -> np.ndarray:
         """Closed tree configuration for actuated angles q_act [rad] (residual <= 1e-12 m)."""
-        q_act = np.asarray(q_act, dtype=float)
+        q_act = real_array(q_act, "q_act", (len(self._iv),), what="joint angles [rad]",
+                           limit=MAGNITUDE["angle"])
         if self._assemble is not None:
             q = self._assemble(q_act)
         else:
