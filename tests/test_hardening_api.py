@@ -201,6 +201,42 @@ def test_an_unknown_estimator_argument_is_named_as_the_argument_not_the_file(del
     assert delta.setup.file not in msg and "lowpass-difference' in" not in msg
 
 
+def test_sensor_settings_of_numpy_scalars_are_those_numbers(delta):
+    """np.int64 counts and np.float32 noise are numbers (they were refused as 'not a number');
+    the model stores Python numbers, so that the run file's JSON metadata takes them."""
+    import json
+
+    m = SensorModel(np.int64(2**17), np.int64(100), noise_std=np.float32(1e-5),
+                    seed=np.int64(3), observer_accel_std=np.float64(1000.0))
+    d = m.to_dict()
+    assert (d["counts_per_rev"], d["velocity_cutoff_hz"], d["seed"]) == (2**17, 100.0, 3)
+    assert d["noise_std"] == float(np.float32(1e-5))
+    json.dumps(d)  # raises on a numpy scalar
+    for bad in ({"noise_std": True}, {"seed": np.bool_(True)}, {"noise_std": "0.1"}):
+        with pytest.raises(ParameterError):
+            SensorModel(2**17, 100.0, **bad)
+
+
+@pytest.mark.parametrize(("call", "key"), [
+    (lambda s: __import__("pkm_pin.reference.trajectory", fromlist=["x"]).pick_and_place(
+        "a", 1.5, s), "accel_g"),
+    (lambda s: __import__("pkm_pin.reference.trajectory", fromlist=["x"]).pick_and_place(
+        2.5, True, s), "speed"),
+])
+def test_cycle_arguments_that_are_not_numbers_are_refused_by_name(delta, call, key):
+    with pytest.raises(ParameterError) as err:
+        call(delta.setup)
+    assert err.value.key == key, str(err.value)
+
+
+def test_numpy_integer_cycles_sample_like_python_ints(delta):
+    from pkm_pin.reference.trajectory import pick_and_place
+
+    plan = pick_and_place(2.5, 1.5, delta.setup)
+    a, b = plan.discretize(1e-3, n_cycles=np.int64(2)), plan.discretize(1e-3, n_cycles=2)
+    np.testing.assert_array_equal(a.X, b.X)
+
+
 def test_a_target_in_millimetres_gets_a_units_hint(delta):
     with pytest.raises(UnreachableError) as err:
         delta.ik([20, -30, -450])

@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..checks import is_real_number
 from ..description.setup import RobotSetup
 from ..exceptions import ParameterError, UnknownNameError
 from ..registry import Registry
@@ -139,16 +140,25 @@ class SensorModel:
     observer_accel_std: float | None = None
 
     def __post_init__(self):
+        # numpy scalars are numbers too; stored as Python's (the run file's JSON takes them).
+        for name in ("counts_per_rev", "seed"):
+            v = getattr(self, name)
+            if isinstance(v, np.integer):
+                object.__setattr__(self, name, int(v))
+        for name in ("velocity_cutoff_hz", "noise_std", "observer_accel_std"):
+            v = getattr(self, name)
+            if isinstance(v, np.integer | np.floating):
+                object.__setattr__(self, name, float(v))
         if self.counts_per_rev is not None and not (
                 isinstance(self.counts_per_rev, int) and not isinstance(self.counts_per_rev, bool)
                 and self.counts_per_rev > 0):
             raise ParameterError("counts_per_rev", self.counts_per_rev,
                                  "must be a positive integer or None (ideal encoder)")
-        if not (isinstance(self.noise_std, int | float) and np.isfinite(self.noise_std)
+        if not (is_real_number(self.noise_std) and np.isfinite(self.noise_std)
                 and self.noise_std >= 0):
             raise ParameterError("noise_std", self.noise_std, "must be a finite number >= 0 [rad]")
         if self.velocity_cutoff_hz is not None and not (
-                isinstance(self.velocity_cutoff_hz, int | float) and self.velocity_cutoff_hz > 0
+                is_real_number(self.velocity_cutoff_hz) and self.velocity_cutoff_hz > 0
                 and np.isfinite(self.velocity_cutoff_hz)):
             raise ParameterError("velocity_cutoff_hz", self.velocity_cutoff_hz,
                                  "must be a finite number > 0 [Hz] or None (no filter)")

@@ -12,11 +12,13 @@
 from __future__ import annotations
 
 import json
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..checks import is_real_number
 from ..description.setup import RobotSetup
 from ..exceptions import KinematicsError, ParameterError, TrajectoryError, TrajectoryInfeasible
 from ..io import atomic_write_text
@@ -108,8 +110,10 @@ class Plan:
         if isinstance(period, bool) or not isinstance(period, int | float | np.floating) or \
                 not (np.isfinite(period) and period > 0):
             raise ParameterError("period", period, "must be a finite number > 0 [s]")
-        if isinstance(n_cycles, bool) or not (isinstance(n_cycles, int) and n_cycles >= 1):
+        if isinstance(n_cycles, bool | np.bool_) or not (
+                isinstance(n_cycles, numbers.Integral) and n_cycles >= 1):
             raise ParameterError("n_cycles", n_cycles, "must be an integer >= 1")
+        n_cycles = int(n_cycles)
         T = self.duration
         # The last sample is at or just after the end (at rest there).
         n_float = n_cycles * T / period
@@ -272,7 +276,7 @@ def peak_cartesian(chunk: Chunk, law: DoubleS, n: int = 1500) -> tuple[float, fl
 def _positive(**values: tuple[float, str]) -> None:
     """Raise ParameterError for the first value (name=(value, unit)) that is not finite > 0."""
     for name, (val, unit) in values.items():
-        if not (np.isfinite(val) and val > 0):
+        if not (is_real_number(val) and np.isfinite(val) and val > 0):
             raise ParameterError(name, val, f"must be a finite number > 0 [{unit}]")
 
 
