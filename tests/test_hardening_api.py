@@ -186,11 +186,20 @@ def test_an_unknown_keyword_of_load_robot_names_it_and_lists_the_allowed():
 @pytest.mark.parametrize(("kwargs", "key"), [
     ({"split": "0.5"}, "split"), ({"simplified_payload": float("inf")}, "simplified_payload"),
     ({"max_step": "1e-3"}, "max_step"), ({"residual_bound": None}, "residual_bound"),
+    ({"friction": 0.1}, "friction"), ({"setup": "delta.setup.toml"}, "setup"),
+    ({"params": {"base": {}}}, "params"),
 ])
 def test_other_load_robot_arguments_are_checked_by_name(kwargs, key):
     with pytest.raises(ParameterError) as err:
         pkm_pin.load_robot("delta", **kwargs)
     assert err.value.key == key, str(err.value)
+
+
+@pytest.mark.parametrize("name", [None, ["delta"], 3])
+def test_a_robot_name_that_is_not_a_string_is_refused_naming_it(name):
+    with pytest.raises(ParameterError) as err:
+        pkm_pin.load_robot(name)
+    assert err.value.key == "name", str(err.value)
 
 
 def test_an_unknown_estimator_argument_is_named_as_the_argument_not_the_file(delta):

@@ -201,6 +201,12 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         simplified_payload = real_number(simplified_payload, "simplified_payload", unit="kg",
                                          low=0.0, high=MAGNITUDE["mass"])
     split = real_number(split, "split", low=0.0, high=1.0)
+    for key, value, kind in (("params", params, RobotParams), ("setup", setup, RobotSetup),
+                             ("friction", friction, Friction)):
+        if value is not None and not isinstance(value, kind):
+            raise ParameterError(key, value, f"must be a {kind.__name__} or None")
+    if not isinstance(name, str):
+        raise ParameterError("name", name, "must be a robot name (str)")
     if params is None:
         toml = robot_file(name, "toml")
         params = load_params(toml)
