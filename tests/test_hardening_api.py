@@ -80,6 +80,8 @@ def test_two_outputs_of_one_command_may_not_be_one_file(program, capsys, argv):
      "1.5", "--json", "{dir}/mine.setup.toml"],
     ["workspace", "mine", "--counts", "3", "3", "3", "--plot", "{dir}/mine.urdf"],
     ["simulate", "mine", "--out", "{dir}/mine.toml"],
+    ["simulate", "delta", "--out", "{dir}/mine.closures.toml"],  # any robot's files
+    ["replay", "{dir}/run.npz", "--html", "{dir}/mine.urdf"],  # its robot is in the run file
 ])
 def test_a_command_does_not_overwrite_the_robot_files_it_reads(tmp_path, monkeypatch, capsys,
                                                                argv):

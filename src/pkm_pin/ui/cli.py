@@ -97,7 +97,7 @@ def _cmd_model_error(args: argparse.Namespace) -> int:
     from ..robot import robot_setup
     from ..studies.model_error import model_error
 
-    _check_outputs({"--json": args.json, "--plot": args.plot}, {}, args.robot)
+    _check_outputs({"--json": args.json, "--plot": args.plot}, {})
     accels = tuple(args.accel) if args.accel else None
     grid = robot_setup(args.robot).workspace_grid((3, 3, 1)) if args.quick else None
 
@@ -137,7 +137,7 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
         program = Path(args.gcode)
         if not program.exists():
             program = program_path(args.gcode)
-    _check_outputs({"--json": args.json, "--plot": args.plot}, {"--gcode": program}, args.robot)
+    _check_outputs({"--json": args.json, "--plot": args.plot}, {"--gcode": program})
     robot = load_robot(args.robot)
     setup = robot.require_setup("pkm-pin trajectory")
     lim = MachineLimits.from_setup(setup)
@@ -215,27 +215,23 @@ def _check_output(path, inputs=()) -> None:
     _check_outputs({"output": path}, {"input": list(inputs)})
 
 
-def _robot_inputs(name: str) -> list:
-    """The files of robot ``name`` (a command reads them; none for an unknown name, which the
-    command refuses on its own)."""
-    from ..description.resources import ROBOT_FILES, robot_file
+def _robot_inputs() -> list:
+    """The files of every robot on the search path: a command reads its robot's (replay and
+    plot the one a run file names), and no output may replace any of them."""
+    from ..description.resources import ROBOT_FILES, available_robots, robot_file
 
-    try:
-        return [robot_file(name, kind) for kind in ROBOT_FILES]
-    except PkmError:
-        return []
+    return [robot_file(name, kind) for name in available_robots() for kind in ROBOT_FILES]
 
 
-def _check_outputs(outputs: dict, inputs: dict, robot: str | None = None) -> None:
+def _check_outputs(outputs: dict, inputs: dict) -> None:
     """One check for every command (pkm_pin.io.check_outputs), before its work: each output
     (option -> path or None) can be written and is neither an input (label -> path or list of
-    paths; with ``robot``, that robot's files too) nor another output."""
+    paths), nor a robot file, nor another output."""
     from ..io import check_outputs
 
     ins = [(label, p) for label, v in inputs.items()
            for p in (v if isinstance(v, list | tuple) else [v])]
-    if robot is not None:
-        ins += [("robot file", p) for p in _robot_inputs(robot)]
+    ins += [("robot file", p) for p in _robot_inputs()]
     check_outputs(outputs.items(), ins)
 
 
@@ -269,7 +265,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..robot import robot_setup
     from ..studies.scenarios import get_scenario, run_scenario
 
-    _check_outputs({"--out": args.out}, {}, args.robot)
+    _check_outputs({"--out": args.out}, {})
     setup = robot_setup(args.robot)
     sc = get_scenario(setup, args.scenario)
     if args.cycles is not None:  # what is run, and printed below
@@ -340,7 +336,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from ..studies.reproduce import default_cases, results_of, robustness_studies
     from ..studies.scenarios import results_table, write_results_json
 
-    _check_outputs({"--json": args.json, "--figure": args.figure}, {}, args.robot)
+    _check_outputs({"--json": args.json, "--figure": args.figure}, {})
     kw = {"sweep_accels": (2.5, 30.0), "cycles_override": 1} if args.quick else {}
     studies = [] if args.default_only or args.quick else robustness_studies(args.robot)
     cache = None if args.out is None and not studies else CaseCache(
@@ -488,7 +484,7 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     from ..studies.scenarios import get_scenario, scenario_plan
     from ..studies.workspace import analyse_workspace
 
-    _check_outputs({"--json": args.json, "--plot": args.plot}, {}, args.robot)
+    _check_outputs({"--json": args.json, "--plot": args.plot}, {})
     robot = load_robot(args.robot)
     setup = robot.require_setup("pkm-pin workspace")
     path = None
@@ -549,7 +545,7 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
     path = Path(args.file)
     if not path.exists():
         path = program_path(args.file)
-    _check_outputs({"--json": args.json, "--plot": args.plot}, {"FILE": path}, args.robot)
+    _check_outputs({"--json": args.json, "--plot": args.plot}, {"FILE": path})
     lim = MachineLimits.from_setup(load_robot(args.robot).require_setup("pkm-pin gcode"))
     limits = MachineLimits(speed=lim.speed if args.speed is None else args.speed,
                            accel=lim.accel if args.accel is None else args.accel,
