@@ -116,6 +116,7 @@ SETUP_EDITS = [
     (r"accelerations_g = \[2\.5, 5\.0", "accelerations_g = [1e300, 5.0", "sweep.accelerations_g"),
     (r"payloads_kg = \[0\.0, 0\.21\]", "payloads_kg = [0.0, 1e300]", "sweep.payloads_kg"),
     (r"model_payload_kg = 0\.0", "model_payload_kg = 1e300", "scenarios.model_payload_kg"),
+    (r"grid = \[5, 5, 3\]", "grid = [100000, 100000, 100000]", "model_error.grid"),
 ]
 
 
@@ -134,7 +135,7 @@ def test_setup_vectors_and_numbers_beyond_a_sane_size_are_refused(tmp_path, monk
         robot_setup("mine")
     e = err.value
     assert e.key == key and e.source == str(path), str(e)
-    assert "at most" in e.allowed and "\n" not in str(e), str(e)
+    assert "at most" in e.allowed and "\n" not in str(e), str(e)  # the bound is stated
 
 
 @pytest.mark.parametrize(("change", "key"), [

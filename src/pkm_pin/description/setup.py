@@ -25,6 +25,7 @@ the file and the key in the message.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,6 +44,9 @@ MAX_ACCEL_G = 1e3  # peak accelerations [G]
 MAX_GAIN = 1e9  # controller gains, in their own units (Table III's are below 1e4)
 MAX_REPORTED = 1e9  # the paper's figures [mm, deg, N m]
 MAX_FEED_OVERRIDE = 1e3
+#: Points of the model-error grid at most (a budget: each point costs the plant's inverse
+#: dynamics at every acceleration; the shipped grids have 75).
+MAX_GRID_POINTS = 10_000
 SECTIONS = ("robot", "control", "limits", "gains", "friction", "sensors", "workspace",
             "model_error", "pick_and_place", "adept", "gcode", "scenarios", "scenario", "sweep",
             "replay", "plant")
@@ -449,6 +453,9 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
     if not isinstance(grid, list) or len(grid) != 3:
         raise ParameterError("model_error.grid", grid, "must be 3 counts [nx, ny, nz]", source)
     grid_counts = tuple(_int(c, f"model_error.grid[{i}]", source) for i, c in enumerate(grid))
+    if math.prod(grid_counts) > MAX_GRID_POINTS:
+        raise ParameterError("model_error.grid", grid, f"at most {MAX_GRID_POINTS} points in "
+                             f"all (this grid has {math.prod(grid_counts)})", source)
     if "cycle" not in me and "program" not in me:
         raise ParameterError("model_error.cycle", None, "is missing: give a cycle of points or "
                              "a G-code program", source)
