@@ -155,6 +155,12 @@ def test_check_command_prints_and_writes_the_same_figures(tmp_path, capsys):
     assert "mobility                 2" in text and "torque-free swing" in text
     assert main(["check", str(tmp_path / "none.urdf")]) == 2
     assert "none.urdf" in capsys.readouterr().err
+    # An output never replaces the robot file it reads (the rule of every command).
+    copy = tmp_path / "fivebar.xml"
+    copy.write_text(FIVEBAR_MJCF.read_text())
+    assert main(["check", str(copy), "--swing", "0", "--replay", str(copy)]) == 2
+    assert "is the input FILE" in capsys.readouterr().err
+    assert copy.read_text() == FIVEBAR_MJCF.read_text()
 
 
 @pytest.mark.slow

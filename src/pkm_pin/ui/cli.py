@@ -107,6 +107,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
     if args.swing / args.swing_step > 2e6:
         raise _UserError(f"--swing {args.swing} --swing-step {args.swing_step}: more than "
                          "2e6 steps")
+    _check_outputs({"--json": None if args.json == "-" else args.json, "--replay": args.replay},
+                   {"FILE": args.file, "--closures": args.closures})
     robot = load_closed_loop(args.file, args.closures)
     rep = analyse(robot, swing_s=args.swing, swing_step=args.swing_step)
     if args.replay:
