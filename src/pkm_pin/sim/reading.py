@@ -54,7 +54,7 @@ LEVELS: dict[str, tuple] = {
 }
 #: The numeric fields: what is allowed.
 NUMERIC = {"encoder_noise": "a finite number >= 0 [counts]",
-           "noise_seed": "an integer >= 0"}
+           "noise_seed": "an integer in [0, 2**63)"}
 SPLITS = {"1/2": 0.5, "2/3": 2.0 / 3.0}
 
 
@@ -85,7 +85,8 @@ class Reading:
             raise ParameterError("reading.encoder_noise", n, f"allowed: {NUMERIC['encoder_noise']}")
         object.__setattr__(self, "encoder_noise", float(n))  # 1 and 1.0: one reading, one key
         s = self.noise_seed
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+        # Below 2**63: the table stores it as int64.
+        if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < 2**63:
             raise ParameterError("reading.noise_seed", s, f"allowed: {NUMERIC['noise_seed']}")
 
     @classmethod

@@ -39,6 +39,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
@@ -60,6 +61,15 @@ METRIC_COLUMNS = ("rmse_T_mm", "rmse_J_deg", "E_tau", "E_tau_per_cycle", "E_tau_
                   "max_T_mm", "tau_max", "saturated_fraction", "joint_speed_max",
                   "reference_peak_torque_nm", "cycle_s", "n_cycles", "duration_s")
 STATUS = ("ok", "incomplete", "error", "lost")
+#: The most cases a study may expand to. The largest shipped study has 476; at ~5 kB of spec,
+#: row and cache entry per case this keeps a study's bookkeeping near 250 MB, and 50,000 runs of
+#: a few seconds each are already days of one core. Counted before anything is expanded.
+MAX_CASES = 50_000
+#: The largest study file read [bytes]: 100,000 numeric levels fit; tomllib's parse of it stays
+#: a few hundred MB at most.
+MAX_STUDY_BYTES = 4 * 1024 * 1024
+#: A study's name is the table's file name in --out: a plain name, never a path.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}", re.ASCII)
 
 
 @dataclass(frozen=True)
@@ -117,15 +127,31 @@ def _levels(name: str, values: Any, source: str) -> list:
     if not isinstance(values, list) or not values:
         raise _fail(key, values, "must be a non-empty list of levels", source)
     out = []
+    seen = set()  # (type, level): a set, so that the check stays linear in the levels
     for v in values:
         try:
             Reading(**{name: v})
         except ParameterError as exc:
             raise _fail(key, v, exc.allowed, source) from None
-        if any(v == o and type(v) is type(o) for o in out):
+        if (type(v), v) in seen:
             raise _fail(key, v, "is listed twice", source)
+        seen.add((type(v), v))
         out.append(v)
     return out
+
+
+def count_readings(design: str, factors: dict[str, list], baseline: Reading,
+                   cases: list[Reading]) -> int | None:
+    """The number of readings :func:`readings_of` gives, computed without expanding them (None
+    for a design it does not know)."""
+    if design == "list":
+        return len(cases)
+    if design == "full-factorial":
+        return math.prod(len(v) for v in factors.values())
+    if design == "one-at-a-time":
+        return 1 + sum(v != getattr(baseline, n) for n, v_list in factors.items()
+                       for v in v_list)
+    return None
 
 
 def readings_of(design: str, factors: dict[str, list], baseline: Reading,
@@ -156,7 +182,18 @@ def load_study(path: str | Path) -> Study:
         UnknownNameError: an unknown robot or controller (lists the known ones).
     """
     source = str(path)
-    data = read_toml(path)
+    try:
+        size = Path(path).stat().st_size
+    except OSError:
+        size = 0  # read_toml names the file and the reason
+    if size > MAX_STUDY_BYTES:
+        raise _fail("file", source, f"is {size} bytes: a study file is at most "
+                    f"{MAX_STUDY_BYTES} bytes", source)
+    try:
+        data = read_toml(path)
+    except RecursionError:
+        raise _fail("file", source, "nests arrays or tables too deeply to be read",
+                    source) from None
     for k in data:
         if k not in TOP_KEYS:
             raise _fail(k, data[k], f"unknown table: allowed {list(TOP_KEYS)}", source)
@@ -171,8 +208,11 @@ def load_study(path: str | Path) -> Study:
         raise UnknownNameError("robot", robot, available_robots(),
                                "study.robot names a robot of the search path", source)
     name = st.get("name", Path(source).stem)
-    if not isinstance(name, str) or not name:
-        raise _fail("study.name", name, "must be a non-empty string", source)
+    # The name is the table's file name in --out: never a path, a control character or a dot.
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        raise _fail("study.name" if "name" in st else "study.name (the file's stem)", name,
+                    "must be 1-100 ASCII letters, digits, '.', '_' or '-', starting with a "
+                    "letter or a digit (it names the table in --out)", source)
     design = st.get("design")
     if design not in DESIGNS:
         raise _fail("study.design", design, f"allowed: {list(DESIGNS)}", source)
@@ -237,6 +277,23 @@ def load_study(path: str | Path) -> Study:
     elif "case" in data:
         raise _fail("case", data["case"], f"[[case]] tables need design = 'list', not "
                     f"'{design}'", source)
+    # Count before expanding: a few kB of levels can multiply to billions of cases.
+    n_read = count_readings(design, factors, baseline, listed)
+    if n_read is not None:
+        per_reading = 0
+        for s in scs:
+            if s == "sweep":
+                sw = setup.sweep
+                per_reading += (len(sw.payloads if sw_pay is None else sw_pay)
+                                * len(sw.accels_g if sw_acc is None else sw_acc)
+                                * len(ctls or setup.scenario_controllers))
+            else:
+                per_reading += len(ctls or scenario_controllers(setup, setup.scenarios[s]))
+        if n_read * per_reading > MAX_CASES:
+            raise _fail("study", f"{n_read} readings x {per_reading} runs each",
+                        f"expands to {n_read * per_reading} cases, more than the "
+                        f"{MAX_CASES} a study may have: fewer levels, or split the study",
+                        source)
     readings = readings_of(design, factors, baseline, listed)
     # Readings that do not apply to a scenario are refused here, not at run time.
     for r in readings:
@@ -272,6 +329,9 @@ def load_study(path: str | Path) -> Study:
         for r in readings:
             for c in ctl_list:
                 cases.append(CaseSpec(robot, s, str(s), c, r.to_dict(), cycles=cycles))
+    if len(cases) > MAX_CASES:  # a design count_readings does not know, counted here
+        raise _fail("study", f"{len(cases)} cases", f"more than the {MAX_CASES} a study may "
+                    "have: fewer levels, or split the study", source)
     desc = st.get("description", "")
     return Study(name=name, robot=robot, design=design, cases=cases, readings=readings,
                  file=source, description=desc if isinstance(desc, str) else "",
@@ -329,6 +389,47 @@ def _row(spec: CaseSpec, key: str) -> dict:
     row.update({m: math.nan for m in METRIC_COLUMNS})
     row.update({"wall_s": math.nan, "status": "error", "error": ""})
     return row
+
+
+#: The statuses a stored row may have ("lost" rows are never stored).
+STORED_STATUS = ("ok", "incomplete", "error")
+#: The longest error message a stored row may carry [characters].
+MAX_ERROR_CHARS = 10_000
+_INT64 = 2**63
+
+
+def row_problem(row: Any, spec: CaseSpec, key: str) -> str | None:
+    """Why ``row`` is not a row of ``spec`` under ``key`` as :func:`run_case_spec` writes it
+    (None: it is one): the fields of :func:`_row` exactly, the case's own fields equal to the
+    spec's (same type), numbers in the float columns, an integer or null ``n_cycles``, a stored
+    status and a one-line error. A cached or a worker's row that fails is recomputed, not
+    trusted."""
+    if not isinstance(row, dict):
+        return f"not a table but {type(row).__name__}"
+    want = _row(spec, key)
+    if row.keys() != want.keys():
+        missing, extra = sorted(want.keys() - row.keys()), sorted(map(str, row.keys() - want))
+        return f"fields missing {missing}, unknown {extra}"
+    free = {*METRIC_COLUMNS, "wall_s", "status", "error"}
+    for k, v in want.items():
+        got = row[k]
+        if k not in free:
+            if type(got) is not type(v) or got != v:
+                return f"'{k}' = {got!r:.80}, the case has {v!r}"
+        elif k == "n_cycles":
+            nan = isinstance(got, float) and math.isnan(got)  # an error row's, before JSON
+            if got is not None and not nan and (type(got) is not int or not 0 <= got < _INT64):
+                return f"'n_cycles' = {got!r:.80}: not an integer"
+        elif k == "status":
+            if got not in STORED_STATUS or type(got) is not str:
+                return f"'status' = {got!r:.80}: allowed {list(STORED_STATUS)}"
+        elif k == "error":
+            if type(got) is not str or "\n" in got or len(got) > MAX_ERROR_CHARS:
+                return f"'error' = {got!r:.80}: not a one-line message"
+        elif got is not None and not (isinstance(got, float)
+                                      or (type(got) is int and abs(got) <= 2**53)):
+            return f"'{k}' = {got!r:.80}: not a number"
+    return None
 
 
 def run_case_spec(spec: CaseSpec, key: str = "", keep_run: bool = False) -> dict:
