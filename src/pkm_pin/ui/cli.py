@@ -385,7 +385,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     cache = CaseCache(out)
     if args.dry_run:
         keys = case_keys(st.cases)
-        missing = [c for c, k in zip(st.cases, keys, strict=True) if cache.get(k) is None]
+        missing = [c for c, k in zip(st.cases, keys, strict=True) if cache.get(k, c) is None]
         est = _estimate(st, missing, _workers(args) if args.scheduler is None else None)
         print(f"{st.name}: {len(st.cases)} cases ({len(st.readings)} readings), "
               f"{len(st.cases) - len(missing)} cached, {len(missing)} to run; estimate "
@@ -393,16 +393,21 @@ def _cmd_study(args: argparse.Namespace) -> int:
               + (f", about {est['wall_s']:.0f} s on {est['workers']} workers"
                  if est["workers"] else ""))
         return 0
+    table = out / f"{st.name}.parquet"
+    # load_study allows plain names only; the table is checked to stay in --out all the same.
+    if table.resolve().parent != out.resolve():
+        raise _UserError(f"study name {st.name!r}: the table would be written outside --out")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     try:
         rows = _run_study_cases(args, st.cases, cache, st.name)
     except KeyboardInterrupt:
-        done = sum(cache.get(k) is not None for k in case_keys(st.cases))
+        done = sum(cache.get(k, c) is not None
+                   for c, k in zip(st.cases, case_keys(st.cases), strict=True))
         print(f"pkm-pin study: interrupted: {done} of {len(st.cases)} cases are kept in "
               f"{cache.cases}; run the same command again to compute the rest", file=sys.stderr)
         return 130
-    paths = write_table(rows, out / f"{st.name}.parquet", csv=args.csv)
+    paths = write_table(rows, table, csv=args.csv)
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "incomplete", "error",
                                                                 "lost")}
     if not args.quiet:
@@ -855,6 +860,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (PkmError, _UserError, OSError) as exc:
         print(f"pkm-pin {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # a Ctrl-C the command does not handle (e.g. in its imports)
+        print(f"pkm-pin {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover
