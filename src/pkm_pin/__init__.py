@@ -15,10 +15,10 @@ plant) and ``models`` (the Delta-like family) -> ``robot`` (this facade's robot)
 (trajectories) -> ``control`` -> ``sim`` (closed loop, run files) -> ``studies`` -> ``ui``.
 """
 
+from importlib import import_module
+from typing import TYPE_CHECKING
+
 from ._version import __version__
-from .control import CONTROLLERS, controller_for, make_controller
-from .description import RobotParams, RobotSetup, available_robots, load_params
-from .dynamics import INTEGRATORS, Friction, Plant
 from .exceptions import (
     ClosureFileError,
     DivergenceError,
@@ -34,9 +34,40 @@ from .exceptions import (
     UnknownNameError,
     UnreachableError,
 )
-from .models import SimplifiedModel
-from .robot import Robot, load_robot
-from .sim import Run, RunMeta, simulate
+
+#: The facade's names and the module of each, imported on first use: ``import pkm_pin`` (and the
+#: command line, before its ``main`` runs) stays free of Pinocchio's seconds of import, a window
+#: in which a Ctrl-C could only give a traceback.
+_LAZY = {"CONTROLLERS": "control", "controller_for": "control", "make_controller": "control",
+         "RobotParams": "description", "RobotSetup": "description",
+         "available_robots": "description", "load_params": "description",
+         "INTEGRATORS": "dynamics", "Friction": "dynamics", "Plant": "dynamics",
+         "SimplifiedModel": "models", "Robot": "robot", "load_robot": "robot", "Run": "sim",
+         "RunMeta": "sim", "simulate": "sim"}
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
+    from .control import CONTROLLERS, controller_for, make_controller
+    from .description import RobotParams, RobotSetup, available_robots, load_params
+    from .dynamics import INTEGRATORS, Friction, Plant
+    from .models import SimplifiedModel
+    from .robot import Robot, load_robot
+    from .sim import Run, RunMeta, simulate
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if name in ("control", "description", "dynamics", "models", "reference", "robot", "sim",
+                "studies", "ui", "io", "registry"):
+        return import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'pkm_pin' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "CONTROLLERS",
