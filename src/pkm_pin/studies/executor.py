@@ -163,10 +163,10 @@ def _probe(host: str, port: int, deadline: float) -> None:
     import sys
 
     import msgpack
-    from distributed.protocol.utils import pack_frames, unpack_frames
 
-    hello = pack_frames([msgpack.dumps({"compression": None, "python": sys.version_info[:3],
-                                        "pickle-protocol": 5})])
+    msg = msgpack.dumps({"compression": None, "python": tuple(sys.version_info[:3]),
+                         "pickle-protocol": 5})
+    hello = struct.pack("QQ", 1, len(msg)) + msg  # the frames' prelude: their count, lengths
     with socket.create_connection((host, port),
                                   timeout=max(deadline - time.monotonic(), 1e-3)) as sock:
         sock.sendall(struct.pack("Q", len(hello)) + hello)
@@ -178,8 +178,15 @@ def _probe(host: str, port: int, deadline: float) -> None:
                              f"{MAX_HANDSHAKE_BYTES} bytes)")
         body = _recv_exactly(sock, n, deadline)
     try:
-        frames = unpack_frames(body)
-        hello = msgpack.loads(frames[0], raw=False, use_list=False, strict_map_key=False)
+        (count,) = struct.unpack_from("Q", body)
+        if not 1 <= count <= (len(body) - 8) // 8:
+            raise ValueError(f"{count} frames")
+        first = struct.unpack_from("Q", body, 8)[0]
+        start = 8 + 8 * count
+        if start + first > len(body):
+            raise ValueError("a frame longer than the message")
+        hello = msgpack.loads(body[start:start + first], raw=False, use_list=False,
+                              strict_map_key=False)
     except Exception as exc:
         raise ValueError(f"not a Dask scheduler: its handshake does not decode "
                          f"({type(exc).__name__})") from None
@@ -208,16 +215,18 @@ def _within(deadline: float, what: Callable[[], object]):
     return out.get("value")
 
 
-def connect_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S):
-    """A Dask client of the scheduler at ``address``, within one deadline of ``timeout_s`` around
-    the name lookup, the connection and the handshake; the handshake is read here first, bounded
-    in size, so that a server that is not Dask is named in one line.
+def connect_scheduler(address: str, timeout_s: float | None = None):
+    """A Dask client of the scheduler at ``address``, within one deadline of ``timeout_s``
+    (default :data:`CONNECT_TIMEOUT_S`) around the name lookup, the connection and the
+    handshake; the handshake is read here first, bounded in size, so that a server that is not
+    Dask is named in one line.
 
     Raises:
         ParameterError: not a ``tcp://HOST:PORT`` address.
         SchedulerUnreachableError: no Dask scheduler answers there within ``timeout_s``.
     """
     host, port = scheduler_address(address)
+    timeout_s = CONNECT_TIMEOUT_S if timeout_s is None else timeout_s
     deadline = time.monotonic() + timeout_s
 
     def fail(exc: BaseException):
