@@ -243,25 +243,56 @@ def test_study_through_a_real_dask_scheduler_and_two_workers(tmp_path):
                 pr.kill()
 
 
+#: The CLI with a case function that computes two cases, then waits for the test's SIGINT (no
+#: race with the study's end, however loaded the machine).
+_WAIT_AT_THIRD = """
+import signal, sys, time
+from pathlib import Path
+signal.signal(signal.SIGINT, signal.default_int_handler)  # whatever the test runner's was
+from pkm_pin.studies import executor
+from pkm_pin.studies.study import run_case_spec
+from pkm_pin.ui.cli import main
+marker, started = Path(sys.argv[1]), []
+
+def fn(spec, key, keep_run):
+    started.append(key)
+    if len(started) == 3:
+        marker.write_text("waiting")
+        while True:  # until the SIGINT
+            time.sleep(0.01)
+    return run_case_spec(spec, key, keep_run)
+
+real = executor.run_cases
+executor.run_cases = lambda *a, **k: real(*a, **{**k, "fn": fn})
+sys.exit(main(sys.argv[2:]))
+"""
+
+
 @pytest.mark.slow
 def test_interrupting_keeps_every_finished_case(tmp_path):
-    p = _study(tmp_path, SMALL.replace("cycles = 1", "cycles = 2"))
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "pkm_pin.ui.cli", "study", str(p), "--out",
-                             str(out), "--workers", "0"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((out / "cases").glob("*.json"))
-                                         if (out / "cases").is_dir() else []) < 2:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    p = _study(tmp_path)
+    out, marker = tmp_path / "out", tmp_path / "waiting"
+    env = {**os.environ, "PYTHONPATH": str(Path(__import__("pkm_pin").__file__).parent.parent)}
+    proc = subprocess.Popen([sys.executable, "-c", _WAIT_AT_THIRD, str(marker), "study", str(p),
+                             "--out", str(out), "--workers", "0"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env)
+    try:
+        deadline = time.monotonic() + 300
+        while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert marker.exists(), proc.communicate()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
     assert proc.returncode == 130, err
-    kept = len(list((out / "cases").glob("*.json")))
-    assert 2 <= kept < 12 and "interrupted" in err and f"{kept} of 12" in err
+    # Exactly the two cases finished before the third began are kept.
+    assert len(list((out / "cases").glob("*.json"))) == 2
+    assert "interrupted" in err and "2 of 12" in err, err
     _CALLS.clear()
     rows = run_cases(load_study(p).cases, cache=CaseCache(out), workers=0, fn=_counting)
-    assert len(_CALLS) == 12 - kept and all(r["status"] == "ok" for r in rows)
+    assert len(_CALLS) == 10 and all(r["status"] == "ok" for r in rows)
 
 
 # -- robustness -----------------------------------------------------------------------------
