@@ -395,7 +395,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         return 0
     table = out / f"{st.name}.parquet"
     # load_study allows plain names only; the table is checked to stay in --out all the same.
-    if table.resolve().parent != out.resolve():
+    if table.parent.resolve() != out.resolve():
         raise _UserError(f"study name {st.name!r}: the table would be written outside --out")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
