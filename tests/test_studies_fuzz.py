@@ -27,7 +27,6 @@ from pkm_pin.studies import study as study_mod
 from pkm_pin.studies.executor import CaseCache
 from pkm_pin.studies.study import (
     METRIC_COLUMNS,
-    NAME_PATTERN,
     CaseSpec,
     _row,
     case_key,
@@ -111,7 +110,11 @@ def test_fuzz_study_files(tmp_path, text):
     except PkmError as exc:
         assert "\n" not in str(exc) and str(p) in str(exc), str(exc)
         return
-    assert NAME_PATTERN.fullmatch(s.name) and 1 <= len(s.cases) <= study_mod.MAX_CASES
+    # The name is a plain, visible file name (checked here without the loader's pattern).
+    assert s.name.isascii() and s.name.isprintable() and not s.name.startswith(".")
+    assert "/" not in s.name and "\\" not in s.name and " " not in s.name
+    assert (tmp_path / f"{s.name}.parquet").parent == tmp_path
+    assert 1 <= len(s.cases) <= study_mod.MAX_CASES
 
 
 @fuzz(60)

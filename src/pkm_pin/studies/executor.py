@@ -313,7 +313,8 @@ def run_cases(cases: Sequence[CaseSpec], cache: CaseCache | None = None, workers
         fn: the case function ``fn(spec, key, keep_run) -> row`` (tests replace it).
 
     Raises:
-        SchedulerUnreachableError: ``scheduler`` does not answer within 10 s.
+        ParameterError: ``scheduler`` is not a ``tcp://HOST:PORT`` address.
+        SchedulerUnreachableError: no Dask scheduler answers at ``scheduler`` within 10 s.
         KeyboardInterrupt: passed on after the finished cases are cached.
     """
     keys = case_keys(cases)
