@@ -407,3 +407,15 @@ def test_run_plot_takes_the_users_legend_labels(short_run):
     with pytest.raises(ParameterError) as err:
         short_run.plot(others=[short_run], label=["only one"])
     assert err.value.key == "label"
+
+
+def test_a_robot_file_nested_too_deeply_is_one_line(tmp_path):
+    """tomllib recurses per nesting level: 5000 nested arrays used to end in a RecursionError
+    traceback (found by the study-hardening round); now a ParameterError naming the file."""
+    from pkm_pin.description.params import load_params
+    from pkm_pin.exceptions import ParameterError
+
+    deep = tmp_path / "deep.toml"
+    deep.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ParameterError, match=r"deep.toml.*nests arrays or tables too deeply"):
+        load_params(deep)

@@ -143,3 +143,6 @@ def read_toml(path: str | Path) -> dict:
                              f"{exc.start})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError("file", str(path), f"is not valid TOML: {exc}") from exc
+    except RecursionError:  # tomllib recurses once per nesting level of an array or table
+        raise ParameterError("file", str(path), "nests arrays or tables too deeply to be a robot "
+                             "file") from None
