@@ -16,6 +16,15 @@ For each bug: copy src/ tests/ urdf/ tools/ pyproject.toml to a scratch director
 
 with PYTHONPATH=<scratch>/src (600 s timeout), and print caught / MISSED with the first failing
 test. Ends with the tally; exits 1 if any bug was missed. Nothing in the repository is modified.
+
+Measured on 2026-12-16 (commit 5059320's tests, before any test was added for these bugs):
+21 of 31 caught (about 17 min on a shared 2-core machine). Missed: the '6D' case of Extended
+URDF types, the UJOINT axis order, the 6d type of our TOML, both residual norms' row slices,
+the angular closure bias (zero on planar robots), ExactModel.G's sign, sigma_min, the swing's
+closure drift aggregation, and `check --json -` stdout.
+Dropped as equivalent when verified: crba's upper triangle (Pinocchio 4.1 fills the whole
+matrix) and the MJCF closure placement copy-paste (the symmetric five-bar's two anchors agree
+to 2e-13 m).
 """
 
 from __future__ import annotations
