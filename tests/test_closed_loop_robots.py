@@ -378,3 +378,129 @@ def test_replay_embeds_meshes_inside_the_robots_folder_only(tmp_path):
     stl = [g for gs in kinds for g in gs if g.get("type") == "_meshfile"]
     assert len(stl) == len(meshes)
     assert all(getattr(g["data"], "data", g["data"]) == _stl_tetrahedron() for g in stl)
+
+
+# -- the reviewer's missed bugs (tools/planted_bugs_issue25.py), each a contract -------------------
+def test_extended_urdf_loop_types_are_case_insensitive(tmp_path):
+    """The collection writes '6D' and '3D' too (kangaroo_like_2legs): read as 6d and point."""
+    src = GEPETTO / "5bar_linkage_iso6d"
+    (tmp_path / "robot.urdf").write_text((src / "robot.urdf").read_text())
+    (tmp_path / "robot.yaml").write_text((src / "robot.yaml").read_text().replace("'6d'", "'6D'"))
+    r = load_closed_loop(tmp_path / "robot.urdf")
+    assert r.mechanism.closure_rows == (6,)
+    assert r.mechanism.rigid_constraint_models()[0].type == pin.ContactType.CONTACT_6D
+
+
+def test_a_ujoint_substitution_is_a_revolute_about_a_then_one_about_b(tmp_path):
+    """Gepetto's UJOINT_ZY on a joint j: j_Z (about z) from j's parent, then j_Y (about y) as
+    its child, carrying j's body."""
+    src = GEPETTO / "5bar_linkage_iso3d"
+    (tmp_path / "robot.urdf").write_text((src / "robot.urdf").read_text())
+    (tmp_path / "robot.yaml").write_text((src / "robot.yaml").read_text()
+                                         + "joint_name: ['free1']\njoint_type: ['UJOINT_ZY']\n")
+    m = load_closed_loop_files(tmp_path / "robot.urdf").model
+    jz, jy = m.getJointId("free1_Z"), m.getJointId("free1_Y")
+    assert m.parents[jy] == jz
+    assert (m.joints[jz].shortname(), m.joints[jy].shortname()) == ("JointModelRZ",
+                                                                    "JointModelRY")
+    orig = pin.buildModelFromUrdf(str(src / "robot.urdf"))
+    assert np.isclose(m.inertias[jy].mass, orig.inertias[orig.getJointId("free1")].mass)
+
+
+def _slider_and_turntable():
+    """A hand tree: frame A on a prismatic-x joint, frame B on a revolute-z joint, both at the
+    origin at q = 0 and closed by a 6d closure: at q = (d, θ) the closure is off by d [m] in
+    position and θ [rad] in orientation, exactly."""
+    from pkm_pin.description.sidefile import ClosureSpec
+    from pkm_pin.dynamics.mechanism import Mechanism
+
+    model = pin.Model()
+    for name, joint in (("slide", pin.JointModelPX()), ("turn", pin.JointModelRZ())):
+        j = model.addJoint(0, joint, pin.SE3.Identity(), name)
+        model.appendBodyToJoint(j, pin.Inertia.FromSphere(1.0, 0.1), pin.SE3.Identity())
+        model.addFrame(pin.Frame("A" if name == "slide" else "B", j, pin.SE3.Identity(),
+                                 pin.FrameType.OP_FRAME))
+    return Mechanism(model, [ClosureSpec("weld", "A", "B", "6d")], ["slide"])
+
+
+def test_position_and_orientation_residuals_are_measured_apart():
+    m = _slider_and_turntable()
+    q = np.array([0.003, 0.2])
+    assert np.isclose(m.residual_norm(q), 0.003, rtol=1e-12)
+    assert np.isclose(m.angle_residual_norm(q), 0.2, rtol=1e-12)
+    assert np.allclose(m.closure_residual(q), [0.003, 0, 0, 0, 0, -0.2], atol=1e-15)
+
+
+def test_ours_reads_6d_closures(tmp_path):
+    """A 6d closure in our .closures.toml: 6 rows, a CONTACT_6D constraint, and twisting the
+    closed tree about a passive joint shows in the orientation residual."""
+    src = GEPETTO / "5bar_linkage_iso6d"
+    urdf = tmp_path / "five.urdf"
+    urdf.write_text((src / "robot.urdf").read_text())
+    (tmp_path / "five.closures.toml").write_text(
+        'actuated = ["mot1", "mot2"]\n\n[[closure]]\nname = "tip"\ntype = "6d"\n'
+        'frame1 = "closedloop6D_1B"\nframe2 = "closedloop6D_1A"\n')
+    r = load_closed_loop(urdf)
+    assert r.files.format == "closures" and r.mechanism.closure_rows == (6,)
+    assert r.mechanism.rigid_constraint_models()[0].type == pin.ContactType.CONTACT_6D
+    q = _assembled(r)
+    assert r.mechanism.angle_residual_norm(q) < 1e-12
+    m = r.mechanism.model
+    q2 = q.copy()
+    q2[m.joints[m.getJointId("part_4_part_6_rev2")].idx_q] += 0.1
+    assert r.mechanism.angle_residual_norm(q2) > 1e-3
+
+
+def test_closure_bias_is_the_time_derivative_of_the_closure_velocity():
+    """γ = J̇_c v (Jc a + γ = 0 for a closed motion), against central differences of J_c along
+    v on a spatial robot with 6d closures (battobot_6d), where the angular rows matter."""
+    r = load_closed_loop(GEPETTO / "battobot_6d" / "robot.urdf")
+    m, q = r.mechanism, _assembled(r)
+    rng = np.random.default_rng(3)
+    v = m.mobility_basis(q) @ rng.normal(size=12)
+    h = 1e-6
+    Jp = m.closure_jacobian(pin.integrate(m.model, q, h * v))
+    Jm = m.closure_jacobian(pin.integrate(m.model, q, -h * v))
+    fd = (Jp - Jm) @ v / (2 * h)
+    gamma = m.closure_bias(q, v)
+    angular = gamma.reshape(-1, 6)[:, 3:]  # battobot's closures are all 6d
+    assert np.max(np.abs(angular)) > 1e-3  # the angular rows do contribute here
+    # central differences: O(h²) and round-off 1e-16/h: ~1e-9 of the scale
+    assert np.allclose(gamma, fd, atol=1e-6 * np.max(np.abs(gamma)))
+
+
+def test_exact_gravity_is_the_gradient_of_the_potential_energy():
+    """G_a = ∂V/∂q_a through the closed loop (central differences of the assembled tree's
+    potential), and the same G from G(), M_C_G(q, 0) and inverse_dynamics(q, 0, 0)."""
+    r = load_closed_loop(FIVEBAR_MJCF)
+    _assembled(r)
+    qa = np.array([0.05, -0.04])
+    h = 1e-6
+    grad = [(r.exact.potential(qa + h * e) - r.exact.potential(qa - h * e)) / (2 * h)
+            for e in np.eye(2)]
+    G = r.exact.G(qa)
+    assert np.allclose(G, grad, atol=1e-7 * np.max(np.abs(G)))
+    assert np.allclose(G, r.exact.M_C_G(qa, np.zeros(2))[2], atol=1e-12)
+    assert np.allclose(G, r.exact.inverse_dynamics(qa, np.zeros(2), np.zeros(2)), atol=1e-12)
+
+
+def test_check_reports_the_smallest_singular_value_and_the_largest_drift():
+    """σ_min of Sᵀ W from an independent SVD; the swing's closure drift is the largest over
+    the swing (free_swing's own record), not the last step's."""
+    from pkm_pin.models.structure import free_swing
+
+    r = load_closed_loop(FIVEBAR_MJCF)
+    rep = analyse(r, swing_s=0.05)
+    q = _assembled(r)
+    W = r.mechanism.mobility_basis(q)
+    sv = np.linalg.svd(r.mechanism.S.T @ W, compute_uv=False)
+    assert np.isclose(rep.actuation_sigma_min, sv.min(), rtol=1e-9)
+    assert sv.max() > 1.5 * sv.min()  # the two differ here: the largest would be wrong
+    drift = free_swing(r, q, 0.05)[3]
+    assert rep.swing_closure_drift_m == drift.max()
+
+
+def test_check_json_to_stdout_is_json_only(capsys):
+    assert main(["check", str(FIVEBAR_MJCF), "--swing", "0", "--json", "-"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["mobility"] == 2 and data["format"] == "mjcf"
