@@ -228,4 +228,18 @@ def test_rk2_is_second_order_and_rk4_fourth(delta):
     assert 10.0 < err[("rk4", 0.5e-3)] / err[("rk4", 0.25e-3)] < 20.0
     from pkm_pin.dynamics.integrators import INTEGRATORS
 
-    assert INTEGRATORS.names() == ["rk4", "rk2"]
+    assert INTEGRATORS.names() == ["rk4", "rk2", "ralston3"]
+
+
+def test_ralston3_is_third_order(delta):
+    """Ralston's RK3 on the same 0.2 s of the 30 G cycle against RK4 at h = 0.03125 ms: halving
+    the step from 0.25 to 0.125 ms divides its error by ~2³ = 8 (its order; measured 8.00; an
+    order-2 scheme gives ~4, order 4 ~16). At longer steps the ratio is not yet asymptotic
+    (measured 10.4 from 1 to 0.5 ms, 13.2 from 0.5 to 0.25 ms)."""
+    dt = 1e-3
+    taus = [delta.plant.inverse_dynamics(*delta.kin.joint_motion(*CYCLE_30G.sample((k + .5) * dt)))
+            for k in range(200)]
+    ref = _open_loop(delta, taus, dt, max_step=0.03125e-3)
+    err = [np.abs(_open_loop(delta, taus, dt, h, "ralston3") - ref).max()
+           for h in (0.25e-3, 0.125e-3)]
+    assert 6.5 < err[0] / err[1] < 10.0, err

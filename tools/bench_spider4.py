@@ -4,8 +4,13 @@
 Drives the SPIDER4 plant open loop with its own minimum-norm inverse-dynamics torques of
 scenario 1's path (Fig. 7 at F2540 mm/min), held per 0.4 ms period (2.5 kHz ZOH), and reports
 for each RK4 step: the real-time factor, the closure drift, the deviation of the joints from a
-reference integration at h = 0.1 ms; then the per-step cost of the closed loop (PIDFF, eq. 52,
-rod forces recorded) and the floor: one ``pin.constraintDynamics`` call on the 24 closure rows.
+reference integration at h = 0.1 ms (h/4); then the per-step cost of the closed loop (PIDFF,
+eq. 52, rod forces recorded), with RK4 and Ralston's RK3, its largest closure residual and its
+joints' distance from the same closed loop with the plant at h = 0.1 ms; and the floor: one
+``pin.constraintDynamics`` call on the 24 closure rows. Each figure is also given as a ratio to
+its floor, its constraintDynamics calls alone at the floor's cost per call (RK4: 4 per step,
+RK3: 3, RK2: 2; the closed loop's rod forces add 1 per step, the first stage reusing them).
+The variants are timed interleaved, best of the repeats, so that a load touches them alike.
 
 Usage: python tools/bench_spider4.py [--seconds 2] [--repeat 3]
 """
@@ -24,6 +29,7 @@ import pinocchio as pin
 
 import pkm_pin
 from pkm_pin.control import controller_for
+from pkm_pin.reference.trajectory import Trajectory
 from pkm_pin.robot import setup_friction
 from pkm_pin.studies.scenarios import scenario_plan
 
@@ -53,41 +59,79 @@ def main(argv=None):
             for k in range(n)]
     X0, Xd0, _, _ = plan.sample(0.0)
     q0, qd0, _ = robot.kin.joint_motion(X0, Xd0, np.zeros(3))
+    cd_us = floor_us(robot, X0, qd0)
     _, q_ref, _ = run(0.1e-3, taus, q0, qd0, dt)
+    plant_rows = [("rk4", 0.4e-3), ("rk4", 0.2e-3), ("ralston3", 0.4e-3), ("rk2", 0.4e-3),
+                  ("rk2", 0.2e-3)]
+    loop_rows = ["rk4", "ralston3"]
+    walls = {v: [] for v in plant_rows + loop_rows}
+    tr = plan.discretize(dt).head(n)
+    for _ in range(args.repeat):
+        for integrator, h in plant_rows:
+            walls[(integrator, h)].append(run(h, taus, q0, qd0, dt, integrator)[0])
+        for integrator in loop_rows:
+            walls[integrator].append(closed_loop(setup, tr, integrator)[0])
     print(f"SPIDER4 plant alone, scenario 1 path, {args.seconds:g} s simulated, ZOH {dt * 1e3:g} ms"
           f", best of {args.repeat}:")
-    print(f"{'integrator, step':>15} {'wall [s]':>9} {'x real time':>12} {'max drift [m]':>14} "
-          f"{'err vs h=0.1ms [rad]':>21}")
-    for integrator, h in (("rk4", 0.4e-3), ("rk4", 0.2e-3), ("rk2", 0.4e-3), ("rk2", 0.2e-3)):
-        wall = min(run(h, taus, q0, qd0, dt, integrator)[0] for _ in range(args.repeat))
+    print(f"{'integrator, step':>18} {'wall [s]':>9} {'x real time':>12} {'x floor':>8} "
+          f"{'max drift [m]':>14} {'err vs h=0.1ms [rad]':>21}")
+    for integrator, h in plant_rows:
+        wall = min(walls[(integrator, h)])
         _, q, drift = run(h, taus, q0, qd0, dt, integrator)
-        print(f"{integrator} {h * 1e3:5.3f}ms {wall:9.3f} {n * dt / wall:12.2f} {drift:14.2e} "
+        calls = STAGES[integrator] * int(round(dt / h)) * n
+        print(f"{integrator:>8} {h * 1e3:5.3f}ms {wall:9.3f} {n * dt / wall:12.2f} "
+              f"{wall / (calls * cd_us * 1e-6):8.2f} {drift:14.2e} "
               f"{np.abs(q - q_ref).max():21.2e}")
-    fr_robot = pkm_pin.load_robot("spider4", friction=setup_friction(setup))
-    tr = plan.discretize(dt)
-    tr.t, tr.X, tr.Xd, tr.Xdd = (a[:n] for a in (tr.t, tr.X, tr.Xd, tr.Xdd))
-    tr.to_joint_space(fr_robot)
-    ctl = controller_for(fr_robot, "pidff")
+    _, run_ref = closed_loop(setup, tr, "rk4", max_step=0.1e-3)
+    for integrator in loop_rows:
+        wall = min(walls[integrator])
+        _, r = closed_loop(setup, tr, integrator)
+        calls = (STAGES[integrator] + 1) * n
+        print(f"closed loop (PIDFF, eq. 52, rod forces), {integrator} 0.4 ms: "
+              f"{1e6 * wall / n:.0f} us per 0.4 ms step, {n * dt / wall:.2f} x real time, "
+              f"{wall / (calls * cd_us * 1e-6):.2f} x floor; residual <= "
+              f"{np.nanmax(r.residual):.1e} m, joints {np.abs(r.q - run_ref.q).max():.1e} rad "
+              "from the plant at h = 0.1 ms")
+    print(f"floor: pin.constraintDynamics on 24 rows {cd_us:.1f} us per call")
+    return 0
+
+
+#: constraintDynamics calls per step of each integrator.
+STAGES = {"rk4": 4, "ralston3": 3, "rk2": 2}
+
+
+def closed_loop(setup, tr, integrator, max_step=None):
+    """Wall time and run of PIDFF on the plant with friction (the scenarios' set-up)."""
+    kw = {} if max_step is None else {"max_step": max_step}
+    robot = pkm_pin.load_robot("spider4", friction=setup_friction(setup), integrator=integrator,
+                               **kw)
+    tr = Trajectory(t=tr.t, X=tr.X, Xd=tr.Xd, Xdd=tr.Xdd, Xddd=tr.Xddd, spec=dict(tr.spec))
+    tr.to_joint_space(robot)  # a fresh copy per run: simulate fills it
+    ctl = controller_for(robot, "pidff")
     t0 = time.perf_counter()
-    pkm_pin.simulate(fr_robot, ctl, tr)
-    wall = time.perf_counter() - t0
-    print(f"closed loop (PIDFF, eq. 52, rod forces): {1e6 * wall / n:.0f} us per 0.4 ms step, "
-          f"{n * dt / wall:.2f} x real time")
+    r = pkm_pin.simulate(robot, ctl, tr)
+    return time.perf_counter() - t0, r
+
+
+def floor_us(robot, X0, qd0, n=5000):
+    """One pin.constraintDynamics call on the plant's rows, as the integrator's stages make it
+    (its solver settings) [us]."""
     plant = robot.plant
     qt = robot.assemble(X0)
     vt = robot.mechanism.complete_velocity(qt, qd0)
+    plant.reset(qt, vt)
     tau = np.zeros(robot.mechanism.model.nv)
     m, d = plant.model, plant.data
+    prox = plant._prox_stage
+
     def f():
-        pin.constraintDynamics(m, d, qt, vt, tau, plant.cmodels, plant.cdatas, plant.prox)
+        pin.constraintDynamics(m, d, qt, vt, tau, plant.cmodels, plant.cdatas, prox)
 
     f()
     t0 = time.perf_counter()
-    for _ in range(5000):
+    for _ in range(n):
         f()
-    print(f"floor: pin.constraintDynamics on 24 rows {1e6 * (time.perf_counter() - t0) / 5000:.1f}"
-          " us per call (RK4: 4 per step)")
-    return 0
+    return 1e6 * (time.perf_counter() - t0) / n
 
 
 if __name__ == "__main__":

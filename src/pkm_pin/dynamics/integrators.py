@@ -52,3 +52,22 @@ def rk2(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray, tau: 
     qm = integ(q, 0.5 * h * v)
     am = acc(qm, vm, tau)
     return integ(q, h * vm), v + h * am
+
+
+@INTEGRATORS.register("ralston3")
+def ralston3(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray,
+             tau: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ralston's third-order Runge-Kutta (nodes 0, 1/2, 3/4; weights 2/9, 3/9, 4/9, the
+    three-stage scheme of least error bound) on (q, v): order 3, three dynamics calls per step.
+    Where RK4's error is far below the need (the SPIDER4's 0.4 ms steps:
+    tools/bench_spider4.py), it saves a quarter of the calls."""
+    a1 = acc(q, v, tau)
+    v2 = v + 0.5 * h * a1
+    q2 = integ(q, 0.5 * h * v)
+    a2 = acc(q2, v2, tau)
+    v3 = v + 0.75 * h * a2
+    q3 = integ(q, 0.75 * h * v2)
+    a3 = acc(q3, v3, tau)
+    qn = integ(q, (h / 9.0) * (2.0 * v + 3.0 * v2 + 4.0 * v3))
+    vn = v + (h / 9.0) * (2.0 * a1 + 3.0 * a2 + 4.0 * a3)
+    return qn, vn

@@ -9,6 +9,8 @@ closure Jacobian; Pinocchio has no inverse dynamics for loop closures).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -110,8 +112,15 @@ class Mechanism:
 
     def residual_norm(self, q: np.ndarray) -> float:
         """Largest closure position error [m] (max over closures of |p1 - p2|)."""
-        r = self.closure_residual(q)
-        return float(np.max(np.linalg.norm(r.reshape(-1, 3), axis=1))) if r.size else 0.0
+        if not self.frame_pairs:
+            return 0.0
+        self._fk(q)
+        of = self.data.oMf
+        worst = 0.0
+        for a, b in self.frame_pairs:  # once per plant step: no stacking, one dot per closure
+            d = of[a].translation - of[b].translation
+            worst = max(worst, float(d @ d))
+        return math.sqrt(worst)
 
     def closure_jacobian(self, q: np.ndarray) -> np.ndarray:
         """d(p1 - p2)/dv in the world frame, shape (3k, nv) (translation rows)."""

@@ -188,6 +188,13 @@ class Plant:
             self.cdatas.append(cm.createData())
         pin.initConstraintDynamics(self.model, self.data, self.cmodels, self.cdatas)
         self.prox = pin.ProximalSettings(1e-14, float(prox_mu), int(prox_iter))
+        # The integrator's stages use self._prox_stage: the same settings, except with redundant
+        # closure rows (see _rank_check), where the iterations are capped.
+        self._prox_stage = self.prox
+        self._rows_checked = False
+        #: the last two closure_forces solves (a closed loop makes two at the same state: the
+        #: applied torque's and its motion part's), reused by the next step's first stage.
+        self._memo: list[tuple] = []
         self.t = 0.0
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.model.nv)
@@ -201,6 +208,27 @@ class Plant:
             for j in list(self.model.joints)[1:])
         self._iv = mechanism.idx_v_act
         self._iq = mechanism.idx_q_act
+        self._nv = self.model.nv
+
+    #: Proximal iterations of the integrator's stages when the closure rows are redundant. The
+    #: residual along the left null vector n of the closure Jacobian can never be removed (it is
+    #: round-off of the bias terms, n·γ), so the solver always runs to ``prox_iter``; each
+    #: iteration beyond the first only adds n·γ/mu along n to the multipliers, which Jᵀ maps to
+    #: zero. On the SPIDER4 (24 rows of rank 23) three iterations give the accelerations of 30
+    #: to <= 6e-16 relative along a plant run (two: 1e-12), at 0.8x the cost of ten.
+    REDUNDANT_STAGE_ITER = 3
+
+    def _rank_check(self, q: np.ndarray) -> None:
+        """Once, at the first closed state: cap the stages' iterations if the closure rows are
+        redundant (rank of the closure Jacobian below its rows)."""
+        self._rows_checked = True
+        if self.mech.n_rows == 0:
+            return
+        sv = np.linalg.svd(self.mech.closure_jacobian(q), compute_uv=False)
+        rank = int(np.sum(sv > 1e-10 * sv[0]))
+        if rank < self.mech.n_rows and self.prox.max_iter > self.REDUNDANT_STAGE_ITER:
+            self._prox_stage = pin.ProximalSettings(self.prox.absolute_accuracy, self.prox.mu,
+                                                    self.REDUNDANT_STAGE_ITER)
 
     # -- state ------------------------------------------------------------------------------------
     def reset(self, q: np.ndarray, v: np.ndarray | None = None, t: float = 0.0,
@@ -212,6 +240,9 @@ class Plant:
             raise ParameterError("state", (q.shape, v.shape),
                                  f"needs q of size {self.model.nq} and v of size {self.model.nv}")
         self.q, self.v, self.t = q, v, float(t)
+        self._memo = []
+        if not self._rows_checked and self.mech.residual_norm(q) <= self.residual_bound:
+            self._rank_check(q)
         if check:
             res = self.mech.residual_norm(q)
             if not res <= self.residual_bound:
@@ -317,7 +348,9 @@ class Plant:
                      q: np.ndarray | None = None) -> np.ndarray:
         """Tree torque vector: actuator torques plus actuated-joint friction plus the springs
         (which need ``q``) [N m]."""
-        tau = self._S @ tau_act
+        # S τ written as a scatter (S is a selection: the same numbers, no 26 x 4 product).
+        tau = np.zeros(self._nv)
+        tau[self._iv] = tau_act
         if self.friction is not None:
             tau[self._iv] += self.friction.torque(v[self._iv])
         if self.springs is not None:
@@ -330,10 +363,22 @@ class Plant:
                                       self.joint_torque(v, tau_act, q),
                                       self.cmodels, self.cdatas, self.prox)
 
+    def _stage_acceleration(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray
+                            ) -> np.ndarray:
+        """:meth:`acceleration` as the integrator's stages solve it (``_prox_stage``)."""
+        return pin.constraintDynamics(self.model, self.data, q, v,
+                                      self.joint_torque(v, tau_act, q),
+                                      self.cmodels, self.cdatas, self._prox_stage)
+
     def closure_forces(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
         """The loop-closure forces (the constraint multipliers) at (q, v) under τ_act, (k, 3) [N]:
         for each closure, the force on its frame1 side, in frame1's axes."""
-        self.acceleration(q, v, tau_act)
+        a = self.acceleration(q, v, tau_act)
+        # Kept for the next step's first stage, which solves the same problem when (q, v) is the
+        # plant's state and τ the torque it is stepped with (a closed loop records its rod forces
+        # there, then steps).
+        self._memo = [*self._memo[-1:], (np.array(q), np.array(v),
+                                         np.array(tau_act, dtype=float), a)]
         return np.array(self.data.lambda_c, dtype=float).reshape(-1, 3)
 
     def internal_force_basis(self, q_act: np.ndarray) -> np.ndarray:
@@ -378,9 +423,23 @@ class Plant:
                                  "shorter calls")
         h = dt / n_sub
         q, v = self.q, self.v
+        acc = self._stage_acceleration
+        memos = self._memo
+        self._memo = []
+        memo = next((m for m in memos if np.array_equal(m[2], tau) and np.array_equal(m[0], q)
+                     and np.array_equal(m[1], v)), None)
+        if memo is not None:
+            a0, q0, v0 = memo[3], q, v
+
+            def acc_first(qq, vv, tt):  # the first stage at the state: the solve just made
+                if qq is q0 and vv is v0:
+                    return a0
+                return self._stage_acceleration(qq, vv, tt)
+            acc = acc_first
         for k in range(n_sub):
-            qn, vn = self._step(self.acceleration, self._integrate, q, v, tau, h)
-            if not (np.all(np.isfinite(qn)) and np.all(np.isfinite(vn))):
+            qn, vn = self._step(acc, self._integrate, q, v, tau, h)
+            acc = self._stage_acceleration
+            if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
                 t_ok = self.t + k * h
                 raise DivergenceError(t_ok, q, v, self.mech.residual_norm(q),
                                       f"non-finite state in the substep after it (tau = "

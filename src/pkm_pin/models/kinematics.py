@@ -14,6 +14,7 @@ a parallel (type II) singularity, a zero B_ii a serial (type I) one of leg i.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -166,41 +167,65 @@ class DeltaKinematics:
         """
         q = self._check_q(q)
         C = self.elbows(q) - self.r * self.u  # virtual sphere centres
-        p1, p2, p3 = C[0], C[1], C[2]
-        ex = p2 - p1
-        d = np.linalg.norm(ex)
-        ex /= d
-        i_ = ex @ (p3 - p1)
-        ey = p3 - p1 - i_ * ex
-        j_ = np.linalg.norm(ey)
+        # The closed form on Python floats: numpy costs ~1 us per operation on 3-vectors.
+        (a1, a2, a3), (b1, b2, b3), (c1, c2, c3) = C[:3].tolist()
+        e1, e2, e3 = b1 - a1, b2 - a2, b3 - a3
+        d = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
+        e1, e2, e3 = e1 / d, e2 / d, e3 / d
+        w1, w2, w3 = c1 - a1, c2 - a2, c3 - a3
+        i_ = e1 * w1 + e2 * w2 + e3 * w3
+        f1, f2, f3 = w1 - i_ * e1, w2 - i_ * e2, w3 - i_ * e3
+        j_ = math.sqrt(f1 * f1 + f2 * f2 + f3 * f3)
         if j_ < SINGULAR_TOL * self.L:
             raise SingularityError("forward kinematics (collinear elbows)", j_ / self.L,
                                    SINGULAR_TOL, f"q = {q.tolist()} rad")
-        ey /= j_
-        # ex × ey, written out: np.cross costs ~40 us on 3-vectors, the same products here ~2.
-        ez = np.array([ex[1] * ey[2] - ex[2] * ey[1], ex[2] * ey[0] - ex[0] * ey[2],
-                       ex[0] * ey[1] - ex[1] * ey[0]])
+        f1, f2, f3 = f1 / j_, f2 / j_, f3 / j_
+        g1, g2, g3 = e2 * f3 - e3 * f2, e3 * f1 - e1 * f3, e1 * f2 - e2 * f1  # ex × ey
         x = d / 2.0
         y = (i_**2 + j_**2 - 2.0 * i_ * x) / (2.0 * j_)
         z2 = self.l**2 - x * x - y * y
         if z2 < 0.0:
             raise KinematicsError(f"q = {q.tolist()} rad: no assembly (forearm spheres do not "
                                   f"meet, short by {np.sqrt(-z2) * 1e3:.3f} mm)")
-        z = np.sqrt(z2)
-        cand = [p1 + x * ex + y * ey + sgn * z * ez for sgn in (1.0, -1.0)]
-        X = min(cand, key=lambda c: c[2])
+        z = math.sqrt(z2)
+        o1, o2, o3 = a1 + x * e1 + y * f1, a2 + x * e2 + y * f2, a3 + x * e3 + y * f3
+        if z * g3 <= 0.0:  # the candidate of lower z, o ± z ez (the + one on a tie)
+            X = np.array([o1 + z * g1, o2 + z * g2, o3 + z * g3])
+        else:
+            X = np.array([o1 - z * g1, o2 - z * g2, o3 - z * g3])
         if self.n > 3:
+            # Gauss-Newton on the n sphere equations (normal equations of the n x 3 system), on
+            # Python floats as above.
+            x1, x2, x3 = X.tolist()
+            centres = C.tolist()
+            l2 = self.l**2
             for _ in range(20):
-                s = X - C
-                res = np.einsum("ij,ij->i", s, s) - self.l**2
-                # Gauss-Newton on the n sphere equations (normal equations of the n x 3 system).
-                step = np.linalg.solve(s.T @ s, -0.5 * (s.T @ res))
-                X = X + step
-                if step @ step < 1e-26:  # below 1e-13 m: round-off of the closed forms
+                n11 = n12 = n13 = n22 = n23 = n33 = g1 = g2 = g3 = 0.0
+                for c1, c2, c3 in centres:
+                    s1, s2, s3 = x1 - c1, x2 - c2, x3 - c3
+                    r = s1 * s1 + s2 * s2 + s3 * s3 - l2
+                    n11 += s1 * s1
+                    n12 += s1 * s2
+                    n13 += s1 * s3
+                    n22 += s2 * s2
+                    n23 += s2 * s3
+                    n33 += s3 * s3
+                    g1 += s1 * r
+                    g2 += s2 * r
+                    g3 += s3 * r
+                k1, k2, k3 = n22 * n33 - n23 * n23, n23 * n13 - n12 * n33, n12 * n23 - n22 * n13
+                det = n11 * k1 + n12 * k2 + n13 * k3
+                g1, g2, g3 = -0.5 * g1 / det, -0.5 * g2 / det, -0.5 * g3 / det
+                d1 = k1 * g1 + k2 * g2 + k3 * g3  # the symmetric adjugate times g
+                d2 = k2 * g1 + (n11 * n33 - n13 * n13) * g2 + (n13 * n12 - n11 * n23) * g3
+                d3 = k3 * g1 + (n13 * n12 - n11 * n23) * g2 + (n11 * n22 - n12 * n12) * g3
+                x1, x2, x3 = x1 + d1, x2 + d2, x3 + d3
+                if d1 * d1 + d2 * d2 + d3 * d3 < 1e-26:  # below 1e-13 m: closed-form round-off
                     break
-            s = X + self.r * self.u - self.elbows(q)
-            err = np.max(np.abs(np.linalg.norm(s, axis=1) - self.l))
-            if err > tol:
+            X = np.array([x1, x2, x3])
+            err = max(abs(math.sqrt((x1 - c1)**2 + (x2 - c2)**2 + (x3 - c3)**2) - self.l)
+                      for c1, c2, c3 in centres)  # |X + r u - E_i| - l
+            if not err <= tol:
                 raise KinematicsError(f"q = {q.tolist()} rad is inconsistent for {self.n} legs: "
                                       f"loop error {err:.3e} m")
         return X
@@ -222,12 +247,16 @@ class DeltaKinematics:
         return SingularityMeasures(parallel=float(sv[-1] / sv[0]),
                                    serial=float(np.min(np.abs(B)) / (self.L * self.l)))
 
-    def _context(self, q: np.ndarray, X: np.ndarray | None):
-        """s, B, dE, d²E and A⁺ at (q, X), with the singularity checks (one SVD of A)."""
+    def _context(self, q: np.ndarray, X: np.ndarray | None, pinv: bool = True):
+        """s, B, dE, d²E and A⁺ (None unless ``pinv``) at (q, X), with the singularity checks
+        (one SVD of A; its singular values alone without ``pinv``)."""
         q = self._check_q(q)
         X = self.fk(q) if X is None else X
         s, B, d1, d2 = self._AB(q, X)
-        U, sv, Vt = np.linalg.svd(s, full_matrices=False)
+        if pinv:
+            U, sv, Vt = np.linalg.svd(s, full_matrices=False)
+        else:
+            sv = np.linalg.svd(s, compute_uv=False)
         if sv[-1] / sv[0] < SINGULAR_TOL:
             raise SingularityError("Jacobian (parallel singularity)", sv[-1] / sv[0],
                                    SINGULAR_TOL, f"q = {q.tolist()} rad")
@@ -235,7 +264,7 @@ class DeltaKinematics:
         if serial < SINGULAR_TOL:
             raise SingularityError("Jacobian (serial singularity)", serial, SINGULAR_TOL,
                                    f"q = {q.tolist()} rad")
-        Ainv = (Vt.T / sv) @ U.T
+        Ainv = (Vt.T / sv) @ U.T if pinv else None
         return q, X, s, B, d1, d2, Ainv
 
     def jacobian(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
@@ -249,7 +278,7 @@ class DeltaKinematics:
 
     def inverse_jacobian(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
         """J⁻¹ (n x 3) with q̇ = J⁻¹ Ẋ [rad/m], defined for any n."""
-        _, _, s, B, _, _, _ = self._context(q, X)
+        _, _, s, B, _, _, _ = self._context(q, X, pinv=False)
         return s / B[:, None]
 
     def jacobian_and_jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None
@@ -275,7 +304,7 @@ class DeltaKinematics:
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, q̇ = J⁻¹Ẋ, q̈ = J⁻¹(Ẍ - J̇q̇) for a Cartesian motion (X [m], Ẋ [m/s], Ẍ [m/s²])."""
         q = self.ik(X)
-        _, _, s, B, d1, d2, _ = self._context(q, X)
+        _, _, s, B, d1, d2, _ = self._context(q, X, pinv=False)
         Xd = np.asarray(Xd, dtype=float)
         qd = (s @ Xd) / B
         # Differentiate A Ẋ = B q̇: A Ẍ + Ȧ Ẋ = B q̈ + Ḃ q̇, the rows of Ȧ being ṡ_i = Ẋ - E_i' q̇_i.

@@ -13,7 +13,6 @@ import scipy
 
 from .._version import __version__
 from ..control.base import Controller, JointReference
-from ..control.redundancy import redundancy_projection
 from ..control.sensors import SensorModel, Sensors
 from ..exceptions import DivergenceError, ParameterError
 from ..models.kinematics import MEASURED_FK_TOL
@@ -126,8 +125,12 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
         if redundant:
             X_m = X_meas[k] = robot.kin.fk(q_m, tol=MEASURED_FK_TOL)
             Jinv = robot.kin.inverse_jacobian(q_m, X_m)
+            # One SVD of J⁻¹ (n x 3) serves both: its last n - 3 left singular vectors span the
+            # null space of Aᵀ, its first 3 U₁ give eq. 52's (J_mᵀ)⁺ J_mᵀ = U₁U₁ᵀ.
+            U_m = np.linalg.svd(Jinv, full_matrices=True)[0]
             if project_redundancy:
-                tau = redundancy_projection(Jinv) @ tau
+                U1 = U_m[:, :robot.kin.dof]
+                tau = U1 @ (U1.T @ tau)
         tau = np.clip(tau, -lim, lim)
         if reading.delay:
             tau, tau_prev = (tau if tau_prev is None else tau_prev), tau
@@ -136,7 +139,7 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
         if redundant:
             # The applied torque's internal part (null space of Aᵀ at the measured pose) and
             # the rod forces it alone causes (the closure forces are affine in the torque).
-            N = np.linalg.svd(Jinv, full_matrices=True)[0][:, robot.kin.dof:]
+            N = U_m[:, robot.kin.dof:]
             c = N.T @ tau
             rec["tau_internal"][k] = c
             rec["rod_force_internal"][k] = rod - robot.rod_forces(plant.q, plant.v, tau - N @ c)
@@ -160,8 +163,8 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     arrays = {key: val[sl] for key, val in rec.items()}
     arrays["t"] = traj.t[sl]
     arrays["q_d"], arrays["qd_d"], arrays["X_d"] = traj.q[sl], traj.qd[sl], traj.X[sl]
-    arrays["X_meas"] = X_meas[sl] if redundant else np.array(
-        [robot.kin.fk(q, tol=MEASURED_FK_TOL) for q in arrays["q_meas"]]).reshape(-1, 3)
+    arrays["X_meas"] = X_meas[sl] if redundant else robot.kin.fk_many(
+        arrays["q_meas"], tol=MEASURED_FK_TOL).reshape(-1, 3)
     setup = robot.setup
     meta = RunMeta(
         robot=robot.name,
