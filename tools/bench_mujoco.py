@@ -23,10 +23,16 @@ Needs the ``bench`` extra (``pip install .[bench]``). Used by ``tools/bench_plan
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
 import pinocchio as pin
+
+#: The clock: wall time, or with PKM_PIN_BENCH_CLOCK=cpu the process's CPU time (a shared,
+#: loaded machine: the CPU time is what one idle core would take; the code is single-threaded).
+CLOCK = time.process_time if os.environ.get("PKM_PIN_BENCH_CLOCK") == "cpu" \
+    else time.perf_counter
 
 _AXIS = {"X": "1 0 0", "Y": "0 1 0", "Z": "0 0 1"}
 #: Smallest principal inertia MuJoCo accepts on a moving body; a thin rod's about its own axis
@@ -149,12 +155,12 @@ def run_mujoco(plant, taus, q0: np.ndarray, v0: np.ndarray, dt: float, timestep:
     mujoco.mj_forward(m, d)
     qs = np.empty((len(taus), len(iq)))
     step = mujoco.mj_step
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     for k, tau in enumerate(taus):
         d.qfrc_applied[iv] = tau
         step(m, d, n_sub)
         qs[k] = d.qpos[iq]
-    return time.perf_counter() - t0, qs
+    return CLOCK() - t0, qs
 
 
 def main() -> int:

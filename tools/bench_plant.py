@@ -34,6 +34,11 @@ import pkm_pin
 from pkm_pin.reference.motion import G0, PointToPointCycle
 from pkm_pin.robot import robot_setup
 
+#: The clock: wall time, or with PKM_PIN_BENCH_CLOCK=cpu the process's CPU time (a shared,
+#: loaded machine: the CPU time is what one idle core would take; the code is single-threaded).
+CLOCK = time.process_time if os.environ.get("PKM_PIN_BENCH_CLOCK") == "cpu" \
+    else time.perf_counter
+
 #: The Delta's C3 point-to-point cycle ([model_error] cycle of its setup file) [m].
 DELTA_P2P_POINTS = robot_setup("delta").model_error_points
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # tools/bench_mujoco.py
@@ -44,12 +49,12 @@ def run(max_step, taus, q0, qd0, dt):
     plant = robot.plant
     plant.reset_actuated(q0, qd0)
     qs, drift = [], 0.0
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     for tau in taus:
         rep = plant.step(tau, dt)
         drift = max(drift, rep.drift)
         qs.append(plant.q_act)
-    return time.perf_counter() - t0, np.array(qs), drift
+    return CLOCK() - t0, np.array(qs), drift
 
 
 def run_mj(integrator, taus, q0, qd0, dt, timestep=1e-4):
@@ -62,12 +67,39 @@ def run_mj(integrator, taus, q0, qd0, dt, timestep=1e-4):
                                    integrator=integrator)
 
 
+def compliant(taus, q0, qd0, dt, repeat):
+    """The compliant Delta plant (aluminium arms, its setup's RK4 step) under the rigid
+    plant's torques: wall time and ratio to its floor."""
+    tools = os.path.dirname(os.path.abspath(__file__))
+    os.environ["PKM_PIN_ROBOT_PATH"] = os.pathsep.join(
+        [os.path.join(tools, "robots"), *filter(None, [os.environ.get("PKM_PIN_ROBOT_PATH")])])
+    h = robot_setup("delta_flex").plant_max_step
+    walls = []
+    for _ in range(repeat):
+        plant = pkm_pin.load_robot("delta_flex", max_step=h).plant
+        plant.reset_actuated(q0, qd0)
+        t0 = CLOCK()
+        for tau in taus:
+            plant.step(tau, dt)
+        walls.append(CLOCK() - t0)
+    nv = plant.model.nv
+    zero = np.zeros(nv)
+    q, v = plant.q.copy(), plant.v.copy()
+    cd = per_call(lambda: pin.constraintDynamics(plant.model, plant.data, q, v, zero,
+                                                 plant.cmodels, plant.cdatas, plant.prox), 5000)
+    wall = min(walls)
+    calls = 4 * int(round(dt / h)) * len(taus)
+    return {"max_step_ms": h * 1e3, "sim_time_s": len(taus) * dt, "wall_s": wall,
+            "realtime_factor": len(taus) * dt / wall, "cd_us": cd * 1e6, "nv": nv,
+            "x_floor": wall / (calls * cd)}
+
+
 def per_call(f, n=20000):
     f()
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     for _ in range(n):
         f()
-    return (time.perf_counter() - t0) / n
+    return (CLOCK() - t0) / n
 
 
 def main(argv=None):
@@ -75,6 +107,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--mujoco", action="store_true",
                     help="also MuJoCo at 0.1 ms, side by side (needs the bench extra)")
+    ap.add_argument("--compliant", action="store_true",
+                    help="also the compliant Delta (tools/robots/delta_flex) at its RK4 step")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
     robot = pkm_pin.load_robot("delta")
@@ -111,6 +145,8 @@ def main(argv=None):
             results["mujoco"].append({"integrator": v[0][3:], "timestep_ms": v[1] * 1e3,
                                       "wall_s": wall, "realtime_factor": n * dt / wall,
                                       "err_vs_ref_rad": float(np.abs(q - q_ref).max())})
+    if args.compliant:
+        results["compliant"] = compliant(taus[:100], q0, qd0, dt, args.repeat)
     plant = robot.plant
     qt = robot.assemble(np.array([0.02, -0.03, -0.45]))
     vt = robot.mechanism.complete_velocity(qt, np.array([1.0, -2.0, 0.5]))
@@ -136,6 +172,12 @@ def main(argv=None):
         print(f"MuJoCo {r['integrator']} {r['timestep_ms']:g} ms: {r['wall_s']:.3f} s, "
               f"{r['realtime_factor']:.1f} x real time, {r['err_vs_ref_rad']:.2e} rad from the "
               f"reference; our RK4 1 ms is {r['plant_1ms_speedup']:.2f} x as fast")
+    if args.compliant:
+        c = results["compliant"]
+        print(f"compliant Delta (tools/robots/delta_flex), RK4 {c['max_step_ms']:g} ms, "
+              f"{c['sim_time_s']:g} s: {c['wall_s']:.3f} s, {c['realtime_factor']:.2f} x real "
+              f"time, {c['x_floor']:.2f} x floor ({c['cd_us']:.1f} us per constraintDynamics "
+              f"on its {c['nv']} DOF, 4 per step)")
     print("floor (one call, µs): " + ", ".join(f"{k} {v:.1f}"
                                               for k, v in results["floor_us"].items()))
     print("x floor: wall time over its constraintDynamics calls alone (4 per RK4 step) at the "

@@ -9,7 +9,8 @@ eq. 52, rod forces recorded), with RK4 and Ralston's RK3, its largest closure re
 joints' distance from the same closed loop with the plant at h = 0.1 ms; and the floor: one
 ``pin.constraintDynamics`` call on the 24 closure rows. Each figure is also given as a ratio to
 its floor, its constraintDynamics calls alone at the floor's cost per call (RK4: 4 per step,
-RK3: 3, RK2: 2; the closed loop's rod forces add 1 per step, the first stage reusing them).
+RK3: 3, RK2: 2; the closed loop adds 2 per step for its rod forces, the first stage reusing
+one of them).
 The variants are timed interleaved, best of the repeats, so that a load touches them alike.
 
 Usage: python tools/bench_spider4.py [--seconds 2] [--repeat 3]
@@ -29,20 +30,26 @@ import pinocchio as pin
 
 import pkm_pin
 from pkm_pin.control import controller_for
+from pkm_pin.dynamics.integrators import INTEGRATORS
 from pkm_pin.reference.trajectory import Trajectory
 from pkm_pin.robot import setup_friction
 from pkm_pin.studies.scenarios import scenario_plan
+
+#: The clock: wall time, or with PKM_PIN_BENCH_CLOCK=cpu the process's CPU time (a shared,
+#: loaded machine: the CPU time is what one idle core would take; the code is single-threaded).
+CLOCK = time.process_time if os.environ.get("PKM_PIN_BENCH_CLOCK") == "cpu" \
+    else time.perf_counter
 
 
 def run(max_step, taus, q0, qd0, dt, integrator="rk4"):
     plant = pkm_pin.load_robot("spider4", max_step=max_step, integrator=integrator).plant
     plant.reset_actuated(q0, qd0)
     qs, drift = [], 0.0
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     for tau in taus:
         drift = max(drift, plant.step(tau, dt).drift)
         qs.append(plant.q_act)
-    return time.perf_counter() - t0, np.array(qs), drift
+    return CLOCK() - t0, np.array(qs), drift
 
 
 def main(argv=None):
@@ -59,11 +66,15 @@ def main(argv=None):
             for k in range(n)]
     X0, Xd0, _, _ = plan.sample(0.0)
     q0, qd0, _ = robot.kin.joint_motion(X0, Xd0, np.zeros(3))
-    cd_us = floor_us(robot, X0, qd0)
+    cd_us = floor_us(robot, X0, qd0)  # as the stages solve it
+    cd_full_us = floor_us(robot, X0, qd0, stage=False)  # as closure_forces does (rod forces)
+    # The code before issue 23 re-solves the rod forces' problem in the first stage.
+    reuse = 1 if hasattr(robot.plant, "_memo") else 0
     _, q_ref, _ = run(0.1e-3, taus, q0, qd0, dt)
-    plant_rows = [("rk4", 0.4e-3), ("rk4", 0.2e-3), ("ralston3", 0.4e-3), ("rk2", 0.4e-3),
-                  ("rk2", 0.2e-3)]
-    loop_rows = ["rk4", "ralston3"]
+    known = INTEGRATORS.names()  # the same script times the code before issue 23 (no ralston3)
+    plant_rows = [(i, h) for i, h in (("rk4", 0.4e-3), ("rk4", 0.2e-3), ("ralston3", 0.4e-3),
+                                      ("rk2", 0.4e-3), ("rk2", 0.2e-3)) if i in known]
+    loop_rows = [i for i in ("rk4", "ralston3") if i in known]
     walls = {v: [] for v in plant_rows + loop_rows}
     tr = plan.discretize(dt).head(n)
     for _ in range(args.repeat):
@@ -86,13 +97,16 @@ def main(argv=None):
     for integrator in loop_rows:
         wall = min(walls[integrator])
         _, r = closed_loop(setup, tr, integrator)
-        calls = (STAGES[integrator] + 1) * n
+        floor = n * 1e-6 * (2 * cd_full_us + (STAGES[integrator] - reuse) * cd_us)
         print(f"closed loop (PIDFF, eq. 52, rod forces), {integrator} 0.4 ms: "
               f"{1e6 * wall / n:.0f} us per 0.4 ms step, {n * dt / wall:.2f} x real time, "
-              f"{wall / (calls * cd_us * 1e-6):.2f} x floor; residual <= "
+              f"{wall / floor:.2f} x floor; residual <= "
               f"{np.nanmax(r.residual):.1e} m, joints {np.abs(r.q - run_ref.q).max():.1e} rad "
               "from the plant at h = 0.1 ms")
-    print(f"floor: pin.constraintDynamics on 24 rows {cd_us:.1f} us per call")
+    print(f"floor: pin.constraintDynamics on 24 rows {cd_us:.1f} us per call as the stages "
+          f"solve it, {cd_full_us:.1f} as the rod forces are (all iterations); x floor: over "
+          f"the calls alone (plant: RK4 4 per step, RK3 3, RK2 2; closed loop: 2 for the rod "
+          f"forces, the stages less the first one{' (reused)' if reuse else ' (not reused)'})")
     return 0
 
 
@@ -108,30 +122,30 @@ def closed_loop(setup, tr, integrator, max_step=None):
     tr = Trajectory(t=tr.t, X=tr.X, Xd=tr.Xd, Xdd=tr.Xdd, Xddd=tr.Xddd, spec=dict(tr.spec))
     tr.to_joint_space(robot)  # a fresh copy per run: simulate fills it
     ctl = controller_for(robot, "pidff")
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     r = pkm_pin.simulate(robot, ctl, tr)
-    return time.perf_counter() - t0, r
+    return CLOCK() - t0, r
 
 
-def floor_us(robot, X0, qd0, n=5000):
+def floor_us(robot, X0, qd0, n=5000, stage=True):
     """One pin.constraintDynamics call on the plant's rows, as the integrator's stages make it
-    (its solver settings) [us]."""
+    (its solver settings; ``stage`` False: the plant's full settings) [us]."""
     plant = robot.plant
     qt = robot.assemble(X0)
     vt = robot.mechanism.complete_velocity(qt, qd0)
     plant.reset(qt, vt)
     tau = np.zeros(robot.mechanism.model.nv)
     m, d = plant.model, plant.data
-    prox = plant._prox_stage
+    prox = getattr(plant, "_prox_stage", plant.prox) if stage else plant.prox
 
     def f():
         pin.constraintDynamics(m, d, qt, vt, tau, plant.cmodels, plant.cdatas, prox)
 
     f()
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     for _ in range(n):
         f()
-    return 1e6 * (time.perf_counter() - t0) / n
+    return 1e6 * (CLOCK() - t0) / n
 
 
 if __name__ == "__main__":

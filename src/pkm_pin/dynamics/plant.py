@@ -32,6 +32,12 @@ from .integrators import INTEGRATORS
 from .mechanism import Mechanism
 
 
+def _key(a: np.ndarray) -> bytes:
+    """The exact value of a float array, as a dictionary key (bitwise: the memo below is only
+    used for the very same numbers)."""
+    return np.ascontiguousarray(a, dtype=float).tobytes()
+
+
 @dataclass(frozen=True)
 class StepReport:
     """What one call of :meth:`Plant.step` measured.
@@ -377,8 +383,7 @@ class Plant:
         # Kept for the next step's first stage, which solves the same problem when (q, v) is the
         # plant's state and τ the torque it is stepped with (a closed loop records its rod forces
         # there, then steps).
-        self._memo = [*self._memo[-1:], (np.array(q), np.array(v),
-                                         np.array(tau_act, dtype=float), a)]
+        self._memo = [*self._memo[-1:], (_key(q), _key(v), _key(tau_act), a)]
         return np.array(self.data.lambda_c, dtype=float).reshape(-1, 3)
 
     def internal_force_basis(self, q_act: np.ndarray) -> np.ndarray:
@@ -426,8 +431,8 @@ class Plant:
         acc = self._stage_acceleration
         memos = self._memo
         self._memo = []
-        memo = next((m for m in memos if np.array_equal(m[2], tau) and np.array_equal(m[0], q)
-                     and np.array_equal(m[1], v)), None)
+        key = (_key(q), _key(v), _key(tau))
+        memo = next((m for m in memos if m[:3] == key), None)
         if memo is not None:
             a0, q0, v0 = memo[3], q, v
 
@@ -437,7 +442,8 @@ class Plant:
                 return self._stage_acceleration(qq, vv, tt)
             acc = acc_first
         for k in range(n_sub):
-            qn, vn = self._step(acc, self._integrate, q, v, tau, h)
+            # q + dq is np.add: handed to the integrator as it is (one Python call less each).
+            qn, vn = self._step(acc, np.add if self._euclidean else self._integrate, q, v, tau, h)
             acc = self._stage_acceleration
             if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
                 t_ok = self.t + k * h

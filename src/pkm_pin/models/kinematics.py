@@ -38,6 +38,33 @@ SINGULAR_TOL = 1e-6
 REACH_TOL = 1e-12
 
 
+try:  # numpy's own SVD kernels, without np.linalg.svd's ~7 us of Python around a 4 x 3 matrix
+    from numpy.linalg import _umath_linalg as _npla
+
+    _SVD_FULL, _SVD_VALUES = _npla.svd_f, _npla.svd
+except (ImportError, AttributeError):  # another numpy: np.linalg.svd below
+    _SVD_FULL = _SVD_VALUES = None
+
+
+def left_singular_vectors(a: np.ndarray) -> np.ndarray:
+    """U (m x m) of the SVD of a small float matrix, as ``np.linalg.svd(a)[0]`` gives it (the
+    same LAPACK call, bit for bit); raises LinAlgError where that does."""
+    if _SVD_FULL is not None:
+        u = _SVD_FULL(a, signature="d->ddd")[0]
+        if np.isfinite(u).all():
+            return u
+    return np.linalg.svd(a, full_matrices=True)[0]
+
+
+def singular_values(a: np.ndarray) -> np.ndarray:
+    """``np.linalg.svd(a, compute_uv=False)``, the same LAPACK call without its Python around."""
+    if _SVD_VALUES is not None:
+        sv = _SVD_VALUES(a, signature="d->d")
+        if np.isfinite(sv).all():
+            return sv
+    return np.linalg.svd(a, compute_uv=False)
+
+
 @dataclass(frozen=True)
 class SingularityMeasures:
     """Distance to singularity, both dimensionless in [0, 1].
@@ -256,7 +283,7 @@ class DeltaKinematics:
         if pinv:
             U, sv, Vt = np.linalg.svd(s, full_matrices=False)
         else:
-            sv = np.linalg.svd(s, compute_uv=False)
+            sv = singular_values(s)
         if sv[-1] / sv[0] < SINGULAR_TOL:
             raise SingularityError("Jacobian (parallel singularity)", sv[-1] / sv[0],
                                    SINGULAR_TOL, f"q = {q.tolist()} rad")
