@@ -243,3 +243,54 @@ def test_ralston3_is_third_order(delta):
     err = [np.abs(_open_loop(delta, taus, dt, h, "ralston3") - ref).max()
            for h in (0.25e-3, 0.125e-3)]
     assert 6.5 < err[0] / err[1] < 10.0, err
+
+
+def _moving_state(robot, steps=20):
+    """A plant state along the 5 G cycle after a few steps under its own ID torques."""
+    cyc = PointToPointCycle(DELTA_P2P_POINTS, 5 * G0)
+    dt = 1e-3
+    X0, Xd0, _ = cyc.sample(0.0)
+    q0, qd0, _ = robot.kin.joint_motion(X0, Xd0, np.zeros(3))
+    plant = pkm_pin.load_robot(params=robot.params).plant
+    plant.reset_actuated(q0, qd0)
+    for k in range(steps):
+        tau = robot.plant.inverse_dynamics(*robot.kin.joint_motion(*cyc.sample((k + .5) * dt)))
+        plant.step(tau, dt)
+    return plant, tau
+
+
+def test_redundant_closure_rows_cap_the_stage_iterations_not_the_acceleration(delta4_params):
+    """24 closure rows of rank 23: the solver cannot remove the residual along the redundant
+    direction, so its iterations always run to the cap; the stages stop at 3, and their
+    acceleration is the 30-iteration one to round-off (measured <= 6e-16 relative; one iteration
+    is 1e-6 off, so the bound, 1e-13, tells a capped-too-early solver apart)."""
+    robot = pkm_pin.load_robot(params=delta4_params)
+    plant, tau = _moving_state(robot)
+    a_stage = plant._stage_acceleration(plant.q, plant.v, tau)
+    prox = plant.prox
+    plant.prox = pin.ProximalSettings(1e-14, 1e-8, 30)
+    a_full = plant.acceleration(plant.q, plant.v, tau)
+    assert np.abs(a_stage - a_full).max() <= 1e-13 * np.abs(a_full).max()
+    assert prox.max_iter == 10 and plant._prox_stage.max_iter == 3
+    # Full-rank rows (the Delta) keep the plant's settings.
+    delta_plant, _ = _moving_state(pkm_pin.load_robot("delta"), steps=1)
+    assert delta_plant._prox_stage is delta_plant.prox
+
+
+def test_step_reuses_the_closure_force_solve_only_at_the_very_same_state(delta):
+    """A closed loop solves the closure forces at the state and torque it then steps with; the
+    step's first stage reuses that solve. The result is the step without it, to the bit, and a
+    state changed in place after the solve is not mistaken for the one solved."""
+    tau = np.array([1.0, -2.0, 0.5])
+    a, _ = _moving_state(delta, steps=3)
+    b, _ = _moving_state(delta, steps=3)
+    a.closure_forces(a.q, a.v, tau)
+    a.step(tau, 1e-3)
+    b.step(tau, 1e-3)
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
+    a.closure_forces(a.q, a.v, tau)
+    a.v[a.mech.idx_v_act[0]] += 1e-3  # in place: the same array object, another state
+    b.v[b.mech.idx_v_act[0]] += 1e-3
+    a.step(tau, 1e-3)
+    b.step(tau, 1e-3)
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)

@@ -142,9 +142,11 @@ def build(plant, **kw):
 
 
 def run_mujoco(plant, taus, q0: np.ndarray, v0: np.ndarray, dt: float, timestep: float = 1e-4,
-               **kw) -> tuple[float, np.ndarray]:
+               python_loop: bool = False, **kw) -> tuple[float, np.ndarray]:
     """Wall time [s] and the actuated joints [rad] at the end of each period, under the torques
-    ``taus`` (n_periods, n_act) [N m] held per period dt [s], from the tree state (q0, v0)."""
+    ``taus`` (n_periods, n_act) [N m] held per period dt [s], from the tree state (q0, v0).
+    The timesteps of a period are one ``mj_step(m, d, nstep)`` call (MuJoCo's own loop), or
+    with ``python_loop`` one call each."""
     import mujoco
 
     m, d = build(plant, timestep=timestep, **kw)
@@ -158,7 +160,11 @@ def run_mujoco(plant, taus, q0: np.ndarray, v0: np.ndarray, dt: float, timestep:
     t0 = CLOCK()
     for k, tau in enumerate(taus):
         d.qfrc_applied[iv] = tau
-        step(m, d, n_sub)
+        if python_loop:
+            for _ in range(n_sub):
+                step(m, d)
+        else:
+            step(m, d, n_sub)
         qs[k] = d.qpos[iq]
     return CLOCK() - t0, qs
 

@@ -58,13 +58,16 @@ def run(max_step, taus, q0, qd0, dt):
 
 
 def run_mj(integrator, taus, q0, qd0, dt, timestep=1e-4):
+    """MuJoCo ("Euler", "RK4"; "Euler-pyloop": one mj_step call per timestep from Python)."""
     import bench_mujoco
 
     robot = pkm_pin.load_robot("delta")
     plant = robot.plant
     plant.reset_actuated(q0, qd0)
+    pyloop = integrator.endswith("-pyloop")
     return bench_mujoco.run_mujoco(plant, taus, plant.q, plant.v, dt, timestep=timestep,
-                                   integrator=integrator)
+                                   integrator=integrator.removesuffix("-pyloop"),
+                                   python_loop=pyloop)
 
 
 def compliant(taus, q0, qd0, dt, repeat):
@@ -124,7 +127,7 @@ def main(argv=None):
     # them alike (best of the repeats).
     variants = [("rk4", h) for h in (1e-3, 0.5e-3, 0.25e-3)]
     if args.mujoco:
-        variants += [("mj-Euler", 1e-4), ("mj-RK4", 1e-4)]
+        variants += [("mj-Euler", 1e-4), ("mj-Euler-pyloop", 1e-4), ("mj-RK4", 1e-4)]
     walls = {v: [] for v in variants}
     for _ in range(args.repeat):
         for v in variants:

@@ -26,6 +26,8 @@ INTEGRATORS: Registry[Step] = Registry(
 def rk4(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
         h: float) -> tuple[np.ndarray, np.ndarray]:
     """Classic 4th-order Runge-Kutta on (q, v) (exactly order 4 on Euclidean trees)."""
+    if integ is np.add:  # a Euclidean tree: the same sums on y = (q, v) stacked, half the calls
+        return _rk4_stacked(acc, q, v, tau, h)
     a1 = acc(q, v, tau)
     v2 = v + 0.5 * h * a1
     q2 = integ(q, 0.5 * h * v)
@@ -39,6 +41,23 @@ def rk4(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray, tau: 
     qn = integ(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
     vn = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     return qn, vn
+
+
+def _rk4_stacked(acc: Acceleration, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                 h: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rk4` with q + dq on y = (q, v): every element sees the same operations in the same
+    order, so the result is the same to the bit, in 18 array operations instead of 26."""
+    n = len(q)
+    y = np.concatenate((q, v))
+    k1 = np.concatenate((v, acc(q, v, tau)))
+    y2 = y + 0.5 * h * k1
+    k2 = np.concatenate((y2[n:], acc(y2[:n], y2[n:], tau)))
+    y3 = y + 0.5 * h * k2
+    k3 = np.concatenate((y3[n:], acc(y3[:n], y3[n:], tau)))
+    y4 = y + h * k3
+    k4 = np.concatenate((y4[n:], acc(y4[:n], y4[n:], tau)))
+    yn = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return yn[:n], yn[n:]
 
 
 @INTEGRATORS.register("rk2")
