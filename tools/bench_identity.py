@@ -170,11 +170,14 @@ def main(argv=None):
     ap.add_argument("--spider4-seconds", type=float, default=2.0)
     ap.add_argument("--only", default="delta,spider4,plant,flex")
     ap.add_argument("--rtol", type=float, default=1e-9)
+    ap.add_argument("--match", default="", help="only the records whose name contains this")
     args = ap.parse_args(argv)
     d = Path(args.dir)
     d.mkdir(parents=True, exist_ok=True)
     worst = 0.0
     for name, thunk in records(args.quick, args.spider4_seconds, set(args.only.split(","))):
+        if args.match not in name:
+            continue
         t0 = time.perf_counter()
         rec = thunk()
         wall = time.perf_counter() - t0
