@@ -19,6 +19,7 @@ accumulate.
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -356,9 +357,18 @@ class Plant:
         (which need ``q``) [N m]."""
         # S τ written as a scatter (S is a selection: the same numbers, no 26 x 4 product).
         tau = np.zeros(self._nv)
-        tau[self._iv] = tau_act
-        if self.friction is not None:
-            tau[self._iv] += self.friction.torque(v[self._iv])
+        fr = self.friction
+        if fr is None:
+            tau[self._iv] = tau_act
+        else:
+            # Friction.torque on Python floats (a few actuators: numpy costs ~1 us an operation)
+            n = len(self._iv)
+            visc, coul = fr.viscous.tolist(), fr.coulomb.tolist()
+            visc, coul = visc * n if len(visc) == 1 else visc, coul * n if len(coul) == 1 else coul
+            s, th = fr.smoothing, math.tanh
+            tau[self._iv] = [t - (b * x + c * th(x / s)) for t, x, b, c in
+                             zip(np.asarray(tau_act, dtype=float).tolist(),
+                                 v[self._iv].tolist(), visc, coul, strict=True)]
         if self.springs is not None:
             tau[self.springs.idx_v] += self.springs.torque(q, v)
         return tau
