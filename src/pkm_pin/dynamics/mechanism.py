@@ -9,6 +9,8 @@ closure Jacobian; Pinocchio has no inverse dynamics for loop closures).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -123,28 +125,32 @@ class Mechanism:
                 out.append(pin.log3(of[a].rotation @ of[b].rotation.T))
         return np.concatenate(out)
 
-    def _split_residual(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-closure position error norms [m] and orientation error norms [rad] (0 for a
-        point closure) of a stacked residual."""
-        if not self._has_6d:
-            return np.linalg.norm(r.reshape(-1, 3), axis=1), np.zeros(len(self.closures))
-        pos, ang, i = [], [], 0
+    def _angle_errors(self, r: np.ndarray) -> np.ndarray:
+        """Per-closure orientation error norms [rad] of a stacked residual (0 for a point
+        closure)."""
+        out, i = [], 0
         for rows in self.closure_rows:
-            pos.append(np.linalg.norm(r[i:i + 3]))
-            ang.append(np.linalg.norm(r[i + 3:i + rows]) if rows == 6 else 0.0)
+            out.append(np.linalg.norm(r[i + 3:i + rows]) if rows == 6 else 0.0)
             i += rows
-        return np.array(pos), np.array(ang)
+        return np.array(out)
 
     def residual_norm(self, q: np.ndarray) -> float:
         """Largest closure position error [m] (max over closures of |p1 - p2|); see
         :meth:`angle_residual_norm` for the orientation error of 6d closures."""
-        r = self.closure_residual(q)
-        return float(np.max(self._split_residual(r)[0])) if r.size else 0.0
+        if not self.frame_pairs:
+            return 0.0
+        self._fk(q)
+        of = self.data.oMf
+        worst = 0.0
+        for a, b in self.frame_pairs:  # once per plant step: no stacking, one dot per closure
+            d = of[a].translation - of[b].translation
+            worst = max(worst, float(d @ d))
+        return math.sqrt(worst)
 
     def angle_residual_norm(self, q: np.ndarray) -> float:
         """Largest orientation error of the 6d closures [rad] (0 without one)."""
         r = self.closure_residual(q)
-        return float(np.max(self._split_residual(r)[1])) if r.size else 0.0
+        return float(np.max(self._angle_errors(r))) if r.size else 0.0
 
     def closure_jacobian(self, q: np.ndarray) -> np.ndarray:
         """d(p1 - p2)/dv in the world frame, shape (n_rows, nv): the translation rows of each
