@@ -490,13 +490,14 @@ def test_check_reports_the_smallest_singular_value_and_the_largest_drift():
     from pkm_pin.models.structure import free_swing
 
     r = load_closed_loop(FIVEBAR_MJCF)
-    rep = analyse(r, swing_s=0.05)
+    rep = analyse(r, swing_s=0.3)
     q = _assembled(r)
     W = r.mechanism.mobility_basis(q)
     sv = np.linalg.svd(r.mechanism.S.T @ W, compute_uv=False)
     assert np.isclose(rep.actuation_sigma_min, sv.min(), rtol=1e-9)
     assert sv.max() > 1.5 * sv.min()  # the two differ here: the largest would be wrong
-    drift = free_swing(r, q, 0.05)[3]
+    drift = free_swing(r, q, 0.3)[3]
+    assert drift.argmax() < len(drift) - 1  # over 0.3 s the largest is not the last (measured)
     assert rep.swing_closure_drift_m == drift.max()
 
 

@@ -69,18 +69,20 @@ BUGS = [
      "of the world log3(R1 R2ᵀ) the Jacobian differentiates", "dynamics/mechanism.py",
      "out.append(pin.log3(of[a].rotation @ of[b].rotation.T))",
      "out.append(pin.log3(of[a].rotation.T @ of[b].rotation))"),
-    ("mechanism", "residual_norm's position norm takes all of a 6d closure's rows (m and rad "
+    # The three below were rewritten after the merge with the speed branch, whose
+    # residual_norm replaced the stacked one (same bugs, on the code as it now stands).
+    ("mechanism", "the angle error of a 6d closure takes its position rows too (m and rad "
      "mixed)", "dynamics/mechanism.py",
-     "pos.append(np.linalg.norm(r[i:i + 3]))",
-     "pos.append(np.linalg.norm(r[i:i + rows]))"),
+     "out.append(np.linalg.norm(r[i + 3:i + rows]) if rows == 6 else 0.0)",
+     "out.append(np.linalg.norm(r[i:i + rows]) if rows == 6 else 0.0)"),
     ("mechanism", "residual_norm sums the closures' errors instead of their max",
      "dynamics/mechanism.py",
-     "return float(np.max(self._split_residual(r)[0])) if r.size else 0.0",
-     "return float(np.sum(self._split_residual(r)[0])) if r.size else 0.0"),
-    ("mechanism", "angle_residual_norm returns the position errors (index 0 for 1)",
+     "worst = max(worst, float(d @ d))",
+     "worst = worst + float(d @ d)"),
+    ("mechanism", "angle_residual_norm returns the position errors (rows 0-2 for 3-5)",
      "dynamics/mechanism.py",
-     "return float(np.max(self._split_residual(r)[1])) if r.size else 0.0",
-     "return float(np.max(self._split_residual(r)[0])) if r.size else 0.0"),
+     "out.append(np.linalg.norm(r[i + 3:i + rows]) if rows == 6 else 0.0)",
+     "out.append(np.linalg.norm(r[i:i + 3]) if rows == 6 else 0.0)"),
     ("mechanism", "closure_bias of a 6d closure drops frame 2's angular acceleration",
      "dynamics/mechanism.py",
      "out.append(aa.angular - ab.angular)",
