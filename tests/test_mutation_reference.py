@@ -917,7 +917,7 @@ def test_plan_chunk_shrinks_a_law_whose_jerk_the_shares_underestimate(monkeypatc
     first law tried at 1.58 j (v³ dκ/ds is outside the shares); the planner must shrink it
     until both limits hold on the sampled motion, without raising its budgets above the
     shares (a_t <= a/√2, j_t <= j/3). A rapid (no feed) runs at the top speed."""
-    import pkm_pin.reference.gcode as gcode
+    import pkm_pin.reference.gcode.feed as gcode  # plan_chunk looks peak_cartesian up there
     from pkm_pin.reference.paths import Chunk, ClothoidBlend, Line
     from pkm_pin.reference.timelaw import DoubleS
     from pkm_pin.reference.trajectory import peak_cartesian

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: (bug, file under src/pkm_pin, the line's text, the planted text, the tests that must fail).
 BUGS = [
-    ("the feed ignores G20 (inches)", "reference/gcode.py",
+    ("the feed ignores G20 (inches)", "reference/gcode/interpreter.py",
      "feed = feed_override * fw.value * st.units / 60.0",
      "feed = feed_override * fw.value * 1e-3 / 60.0",
      ["tests/test_behaviour.py::test_g20_feed_is_inches_per_minute"]),

@@ -1,0 +1,82 @@
+"""The G-code dialect: the words and codes accepted, those refused by name, and the constants of
+their meaning (units, LinuxCNC's arc tolerances, the default G64 tolerance)."""
+
+from __future__ import annotations
+
+import math
+
+from ...exceptions import GCodeError
+from .lexer import Word
+
+INCH = 25.4e-3
+#: G-codes accepted (x 10: G92.1 is 921).
+_SUPPORTED_G10 = {0, 10, 20, 30, 40, 170, 180, 190, 200, 210, 280, 300, 400, 430, 490, 530, 540,
+                  550, 560, 570, 580, 590, 591, 592, 593, 610, 611, 640, 800, 900, 910, 911, 920,
+                  921, 940}
+_SUPPORTED_G_TEXT = ", ".join(f"G{c // 10}" if c % 10 == 0 else f"G{c / 10:g}"
+                              for c in sorted(_SUPPORTED_G10))
+_AXES = "XYZ"
+_PLANES = {  # plane G-code -> (first axis, second axis, normal axis) indices, and IJK letters
+    17: ((0, 1, 2), ("I", "J")),
+    18: ((2, 0, 1), ("K", "I")),
+    19: ((1, 2, 0), ("J", "K")),
+}
+
+
+#: G-codes refused with the feature they belong to (codes x 10: G38.2 is 382).
+_UNSUPPORTED_G = {
+    **{c: "cutter radius compensation G41/G42 (no tool radius here)" for c in (410, 411, 420,
+                                                                              421)},
+    **{c: "canned cycles (G73, G76, G81-G89)" for c in (730, 740, 760, 810, 820, 830, 840,
+                                                        850, 860, 870, 880, 890)},
+    150: "polar coordinates G15/G16", 160: "polar coordinates G15/G16",
+    930: "inverse-time feed G93 (only G94 units per minute)",
+    950: "feed per revolution G95 (only G94 units per minute)",
+    330: "spindle-synchronised motion G33", 331: "rigid tapping G33.1",
+    **{c: "probing G38.x" for c in (382, 383, 384, 385)},
+    **{c: "splines G5.x" for c in (50, 51, 52, 53)},
+    70: "lathe diameter mode G7/G8", 80: "lathe radius mode G7/G8",
+    100: "G10 data setting (offsets are arguments here)",
+    431: "dynamic tool length G43.1", 432: "additional tool length G43.2",
+    520: "local offset G52", 680: "coordinate rotation G68/G69", 690: "coordinate rotation "
+    "G68/G69", 500: "scaling G50/G51", 510: "scaling G50/G51", 901: "absolute arc centres G90.1",
+    922: "G92.2/G92.3 offset suspension",
+    923: "G92.2/G92.3 offset suspension", 960: "constant surface speed G96/G97",
+    970: "constant surface speed G96/G97", 980: "canned-cycle return G98/G99",
+    990: "canned-cycle return G98/G99", 281: "storing the G28 position (G28.1: pass "
+    "g28_position)", 301: "storing the G30 position (G30.1: pass g30_position)",
+}
+_UNSUPPORTED_M = {98: "subprogram calls M98/M99", 99: "subprogram calls M98/M99",
+                  48: "override switches M48-M53", 49: "override switches M48-M53",
+                  50: "override switches M48-M53", 51: "override switches M48-M53",
+                  52: "override switches M48-M53", 53: "override switches M48-M53",
+                  60: "pallet change M60", 61: "tool number set M61",
+                  62: "digital outputs M62-M68", 63: "digital outputs M62-M68",
+                  64: "digital outputs M62-M68", 65: "digital outputs M62-M68",
+                  66: "digital inputs M66", 67: "analog outputs M67/M68",
+                  68: "analog outputs M67/M68", 70: "modal state save M70-M73",
+                  71: "modal state save M70-M73", 72: "modal state save M70-M73",
+                  73: "modal state save M70-M73"}
+_ROTARY = {"A", "B", "C"}
+#: M-codes accepted: kind of the event each records.
+_M_EVENTS = {0: "pause", 1: "optional_pause", 3: "spindle_cw", 4: "spindle_ccw",
+             5: "spindle_off", 6: "tool_change", 7: "coolant_mist", 8: "coolant_flood",
+             9: "coolant_off", 2: "end", 30: "end"}
+_WORK_SYSTEMS = (540, 550, 560, 570, 580, 590, 591, 592, 593)
+#: Default G64 tolerance when no P is programmed [m].
+BLEND_TOLERANCE = 1e-5
+#: LinuxCNC's arc end-radius tolerances (interp: CENTER_ARC_RADIUS_TOLERANCE_INCH/_MM =
+#: 2 * 0.001 * sqrt 2 in and 2 * 0.01 * sqrt 2 mm absolute, SPIRAL_RELATIVE_TOLERANCE = 0.1 %),
+#: the absolute one by the program's units; an arc is refused beyond 100 x the absolute one, or
+#: beyond both. None as ``arc_tolerance`` selects these.
+ARC_TOLERANCE_INCH = (2 * 0.001 * math.sqrt(2.0) * INCH, 1e-3)
+ARC_TOLERANCE_MM = (2 * 0.01 * math.sqrt(2.0) * 1e-3, 1e-3)
+ARC_TOLERANCE = None
+
+
+def _gcode_name(code10: int) -> str:
+    return f"G{code10 // 10}" if code10 % 10 == 0 else f"G{code10 // 10}.{code10 % 10}"
+
+
+def _unsupported(file, lineno, w: Word, feature: str) -> GCodeError:
+    return GCodeError(file, lineno, w.column, w.text, f"unsupported: {feature}")

@@ -1,0 +1,375 @@
+"""The interpreter: the modal state and the execution of one block in RS274NGC's order, into a
+:class:`~pkm_pin.reference.gcode.program._Program`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...exceptions import GCodeError, ParameterError
+from .arcs import _arc
+from .dialect import (
+    _AXES,
+    _M_EVENTS,
+    _ROTARY,
+    _SUPPORTED_G10,
+    _SUPPORTED_G_TEXT,
+    _UNSUPPORTED_G,
+    _UNSUPPORTED_M,
+    _WORK_SYSTEMS,
+    ARC_TOLERANCE,
+    BLEND_TOLERANCE,
+    INCH,
+    _gcode_name,
+    _unsupported,
+)
+from .lexer import _PLAIN_LINE, _WORD, Word, _iter_lines, _lex, _word
+from .program import Block, _Program
+from .settings import _finite_vector, _Settings, _settings
+
+
+@dataclass
+class _State:
+    pos: list[float] | None
+    units: float = 1e-3  # G21 mm
+    absolute: bool = True
+    plane: int = 17
+    motion: int | None = None
+    feed: float | None = None  # [m/s]
+    system: int = 540  # G54 (codes x 10: G59.1 is 591)
+    work: list[float] | None = None  # offset of the active work system [m]
+    g92: list[float] | None = None  # G92 offset [m]
+    tlo: float = 0.0  # G43 tool length offset along Z [m]
+    tool: int | None = None  # T selected
+    blend: float = math.nan  # G61: nan; G64: the path tolerance [m]
+    off: list[float] | None = None  # work + G92 + tool length: program zero in the base frame
+
+    def update_offset(self) -> None:
+        w, g = self.work, self.g92
+        self.off = [w[0] + g[0], w[1] + g[1], w[2] + g[2] + self.tlo]
+
+
+def _parse(text: str, file: str, start, origin, feed_override, work_offsets=None,
+           g28_position=None, g30_position=None, tool_lengths=None,
+           blend_tolerance=BLEND_TOLERANCE, arc_tolerance=ARC_TOLERANCE,
+           latin1: bool = False) -> _Program:
+    cfg = _settings(origin, work_offsets, g28_position, g30_position, tool_lengths,
+                    blend_tolerance, arc_tolerance, latin1)
+    start = _finite_vector("start", start)
+    start = None if start is None else start.tolist()
+    try:
+        override_ok = bool(np.isfinite(feed_override) and feed_override > 0)
+    except TypeError:
+        override_ok = False
+    if not override_ok:
+        raise ParameterError("feed_override", feed_override, "must be a finite number > 0")
+    st = _State(pos=start, work=cfg.work[540], g92=[0.0, 0.0, 0.0])
+    st.update_offset()
+    prog = _Program(file, text)
+    prog.arc_tol = cfg.arc_tol
+    if text.startswith("\ufeff"):  # a UTF-8 byte-order mark: a blank
+        text = " " + text[1:]
+    for lineno, raw in enumerate(_iter_lines(text), start=1):
+        if not raw:
+            continue
+        head = raw.lstrip(" \t")
+        if head.startswith("%"):  # tape delimiter, with or without text after it
+            continue
+        if _PLAIN_LINE.fullmatch(raw):
+            words = [_word(m, file, lineno) for m in _WORD.finditer(raw)]
+        else:
+            words = _lex(raw, file, lineno, cfg.latin1)
+        if not words:
+            continue
+        if _block(st, words, raw, file, lineno, prog, cfg, feed_override):
+            prog.event("end", lineno, stop=False)
+            break
+    return prog.freeze()
+
+
+def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog: _Program,
+           cfg: _Settings, feed_override: float) -> bool:
+    """One line, executed in RS274NGC's order whatever the order of its words; True at the
+    end of the program (M2/M30)."""
+    axes: dict[int, Word] = {}
+    params: dict[str, Word] = {}
+    gs: list[tuple[int, Word]] = []
+    ms: list[tuple[int, Word]] = []
+    fw = sw = tw = pw = hw = None
+    for w in words:
+        L = w.letter
+        if L == "N":
+            continue
+        if L in _AXES:
+            axes[_AXES.index(L)] = w
+        elif L == "G":
+            code10 = round(w.value * 10)
+            if abs(w.value * 10 - code10) > 1e-6:
+                raise GCodeError(file, lineno, w.column, w.text, "unsupported G-code")
+            feature = _UNSUPPORTED_G.get(code10)
+            if feature is not None:
+                raise _unsupported(file, lineno, w, feature)
+            if code10 not in _SUPPORTED_G10:
+                raise GCodeError(file, lineno, w.column, w.text, "unsupported G-code; "
+                                 f"supported: {_SUPPORTED_G_TEXT}")
+            gs.append((code10, w))
+        elif L == "M":
+            code = int(w.value) if w.value == int(w.value) else -1
+            if code in _UNSUPPORTED_M:
+                raise _unsupported(file, lineno, w, _UNSUPPORTED_M[code])
+            if code not in _M_EVENTS:
+                raise GCodeError(file, lineno, w.column, w.text,
+                                 f"unsupported M-code; supported: {sorted(_M_EVENTS)}")
+            ms.append((code, w))
+        elif L in "IJKR":
+            params[L] = w
+        elif L == "F":
+            fw = w
+        elif L == "S":
+            sw = w
+        elif L == "T":
+            tw = w
+        elif L == "P":
+            pw = w
+        elif L == "H":
+            hw = w
+        elif L == "O":
+            raise GCodeError(file, lineno, w.column, raw.strip(),
+                             "unsupported: O-word subroutines (NGC macro language)")
+        elif L in _ROTARY:
+            raise _unsupported(file, lineno, w, f"rotary axis {L} (axes: X, Y, Z only)")
+        else:
+            raise GCodeError(file, lineno, w.column, w.text, f"unknown word '{L}'")
+    codes = {c for c, _ in gs}
+    gword = dict((c, w) for c, w in gs)
+    # 1. units before the feed (the F number is in the units of its line)
+    for c in (200, 210):
+        if c in codes:
+            st.units = INCH if c == 200 else 1e-3
+    if fw is not None:
+        if not fw.value > 0:
+            raise GCodeError(file, lineno, fw.column, fw.text,
+                             "feed must be > 0 (units per minute, G94)")
+        feed = feed_override * fw.value * st.units / 60.0
+        if not (math.isfinite(feed) and feed > 0):
+            raise GCodeError(file, lineno, fw.column, fw.text,
+                             f"feed out of range: {feed!r} m/s (with the override)")
+        st.feed = feed
+    if sw is not None:
+        if not sw.value >= 0:
+            raise GCodeError(file, lineno, sw.column, sw.text, "spindle speed must be >= 0")
+        prog.event("spindle_speed", lineno, stop=True, rpm=sw.value)
+    if tw is not None:
+        if not (tw.value >= 0 and tw.value == int(tw.value)):
+            raise GCodeError(file, lineno, tw.column, tw.text, "tool number must be an "
+                             "integer >= 0")
+        st.tool = int(tw.value)
+        prog.event("tool_select", lineno, stop=False, tool=st.tool)
+    mset = {c for c, _ in ms}
+    if 6 in mset:
+        prog.event("tool_change", lineno, tool=st.tool)
+    for c in (3, 4, 5, 7, 8, 9):  # spindle, then coolant
+        if c in mset:
+            prog.event(_M_EVENTS[c], lineno)
+    # 2. dwell
+    if 40 in codes:
+        if pw is None or not (pw.value >= 0):
+            w = pw or gword[40]
+            raise GCodeError(file, lineno, w.column, w.text, "G4 needs P: the dwell [s] >= 0")
+        prog.event("dwell", lineno, seconds=pw.value)
+        prog.dwell[prog.n] = prog.dwell.get(prog.n, 0.0) + pw.value
+    # 3. plane, cutter compensation (off only), tool length
+    for c in (170, 180, 190):
+        if c in codes:
+            st.plane = c // 10
+    if 430 in codes:
+        w = gword[430]
+        if cfg.tools is None:
+            raise GCodeError(file, lineno, w.column, w.text, "unsupported: tool length offset "
+                             "G43 (no tool table: pass tool_lengths)")
+        h = int(hw.value) if hw is not None and hw.value == int(hw.value) else st.tool
+        if hw is not None and hw.value != int(hw.value):
+            raise GCodeError(file, lineno, hw.column, hw.text, "H must be an integer")
+        if h is None or h not in cfg.tools:
+            ww = hw or w
+            raise GCodeError(file, lineno, ww.column, ww.text, f"no tool length for H{h} "
+                             f"(tool_lengths has {sorted(cfg.tools)})" if h is not None else
+                             "G43 with no H and no tool selected (T)")
+        st.tlo = cfg.tools[h]
+        st.update_offset()
+    elif hw is not None:
+        raise GCodeError(file, lineno, hw.column, hw.text, "'H' is only allowed with G43")
+    if 490 in codes:
+        st.tlo = 0.0
+        st.update_offset()
+    # 4. work coordinate system
+    for c in _WORK_SYSTEMS:
+        if c in codes:
+            if c not in cfg.work:
+                w = gword[c]
+                raise GCodeError(file, lineno, w.column, w.text, f"work offset {_gcode_name(c)}"
+                                 " is not given (pass work_offsets)")
+            st.system, st.work = c, cfg.work[c]
+            st.update_offset()
+    # 5. path control, distance mode
+    if 610 in codes or 611 in codes:
+        st.blend = math.nan
+    if 640 in codes:
+        if pw is not None:
+            if not pw.value > 0:
+                raise GCodeError(file, lineno, pw.column, pw.text, "G64 P must be > 0")
+            st.blend = pw.value * st.units
+        else:
+            st.blend = cfg.blend
+    elif pw is not None and 40 not in codes:
+        raise GCodeError(file, lineno, pw.column, pw.text, "'P' is only allowed with G4 or "
+                         "G64")
+    for c in (900, 910):
+        if c in codes:
+            st.absolute = c == 900
+    # 6. non-modal: G53, G28/G30, G92/G92.1
+    if 921 in codes:
+        st.g92 = [0.0, 0.0, 0.0]
+        st.update_offset()
+    if 920 in codes:
+        w = gword[920]
+        if not axes:
+            raise GCodeError(file, lineno, w.column, w.text, "G92 needs axis words")
+        if st.pos is None:
+            raise GCodeError(file, lineno, w.column, w.text, "G92 before the first move: the "
+                             "position is unknown (give a start position)")
+        g = list(st.g92)
+        for k, aw in axes.items():
+            g[k] = st.pos[k] - st.work[k] - (st.tlo if k == 2 else 0.0) - aw.value * st.units
+        st.g92 = g
+        st.update_offset()
+        axes = {}
+    for c, pos in ((280, cfg.g28), (300, cfg.g30)):
+        if c in codes:
+            w = gword[c]
+            if pos is None:
+                raise GCodeError(file, lineno, w.column, w.text, f"unsupported: "
+                                 f"{_gcode_name(c)} return with no stored position (pass "
+                                 f"g{c // 10}_position)")
+            if axes:  # through the intermediate point, in program coordinates
+                _motion(st, axes, {}, file, lineno, prog, motion=0)
+            _move_to(st, list(pos), file, lineno, prog, w, motion=0)
+            axes = {}
+    # 7. motion
+    for c in (0, 10, 20, 30):
+        if c in codes:
+            st.motion = c // 10
+    if 800 in codes:
+        st.motion = None
+    if axes or params:
+        if 530 in codes:
+            w = gword[530]
+            if st.motion not in (0, 1) or not st.absolute or params:
+                raise GCodeError(file, lineno, w.column, w.text, "G53 needs G0 or G1 in G90 "
+                                 "(absolute), with no arc words")
+            target = list(st.pos if st.pos is not None else st.off)
+            for k, aw in axes.items():
+                target[k] = aw.value * st.units
+            _move_to(st, target, file, lineno, prog, next(iter(axes.values())))
+        else:
+            _motion(st, axes, params, file, lineno, prog)
+    # 8. stops and the end
+    for c in (0, 1):
+        if c in mset:
+            prog.event(_M_EVENTS[c], lineno)
+    return 2 in mset or 30 in mset
+
+
+def parse_program(text: str, file: str = "<gcode>", start: np.ndarray | None = None,
+                  origin: np.ndarray | None = None, feed_override: float = 1.0,
+                  **settings) -> list[Block]:
+    """Interpret a program into motion blocks (SI, robot base frame).
+
+    Args:
+        text: the program; lines end with \\n, \\r\\n or \\r (other Unicode line breaks, such
+            as form feeds, are blanks).
+        file: its name, for messages.
+        start: tool position before the program [m]; None: the first move's target (the
+            trajectory then starts there; the axes it does not program are the work zero's).
+        origin: position of the program's zero in the robot base frame [m] (the G54 offset).
+        feed_override: factor on every programmed feed (a CNC's feed override; 1 = 100 %).
+        settings: ``work_offsets``, ``g28_position``, ``g30_position``, ``tool_lengths``,
+            ``blend_tolerance``, ``arc_tolerance`` (see :func:`load_gcode`).
+
+    Raises:
+        GCodeError: unknown or unsupported word, number out of range, arc with no centre, arc
+            endpoints that disagree with the radius, zero or negative feed, motion with no
+            feed, ...
+        ParameterError: ``start``/``origin`` not 3 finite numbers, bad ``feed_override``.
+    """
+    prog = _parse(text, file, start, origin, feed_override, **settings)
+    return [prog.block(k) for k in range(prog.n)]
+
+
+def _move_to(st: _State, target: list[float], file, lineno, prog: _Program, w: Word,
+             motion: int | None = None) -> None:
+    """A straight move (G0, or G1 when ``motion`` is 1) to ``target`` in the base frame."""
+    motion = st.motion if motion is None else motion
+    if st.pos is None:
+        st.pos = target
+        return
+    if motion == 1 and st.feed is None:
+        raise GCodeError(file, lineno, w.column, w.text,
+                         "motion with no feed: program F (units per minute) first")
+    _add_line(st, target, file, lineno, prog, w, w.column, motion)
+
+
+def _add_line(st: _State, target: list[float], file, lineno, prog: _Program, w: Word,
+              column: int, motion: int) -> None:
+    """Append the straight move from the current position to ``target`` (nothing if it has no
+    length; a located error if its length overflows) and move there."""
+    a, b = st.pos, target
+    st.pos = target
+    dx, dy, dz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    length = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if length < 1e-12:
+        return
+    if not math.isfinite(length):
+        raise GCodeError(file, lineno, w.column, w.text,
+                         "move length out of range (not a finite number)")
+    prog.add(a, b, st.feed, lineno, column, motion == 0,
+             tol=st.blend if motion == 1 else math.nan)
+
+
+def _motion(st: _State, axes, params, file, lineno, prog: _Program,
+            motion: int | None = None) -> None:
+    first = (list(axes.values()) + list(params.values()))[0]
+    motion = st.motion if motion is None else motion
+    if motion is None:
+        raise GCodeError(file, lineno, first.column, first.text, "coordinates with no motion "
+                         "mode (G0/G1/G2/G3) programmed")
+    # Python floats on the line path (numpy scalars cost ~10x more per block).
+    origin = st.off
+    target = list(st.pos if st.pos is not None else origin)
+    for k, w in axes.items():
+        val = w.value * st.units
+        target[k] = origin[k] + val if st.absolute else target[k] + val
+        if not math.isfinite(target[k]):
+            raise GCodeError(file, lineno, w.column, w.text,
+                             "coordinate out of range (not a finite number)")
+    col = next(iter(axes.values())).column if axes else first.column
+    if st.pos is None:  # first move defines where the trajectory starts
+        st.pos = target
+        return
+    if motion in (1, 2, 3) and st.feed is None:
+        raise GCodeError(file, lineno, first.column, first.text,
+                         "motion with no feed: program F (units per minute) first")
+    a, b = st.pos, target
+    if motion in (0, 1):
+        if params:
+            w = next(iter(params.values()))
+            raise GCodeError(file, lineno, w.column, w.text, f"'{w.letter}' is not allowed "
+                             f"with G{motion}")
+        _add_line(st, target, file, lineno, prog, first, col, motion)
+        return
+    with np.errstate(all="ignore"):  # overflows are reported as out-of-range errors
+        seg = _arc(st, np.array(a), np.array(b), params, first, file, lineno, prog.arc_tol)
+    st.pos = target
+    prog.add(a, b, st.feed, lineno, col, False, seg)

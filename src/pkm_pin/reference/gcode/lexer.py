@@ -1,0 +1,117 @@
+"""The G-code lexer: a line's words with their columns, comments removed.
+
+The lexer is ours (30 lines) rather than a package's: the one maintained lexer on the index
+(``gcodeparser``) does not report columns, and the errors must name them.
+
+Lines end at \\n, \\r\\n or \\r only (form feeds and the other Unicode line breaks of
+``str.splitlines`` are blanks, so line numbers stay right); a number that is not finite is a
+located error; in a file read as latin-1 (not UTF-8) a byte >= 0x80 outside a comment names its
+line and column.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import NamedTuple
+
+from ...exceptions import GCodeError
+
+#: Numbers: one way only to match digits (no backtracking blow-up on long digit strings).
+_WORD = re.compile(r"([A-Za-z])\s*([+-]?(?:\d+(?:\.\d*)?|\.\d+))")
+#: A line made only of words separated by blanks (the common case: no regex loop per character).
+_PLAIN_LINE = re.compile(r"(?:[ \t]*[A-Za-z][ \t]*[+-]?(?:\d+(?:\.\d*)?|\.\d+))*[ \t\r]*")
+#: G-code line ends: \n, \r\n, \r (not the other Unicode line breaks of ``str.splitlines``).
+_LINE_END = re.compile(r"\r\n|\r|\n")
+#: Blanks: the other characters that ``str.splitlines`` takes for line breaks are blanks here.
+_BLANKS = frozenset(" \t\r\n\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029\ufeff")  # + BOM
+
+
+#: The NGC macro language, refused with its name.
+_MACRO = {"o": "O-word subroutines (NGC macro language)",
+          "O": "O-word subroutines (NGC macro language)",
+          "#": "# parameters (NGC macro language)",
+          "[": "[...] expressions (NGC macro language)"}
+
+
+class Word(NamedTuple):
+    letter: str
+    value: float
+    column: int  # 1-based
+    text: str
+
+
+def _split_lines(text: str) -> list[str]:
+    """Lines of a program: only \\n, \\r\\n and \\r end a line (line numbers stay right)."""
+    return _LINE_END.split(text)
+
+
+def _iter_lines(text: str):
+    """:func:`_split_lines`, one line at a time (no list of a million strings)."""
+    pos = 0
+    for m in _LINE_END.finditer(text):
+        yield text[pos:m.start()]
+        pos = m.end()
+    yield text[pos:]
+
+
+def _word(m: re.Match, file: str, lineno: int) -> Word:
+    value = float(m.group(2))
+    if not math.isfinite(value):
+        raise GCodeError(file, lineno, m.start() + 1, m.group(0),
+                         "number out of range (not a finite number)")
+    return Word(m.group(1).upper(), value, m.start() + 1, m.group(0))
+
+
+def lex_line(raw: str, file: str, lineno: int) -> list[Word]:
+    """Words of one line, comments removed; errors name the column."""
+    if _PLAIN_LINE.fullmatch(raw):
+        return [_word(m, file, lineno) for m in _WORD.finditer(raw)]
+    words: list[Word] = []
+    i, n = 0, len(raw)
+    while i < n:
+        ch = raw[i]
+        if ch in _BLANKS:
+            i += 1
+        elif ch == ";":
+            break
+        elif ch == "(":
+            j = raw.find(")", i)
+            if j < 0:
+                raise GCodeError(file, lineno, i + 1, raw[i:].rstrip(), "unclosed comment")
+            if "(" in raw[i + 1:j]:
+                raise GCodeError(file, lineno, i + 1, raw[i:j + 1], "nested comment")
+            i = j + 1
+        else:
+            m = _WORD.match(raw, i)
+            if ch in "oO":
+                raise GCodeError(file, lineno, i + 1, raw.strip(), f"unsupported: {_MACRO[ch]}")
+            nxt = raw[i + 1:].lstrip(" \t")[:1]
+            if not m and (ch in "#[" or (ch.isalpha() and nxt and nxt in "#[")):
+                end = i + 1
+                while end < n and raw[end] not in " \t;(":
+                    end += 1
+                raise GCodeError(file, lineno, i + 1, raw[i:end],
+                                 f"unsupported: {_MACRO[ch if ch in '#[' else nxt]}")
+            if not m:
+                end = i + 1
+                while end < n and raw[end] not in " \t;(":
+                    end += 1
+                raise GCodeError(file, lineno, i + 1, raw[i:end], "not a G-code word")
+            words.append(_word(m, file, lineno))
+            i = m.end()
+    return words
+
+
+def _lex(raw, file, lineno, latin1: bool) -> list[Word]:
+    """:func:`lex_line`; in a file read as latin-1, an error at a byte >= 0x80 names that byte."""
+    try:
+        return lex_line(raw, file, lineno)
+    except GCodeError as exc:
+        if latin1 and 0 < exc.column <= len(raw):
+            for col in range(exc.column, exc.column + max(len(exc.text), 1)):
+                if col <= len(raw) and ord(raw[col - 1]) >= 0x80:
+                    bad = raw[col - 1].encode("latin-1").hex()
+                    raise GCodeError(file, lineno, col, bad, "not UTF-8 text: byte outside a "
+                                     "comment (only comments may hold other bytes)") from None
+        raise
