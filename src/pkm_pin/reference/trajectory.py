@@ -115,9 +115,13 @@ class Plan:
         n_float = n_cycles * T / period
         need = (n_float + 1) * BYTES_PER_SAMPLE
         if not need <= MEMORY_BUDGET:
+            # Beyond a float's range the count is no figure to print ("inf GiB").
+            size = (f"{n_float + 1:.3g} samples of {n_cycles} x {T:.4g} s need "
+                    f"{need / 2**30:.3g} GiB" if np.isfinite(need) else
+                    f"{n_cycles} x {T:.4g} s sampled every {period:g} s need over "
+                    f"{np.finfo(float).max:.3g} bytes")
             raise ParameterError("period", period,
-                                 f"{n_float + 1:.3g} samples of {n_cycles} x {T:.4g} s need "
-                                 f"{need / 2**30:.3g} GiB, over the budget of "
+                                 f"{size}, over the budget of "
                                  f"{MEMORY_BUDGET / 2**30:g} GiB: use a longer period or fewer "
                                  "cycles")
         n = int(np.ceil(n_float - 1e-9)) + 1

@@ -80,3 +80,30 @@ def _gcode_name(code10: int) -> str:
 
 def _unsupported(file, lineno, w: Word, feature: str) -> GCodeError:
     return GCodeError(file, lineno, w.column, w.text, f"unsupported: {feature}")
+
+
+#: Modal groups of the accepted G-codes (codes x 10), LinuxCNC's ``gees`` table: two codes of
+#: one group on a line are refused, except G80 beside another motion code (ignored).
+_G_GROUP = {0: 1, 10: 1, 20: 1, 30: 1, 800: 1, 40: 0, 280: 0, 300: 0, 530: 0, 920: 0, 921: 16,
+            170: 2, 180: 2, 190: 2, 900: 3, 910: 3, 911: 4, 940: 5, 200: 6, 210: 6, 400: 7,
+            430: 8, 490: 8, 610: 13, 611: 13, 640: 13, **dict.fromkeys(_WORK_SYSTEMS, 12)}
+_G_GROUP_NAME = {0: "non-modal (G4, G28, G30, G53, G92)", 1: "motion", 2: "plane",
+                 3: "distance mode", 4: "arc distance mode", 5: "feed mode", 6: "units",
+                 7: "cutter compensation", 8: "tool length offset", 10: "canned-cycle return",
+                 12: "work coordinate system", 13: "path control", 16: "G92 offset"}
+#: Modal groups of the accepted M-codes, LinuxCNC's ``ems`` table; at most MAX_M_CODES on a line
+#: (its MAX_EMS).
+_M_GROUP = {0: 4, 1: 4, 2: 4, 30: 4, 6: 6, 3: 7, 4: 7, 5: 7, 7: 8, 8: 8, 9: 8}
+_M_GROUP_NAME = {4: "stopping", 5: "input/output", 6: "tool change", 7: "spindle", 8: "coolant",
+                 10: "user-defined"}
+MAX_M_CODES = 4
+#: Smallest programmed feed [m/s] (6e-6 mm/min): 17 x below F0.0001 mm/min, the smallest feed a
+#: CAM post with 4 decimals writes; a 1 mm move at it lasts 116 days. Below it F is a typo, and
+#: its plan (1e30 s for F1e-31) could only be refused later by the sampling's memory budget.
+MIN_FEED = 1e-10
+
+
+def _repeated(file, lineno, w: Word, first: Word) -> GCodeError:
+    """LinuxCNC's "Multiple x words on one line", located at the second."""
+    return GCodeError(file, lineno, w.column, w.text, f"multiple {w.letter} words on one line "
+                      f"(the first at column {first.column})")

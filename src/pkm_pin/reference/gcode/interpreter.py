@@ -12,7 +12,11 @@ from ...exceptions import GCodeError, ParameterError
 from .arcs import _arc
 from .dialect import (
     _AXES,
+    _G_GROUP,
+    _G_GROUP_NAME,
     _M_EVENTS,
+    _M_GROUP,
+    _M_GROUP_NAME,
     _ROTARY,
     _SUPPORTED_G10,
     _SUPPORTED_G_TEXT,
@@ -22,10 +26,13 @@ from .dialect import (
     ARC_TOLERANCE,
     BLEND_TOLERANCE,
     INCH,
+    MAX_M_CODES,
+    MIN_FEED,
     _gcode_name,
+    _repeated,
     _unsupported,
 )
-from .lexer import _PLAIN_LINE, _WORD, Word, _iter_lines, _lex, _word
+from .lexer import _PLAIN_LINE, _WORD, INT_MAX, Word, _iter_lines, _lex, _word, word_integer
 from .program import Block, _Program
 from .settings import _finite_vector, _Settings, _settings
 
@@ -95,15 +102,22 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
     end of the program (M2/M30)."""
     axes: dict[int, Word] = {}
     params: dict[str, Word] = {}
-    gs: list[tuple[int, Word]] = []
+    gmodes: dict[int, tuple[int, Word]] = {}  # modal group -> (code x 10, word)
+    mmodes: dict[int, Word] = {}  # modal group -> word
     ms: list[tuple[int, Word]] = []
-    fw = sw = tw = pw = hw = None
+    fw = sw = tw = pw = hw = nw = None
     for w in words:
         L = w.letter
         if L == "N":
+            if nw is not None:
+                raise _repeated(file, lineno, w, nw)
+            nw = w
             continue
         if L in _AXES:
-            axes[_AXES.index(L)] = w
+            k = _AXES.index(L)
+            if k in axes:
+                raise _repeated(file, lineno, w, axes[k])
+            axes[k] = w
         elif L == "G":
             code10 = round(w.value * 10)
             if abs(w.value * 10 - code10) > 1e-6:
@@ -114,7 +128,16 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             if code10 not in _SUPPORTED_G10:
                 raise GCodeError(file, lineno, w.column, w.text, "unsupported G-code; "
                                  f"supported: {_SUPPORTED_G_TEXT}")
-            gs.append((code10, w))
+            group = _G_GROUP[code10]
+            prev = gmodes.get(group)
+            if prev is not None:
+                if code10 == 800:  # G80 beside another motion code: ignored (LinuxCNC's read_g)
+                    continue
+                if prev[0] != 800:
+                    raise GCodeError(file, lineno, w.column, w.text, "two G-codes of one modal "
+                                     f"group on one line ({_G_GROUP_NAME[group]}: "
+                                     f"{prev[1].text.strip()} at column {prev[1].column})")
+            gmodes[group] = (code10, w)
         elif L == "M":
             code = int(w.value) if w.value == int(w.value) else -1
             if code in _UNSUPPORTED_M:
@@ -122,18 +145,40 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             if code not in _M_EVENTS:
                 raise GCodeError(file, lineno, w.column, w.text,
                                  f"unsupported M-code; supported: {sorted(_M_EVENTS)}")
+            group = _M_GROUP[code]
+            prev = mmodes.get(group)
+            if prev is not None:
+                raise GCodeError(file, lineno, w.column, w.text, "two M-codes of one modal "
+                                 f"group on one line ({_M_GROUP_NAME[group]}: "
+                                 f"{prev.text.strip()} at column {prev.column})")
+            if len(ms) == MAX_M_CODES:
+                raise GCodeError(file, lineno, w.column, w.text, "too many M-codes on one "
+                                 f"line (at most {MAX_M_CODES}, as LinuxCNC)")
+            mmodes[group] = w
             ms.append((code, w))
         elif L in "IJKR":
+            if L in params:
+                raise _repeated(file, lineno, w, params[L])
             params[L] = w
         elif L == "F":
+            if fw is not None:
+                raise _repeated(file, lineno, w, fw)
             fw = w
         elif L == "S":
+            if sw is not None:
+                raise _repeated(file, lineno, w, sw)
             sw = w
         elif L == "T":
+            if tw is not None:
+                raise _repeated(file, lineno, w, tw)
             tw = w
         elif L == "P":
+            if pw is not None:
+                raise _repeated(file, lineno, w, pw)
             pw = w
         elif L == "H":
+            if hw is not None:
+                raise _repeated(file, lineno, w, hw)
             hw = w
         elif L == "O":
             raise GCodeError(file, lineno, w.column, raw.strip(),
@@ -142,6 +187,7 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             raise _unsupported(file, lineno, w, f"rotary axis {L} (axes: X, Y, Z only)")
         else:
             raise GCodeError(file, lineno, w.column, w.text, f"unknown word '{L}'")
+    gs = list(gmodes.values())
     codes = {c for c, _ in gs}
     gword = dict((c, w) for c, w in gs)
     # 1. units before the feed (the F number is in the units of its line)
@@ -152,6 +198,10 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         if not fw.value > 0:
             raise GCodeError(file, lineno, fw.column, fw.text,
                              "feed must be > 0 (units per minute, G94)")
+        if fw.value * st.units / 60.0 < MIN_FEED:
+            raise GCodeError(file, lineno, fw.column, fw.text, f"feed out of range: below the "
+                             f"smallest feed {MIN_FEED:g} m/s ({MIN_FEED * 60 / st.units:.3g} "
+                             "units per minute here)")
         feed = feed_override * fw.value * st.units / 60.0
         if not (math.isfinite(feed) and feed > 0):
             raise GCodeError(file, lineno, fw.column, fw.text,
@@ -162,10 +212,14 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             raise GCodeError(file, lineno, sw.column, sw.text, "spindle speed must be >= 0")
         prog.event("spindle_speed", lineno, stop=True, rpm=sw.value)
     if tw is not None:
-        if not (tw.value >= 0 and tw.value == int(tw.value)):
+        tool = word_integer(tw)
+        if tool is None or tool < 0:
             raise GCodeError(file, lineno, tw.column, tw.text, "tool number must be an "
                              "integer >= 0")
-        st.tool = int(tw.value)
+        if tool > INT_MAX:
+            raise GCodeError(file, lineno, tw.column, tw.text, f"tool number out of range (0 "
+                             f"to {INT_MAX}: LinuxCNC reads T into a C int)")
+        st.tool = tool
         prog.event("tool_select", lineno, stop=False, tool=st.tool)
     mset = {c for c, _ in ms}
     if 6 in mset:
@@ -189,9 +243,14 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         if cfg.tools is None:
             raise GCodeError(file, lineno, w.column, w.text, "unsupported: tool length offset "
                              "G43 (no tool table: pass tool_lengths)")
-        h = int(hw.value) if hw is not None and hw.value == int(hw.value) else st.tool
-        if hw is not None and hw.value != int(hw.value):
-            raise GCodeError(file, lineno, hw.column, hw.text, "H must be an integer")
+        h = st.tool
+        if hw is not None:
+            h = word_integer(hw)
+            if h is None:
+                raise GCodeError(file, lineno, hw.column, hw.text, "H must be an integer")
+            if not 0 <= h <= INT_MAX:
+                raise GCodeError(file, lineno, hw.column, hw.text, f"H number out of range (0 "
+                                 f"to {INT_MAX})")
         if h is None or h not in cfg.tools:
             ww = hw or w
             raise GCodeError(file, lineno, ww.column, ww.text, f"no tool length for H{h} "

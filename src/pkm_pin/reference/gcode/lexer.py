@@ -13,14 +13,16 @@ from __future__ import annotations
 
 import math
 import re
+import unicodedata
 from typing import NamedTuple
 
 from ...exceptions import GCodeError
 
-#: Numbers: one way only to match digits (no backtracking blow-up on long digit strings).
-_WORD = re.compile(r"([A-Za-z])\s*([+-]?(?:\d+(?:\.\d*)?|\.\d+))")
+#: Numbers: one way only to match digits (no backtracking blow-up on long digit strings); ASCII
+#: digits only (``\\d`` and ``float`` take every Unicode digit: 'X١٢' would be 12).
+_WORD = re.compile(r"([A-Za-z])\s*([+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+))")
 #: A line made only of words separated by blanks (the common case: no regex loop per character).
-_PLAIN_LINE = re.compile(r"(?:[ \t]*[A-Za-z][ \t]*[+-]?(?:\d+(?:\.\d*)?|\.\d+))*[ \t\r]*")
+_PLAIN_LINE = re.compile(r"(?:[ \t]*[A-Za-z][ \t]*[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+))*[ \t\r]*")
 #: G-code line ends: \n, \r\n, \r (not the other Unicode line breaks of ``str.splitlines``).
 _LINE_END = re.compile(r"\r\n|\r|\n")
 #: Blanks: the other characters that ``str.splitlines`` takes for line breaks are blanks here.
@@ -63,6 +65,23 @@ def _word(m: re.Match, file: str, lineno: int) -> Word:
     return Word(m.group(1).upper(), value, m.start() + 1, m.group(0))
 
 
+#: Largest integer word (T, H): LinuxCNC reads them into a C int (``read_integer_value``).
+INT_MAX = 2**31 - 1
+
+
+def word_integer(w: Word) -> int | None:
+    """The integer a word writes (``T007``, ``H2.000``), read from its text, not through a
+    float (``T99999999999999999999999`` stays that number); None if it is not an integer.
+    More than 18 digits read as 10**18 (out of every range here) without converting them."""
+    num = w.text[1:].strip()
+    sign = -1 if num.startswith("-") else 1
+    whole, _, frac = num.lstrip("+-").partition(".")
+    if frac.strip("0"):
+        return None
+    whole = whole.lstrip("0") or "0"
+    return sign * (10**18 if len(whole) > 18 else int(whole))
+
+
 def lex_line(raw: str, file: str, lineno: int) -> list[Word]:
     """Words of one line, comments removed; errors name the column."""
     if _PLAIN_LINE.fullmatch(raw):
@@ -97,6 +116,12 @@ def lex_line(raw: str, file: str, lineno: int) -> list[Word]:
                 end = i + 1
                 while end < n and raw[end] not in " \t;(":
                     end += 1
+                for j in range(i, end):
+                    c = raw[j]
+                    if c.isdigit() and not "0" <= c <= "9":
+                        raise GCodeError(file, lineno, j + 1, raw[i:end], "only ASCII digits "
+                                         f"0-9 in numbers: {c!r} is U+{ord(c):04X} "
+                                         f"{unicodedata.name(c, '')}".rstrip())
                 raise GCodeError(file, lineno, i + 1, raw[i:end], "not a G-code word")
             words.append(_word(m, file, lineno))
             i = m.end()
