@@ -60,10 +60,11 @@ def test_r_form_major_and_minor_arcs():
 @pytest.mark.parametrize(
     ("program", "line", "col", "text", "message"),
     [
-        ("G0 X0 Y0\nG1 X1 Q5 F100\n", 2, 7, "Q5", "unknown word"),
+        ("G0 X0 Y0\nG1 X1 Q5 F100\n", 2, 7, "Q5", "'Q' is only allowed with G64"),
+        ("G0 X0 Y0\nG1 X1 D5 F100\n", 2, 7, "D5", "unknown word"),
         ("G0 X0\nG5.1 X1\n", 2, 1, "G5.1", "unsupported: splines"),
         ("G0 X0\nG12 X1\n", 2, 1, "G12", "unsupported G-code"),
-        ("G0 X0\nM100\n", 2, 1, "M100", "unsupported M-code"),
+        ("G0 X0\nM200\n", 2, 1, "M200", "unsupported M-code"),  # M100-M199: user events
         ("G0 X0\no100 sub\n", 2, 1, "o100 sub",
          "unsupported: O-word subroutines (NGC macro language)"),
         ("G0 X0\nG1 X[1+2] F100\n", 2, 4, "X[1+2]", "unsupported: [...] expressions"),
@@ -323,12 +324,12 @@ UNICODE_BREAKS = ["\x0b", "\x0c", "\x1c", "\x1d", "\x1e", "\x85", "\u2028", "\u2
 @pytest.mark.parametrize("brk", UNICODE_BREAKS)
 def test_unicode_line_breaks_are_blanks_and_keep_line_numbers(brk):
     # str.splitlines would make line 2 two lines; a G-code line ends only at \n, \r\n, \r.
-    _located(f"G0 X0{brk}\nG1 X1{brk}Q5 F100\nG1 X2\n", 2, 7, "Q5", "unknown word")
+    _located(f"G0 X0{brk}\nG1 X1{brk}U5 F100\nG1 X2\n", 2, 7, "U5", "unknown word")
     _located(f"(a{brk}b)\n{brk}G0 X0\nG1 X1 F100\nW1\n", 4, 1, "W1", "unknown word")
 
 
 def test_cr_and_crlf_end_lines():
-    _located("G0 X0\r\nG1 X1 F100\rG1 X2\r\nQ5\n", 4, 1, "Q5", "unknown word")
+    _located("G0 X0\r\nG1 X1 F100\rG1 X2\r\nU5\n", 4, 1, "U5", "unknown word")
     blocks = parse_program("G0 X0\r\nG1 X1 F100\rG1 Y2\r\n")
     assert [b.line for b in blocks] == [2, 3]
 

@@ -312,12 +312,13 @@ def test_ten_thousand_line_g64_program_plans():
     rng = np.random.default_rng(1)
     ang = np.cumsum(rng.uniform(-0.2, 0.2, 10_000))
     pts = np.cumsum(np.column_stack([np.cos(ang), np.sin(ang)]) * 1.3, axis=0)
-    text = "G64 P0.01\nG0 X0 Y0 Z0\nF6000\n" + "".join(f"G1 X{x:.4f} Y{y:.4f}\n"
-                                                      for x, y in pts)
+    # Q0: blending only (LinuxCNC merges nearly collinear points within Q = P otherwise).
+    text = "G64 P0.01 Q0\nG0 X0 Y0 Z0\nF6000\n" + "".join(f"G1 X{x:.4f} Y{y:.4f}\n"
+                                                         for x, y in pts)
     plan = plan_text(text, LIMITS)
     stats = plan.program_stats()
     assert stats["blocks"] == 10_000
-    g61 = plan_text(text.replace("G64 P0.01", "G61"), LIMITS).program_stats()
+    g61 = plan_text(text.replace("G64 P0.01 Q0", "G61"), LIMITS).program_stats()
     # Most corners blended (the sharpest stop): well under the stop-at-every-corner time.
     assert stats["duration_s"] < 0.8 * g61["duration_s"]
     assert stats["pieces"] < 0.5 * g61["pieces"]

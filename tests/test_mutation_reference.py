@@ -443,8 +443,9 @@ def test_blended_chunk_max_curvature_bounds_the_sampled_curvature():
     th = np.linspace(0, np.pi, 25)
     pts = np.column_stack([20 * np.cos(th), 20 * np.sin(th)])
     # A straight lead-in along +y (a collinear junction at Y-5: no blend there, ell = 0), then
-    # the half circle as a polyline.
-    text = "G21 G90 G64 P0.01\nG0 X20 Y-10 Z0\nF6000\nG1 X20 Y-5\n" + "".join(
+    # the half circle as a polyline. Q0: LinuxCNC's naive-CAM merging (Q = P by default) would
+    # make the collinear pair one line.
+    text = "G21 G90 G64 P0.01 Q0\nG0 X20 Y-10 Z0\nF6000\nG1 X20 Y-5\n" + "".join(
         f"G1 X{x:.4f} Y{y:.4f}\n" for x, y in pts)
     plan = plan_text(text, LIMITS_2G)
     chunks = [p.chunk for p in plan.pieces if isinstance(p.chunk, _BlendedChunk)]

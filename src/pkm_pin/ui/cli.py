@@ -144,7 +144,10 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
         limits = MachineLimits(speed=speed, accel=accel,
                                jerk=lim.jerk if args.jerk is None else args.jerk)
         plan = load_gcode(path, limits, robot=robot, origin=origin,
-                          feed_override=args.feed_override)
+                          feed_override=args.feed_override, machine=args.machine)
+        if not args.quiet:
+            for w in plan.warnings:  # what --machine fresh assumed
+                print(f"warning: {path}:{w['line']}: {w['message']}")
     elif args.time_optimal:  # only the path matters: any feasible timing carries it
         plan = (pick_and_place if args.cycle == "pick-place" else adept_cycle)(1.0, 0.3, setup)
     elif args.cycle == "pick-place":
@@ -554,7 +557,8 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
         except ValueError:
             raise _UserError(f"--tool-length {args.tool_length}: expected H=MM") from None
     try:
-        plan = load_gcode(path, limits, feed_override=args.feed_override, **kw)
+        plan = load_gcode(path, limits, feed_override=args.feed_override,
+                          machine=args.machine, **kw)
     except GCodeError as exc:
         report = {"file": str(path), "plans": False, "error": str(exc),
                   "unsupported": unsupported}
@@ -565,7 +569,7 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
         raise
     stats = plan.program_stats()
     report = {"file": str(path), "plans": True, **stats, "events": plan.events,
-              "unsupported": unsupported,
+              "warnings": plan.warnings, "unsupported": unsupported,
               "limits": {"speed_m_s": limits.speed, "accel_m_s2": limits.accel,
                          "jerk_m_s3": limits.jerk}}
     if args.json:
@@ -587,6 +591,8 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
                   + (f" {extra}" if extra else ""))
         for u in unsupported:
             print(f"  {u['where']}: unsupported: {u['feature']}: '{u['text']}'")
+        for w in plan.warnings:
+            print(f"  warning: {path}:{w['line']}: {w['message']}")
     return 0
 
 
@@ -698,6 +704,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="factor on programmed feeds (G-code)")
     p.add_argument("--origin", type=float, nargs=3, metavar=("X", "Y", "Z"),
                    help="program zero in the base frame [mm] (G-code)")
+    p.add_argument("--machine", choices=["fresh"], default=None,
+                   help="G-code: a fresh LinuxCNC configuration's data for what is not given "
+                   "(work offsets 0, tool lengths 0, G28/G30 at machine zero), each one a "
+                   "warning; default: refuse a program that uses data not given")
     p.add_argument("--period", type=float, default=1e-3, help="sampling period [s]")
     p.add_argument("--cycles", type=int, default=1, help="number of cycles")
     p.add_argument("--json", metavar="PATH", help="write duration, peaks and verdict as JSON")
@@ -806,6 +816,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stored G30 position [mm]")
     p.add_argument("--tool-length", action="append", metavar="H=MM",
                    help="tool length of H [mm] for G43 (repeatable)")
+    p.add_argument("--machine", choices=["fresh"], default=None,
+                   help="G-code: a fresh LinuxCNC configuration's data for what is not given "
+                   "(work offsets 0, tool lengths 0, G28/G30 at machine zero), each one a "
+                   "warning; default: refuse a program that uses data not given")
     p.add_argument("--robot", default="delta", help="robot whose [gcode] limits are used")
     p.add_argument("--speed", type=float, help="top speed [m/s]")
     p.add_argument("--accel", type=float, help="acceleration limit [m/s^2]")

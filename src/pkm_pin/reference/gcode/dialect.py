@@ -51,10 +51,7 @@ _UNSUPPORTED_M = {98: "subprogram calls M98/M99", 99: "subprogram calls M98/M99"
                   50: "override switches M48-M53", 51: "override switches M48-M53",
                   52: "override switches M48-M53", 53: "override switches M48-M53",
                   60: "pallet change M60", 61: "tool number set M61",
-                  62: "digital outputs M62-M68", 63: "digital outputs M62-M68",
-                  64: "digital outputs M62-M68", 65: "digital outputs M62-M68",
-                  66: "digital inputs M66", 67: "analog outputs M67/M68",
-                  68: "analog outputs M67/M68", 70: "modal state save M70-M73",
+                  70: "modal state save M70-M73",
                   71: "modal state save M70-M73", 72: "modal state save M70-M73",
                   73: "modal state save M70-M73"}
 _ROTARY = {"A", "B", "C"}
@@ -62,6 +59,9 @@ _ROTARY = {"A", "B", "C"}
 _M_EVENTS = {0: "pause", 1: "optional_pause", 3: "spindle_cw", 4: "spindle_ccw",
              5: "spindle_off", 6: "tool_change", 7: "coolant_mist", 8: "coolant_flood",
              9: "coolant_off", 2: "end", 30: "end"}
+#: M-codes accepted: the events above, I/O M62-M68 and the user's M100-M199 (events too).
+_SUPPORTED_M = frozenset(_M_EVENTS) | frozenset(range(62, 69)) | frozenset(range(100, 200))
+_SUPPORTED_M_TEXT = "M0-M9, M30, M62-M68, M100-M199"
 _WORK_SYSTEMS = (540, 550, 560, 570, 580, 590, 591, 592, 593)
 #: Default G64 tolerance when no P is programmed [m].
 BLEND_TOLERANCE = 1e-5
@@ -93,7 +93,8 @@ _G_GROUP_NAME = {0: "non-modal (G4, G28, G30, G53, G92)", 1: "motion", 2: "plane
                  12: "work coordinate system", 13: "path control", 16: "G92 offset"}
 #: Modal groups of the accepted M-codes, LinuxCNC's ``ems`` table; at most MAX_M_CODES on a line
 #: (its MAX_EMS).
-_M_GROUP = {0: 4, 1: 4, 2: 4, 30: 4, 6: 6, 3: 7, 4: 7, 5: 7, 7: 8, 8: 8, 9: 8}
+_M_GROUP = {0: 4, 1: 4, 2: 4, 30: 4, 6: 6, 3: 7, 4: 7, 5: 7, 7: 8, 8: 8, 9: 8,
+            **dict.fromkeys(range(62, 69), 5), **dict.fromkeys(range(100, 200), 10)}
 _M_GROUP_NAME = {4: "stopping", 5: "input/output", 6: "tool change", 7: "spindle", 8: "coolant",
                  10: "user-defined"}
 MAX_M_CODES = 4

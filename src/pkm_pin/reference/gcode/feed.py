@@ -198,26 +198,60 @@ def _plan(prog: _Program, limits: MachineLimits, spec: dict | None) -> Plan:
     else:
         t0 = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
     pieces._t0 = t0
-    events = _event_times(prog, starts, t0 + durations)
+    events = _event_times(prog, starts, t0 + durations, pieces)
     prog.text = prog._lines_cache = None  # the plan needs the blocks, not the source
     out = _ProgramPlan(pieces, dict(spec or {}), chunk_lengths, durations, tail, events)
     if events:
         out.spec["events"] = events
+    out.warnings = list(prog.warnings)
+    if out.warnings:
+        out.spec["warnings"] = out.warnings
     return out
 
 
-def _event_times(prog: _Program, starts: np.ndarray, t1: np.ndarray) -> list[dict]:
+def _event_times(prog: _Program, starts: np.ndarray, t1: np.ndarray,
+                 pieces: _Pieces | None = None) -> list[dict]:
     """Events with their time [s]: at the stop after the blocks before them (a dwell starts
-    there and the events after it come when it ends)."""
+    there and the events after it come when it ends). An event that does not stop the tool
+    (T, M62/M63/M67) inside a chunk comes when the tool passes the start of its next block."""
     out = []
     extra: dict[int, float] = {}
     for kind, line, k, details in prog.events:
-        base = 0.0 if k == 0 else float(t1[np.searchsorted(starts, k - 1, side="right") - 1])
-        t = base + extra.get(k, 0.0)
-        out.append({"kind": kind, "line": line, "time_s": t, **details})
+        c = int(np.searchsorted(starts, k, side="right") - 1) if 0 < k < prog.n else -1
+        if pieces is not None and c >= 0 and starts[c] != k:  # inside chunk c
+            t = pieces._t0[c] + _time_at(pieces[c].law, _boundary_s(prog, pieces, c, k))
+        else:
+            base = 0.0 if k == 0 else float(t1[np.searchsorted(starts, k - 1, side="right") - 1])
+            t = base + extra.get(k, 0.0)
+        out.append({"kind": kind, "line": line, "time_s": float(t), **details})
         if kind == "dwell":
             extra[k] = extra.get(k, 0.0) + details["seconds"]
     return out
+
+
+def _boundary_s(prog: _Program, pieces: _Pieces, c: int, k: int) -> float:
+    """Arc length [m] along chunk c where block k starts (a G64 junction: its blend's middle)."""
+    k0 = int(pieces._starts[c])
+    chunk = pieces.chunk(c)
+    if isinstance(chunk, _BlendedChunk):
+        e = chunk._edges
+        i = k - k0
+        return float(0.5 * (e[2 * i - 1] + e[2 * i]))
+    return float(sum(seg.length for seg in chunk.segments[:k - k0]))
+
+
+def _time_at(law: DoubleS, s: float) -> float:
+    """The time [s] the law reaches arc length s (bisection: s(t) is non-decreasing)."""
+    lo, hi = 0.0, law.duration
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if law.sample(mid)[0][0] < s:
+            lo = mid
+        else:
+            hi = mid
+    return hi
 
 
 def plan_program(blocks: list[Block], limits: MachineLimits, spec: dict | None = None,

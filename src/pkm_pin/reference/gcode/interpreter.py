@@ -20,6 +20,8 @@ from .dialect import (
     _ROTARY,
     _SUPPORTED_G10,
     _SUPPORTED_G_TEXT,
+    _SUPPORTED_M,
+    _SUPPORTED_M_TEXT,
     _UNSUPPORTED_G,
     _UNSUPPORTED_M,
     _WORK_SYSTEMS,
@@ -33,6 +35,7 @@ from .dialect import (
     _unsupported,
 )
 from .lexer import _PLAIN_LINE, _WORD, INT_MAX, Word, _iter_lines, _lex, _word, word_integer
+from .naivecam import linkable
 from .program import Block, _Program
 from .settings import _finite_vector, _Settings, _settings
 
@@ -52,8 +55,12 @@ class _State:
     tool: int | None = None  # T selected
     blend: float = math.nan  # G61: nan; G64: the path tolerance [m]
     off: list[float] | None = None  # work + G92 + tool length: program zero in the base frame
+    naive: float = 0.0  # G64 Q: the naive-CAM merging tolerance [m] (0: off)
+    chain: list | None = None  # the G64 Q chain: its start, then the points merged since
+    chain_key: tuple | None = None  # (blocks, events, feed, tolerance) when it was extended
 
     def update_offset(self) -> None:
+        self.chain = None  # LinuxCNC flushes the chain when an offset changes
         w, g = self.work, self.g92
         self.off = [w[0] + g[0], w[1] + g[1], w[2] + g[2] + self.tlo]
 
@@ -61,9 +68,9 @@ class _State:
 def _parse(text: str, file: str, start, origin, feed_override, work_offsets=None,
            g28_position=None, g30_position=None, tool_lengths=None,
            blend_tolerance=BLEND_TOLERANCE, arc_tolerance=ARC_TOLERANCE,
-           latin1: bool = False) -> _Program:
+           latin1: bool = False, machine: str | None = None) -> _Program:
     cfg = _settings(origin, work_offsets, g28_position, g30_position, tool_lengths,
-                    blend_tolerance, arc_tolerance, latin1)
+                    blend_tolerance, arc_tolerance, latin1, machine)
     start = _finite_vector("start", start)
     start = None if start is None else start.tolist()
     try:
@@ -106,6 +113,7 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
     mmodes: dict[int, Word] = {}  # modal group -> word
     ms: list[tuple[int, Word]] = []
     fw = sw = tw = pw = hw = nw = None
+    extra: dict[str, Word] = {}  # Q, E, L
     for w in words:
         L = w.letter
         if L == "N":
@@ -142,9 +150,9 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             code = int(w.value) if w.value == int(w.value) else -1
             if code in _UNSUPPORTED_M:
                 raise _unsupported(file, lineno, w, _UNSUPPORTED_M[code])
-            if code not in _M_EVENTS:
+            if code not in _SUPPORTED_M:
                 raise GCodeError(file, lineno, w.column, w.text,
-                                 f"unsupported M-code; supported: {sorted(_M_EVENTS)}")
+                                 f"unsupported M-code; supported: {_SUPPORTED_M_TEXT}")
             group = _M_GROUP[code]
             prev = mmodes.get(group)
             if prev is not None:
@@ -180,6 +188,10 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             if hw is not None:
                 raise _repeated(file, lineno, w, hw)
             hw = w
+        elif L in "QEL":
+            if L in extra:
+                raise _repeated(file, lineno, w, extra[L])
+            extra[L] = w
         elif L == "O":
             raise GCodeError(file, lineno, w.column, raw.strip(),
                              "unsupported: O-word subroutines (NGC macro language)")
@@ -222,11 +234,25 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         st.tool = tool
         prog.event("tool_select", lineno, stop=False, tool=st.tool)
     mset = {c for c, _ in ms}
+    qw, ew, lw = extra.get("Q"), extra.get("E"), extra.get("L")
+    io = mmodes.get(5)  # M62-M68 (LinuxCNC runs them before M6)
+    user = mmodes.get(10)  # M100-M199
+    io_p = (io is not None and int(io.value) <= 66) or user is not None
+    io_q = (io is not None and int(io.value) >= 66) or user is not None
+    if ew is not None and (io is None or int(io.value) < 66):
+        raise GCodeError(file, lineno, ew.column, ew.text, "'E' is only allowed with M66-M68")
+    if lw is not None and (io is None or int(io.value) != 66):
+        raise GCodeError(file, lineno, lw.column, lw.text, "'L' is only allowed with M66")
+    if io is not None:
+        _io_event(int(io.value), io, pw, ew, lw, qw, file, lineno, prog)
     if 6 in mset:
         prog.event("tool_change", lineno, tool=st.tool)
     for c in (3, 4, 5, 7, 8, 9):  # spindle, then coolant
         if c in mset:
             prog.event(_M_EVENTS[c], lineno)
+    if user is not None:  # the program pauses until the user command exits: a stop
+        prog.event("user_command", lineno, code=int(user.value),
+                   p=None if pw is None else pw.value, q=None if qw is None else qw.value)
     # 2. dwell
     if 40 in codes:
         if pw is None or not (pw.value >= 0):
@@ -240,9 +266,10 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             st.plane = c // 10
     if 430 in codes:
         w = gword[430]
-        if cfg.tools is None:
+        if cfg.tools is None and not cfg.fresh:
             raise GCodeError(file, lineno, w.column, w.text, "unsupported: tool length offset "
                              "G43 (no tool table: pass tool_lengths)")
+        tools = cfg.tools or {}
         h = st.tool
         if hw is not None:
             h = word_integer(hw)
@@ -251,12 +278,14 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             if not 0 <= h <= INT_MAX:
                 raise GCodeError(file, lineno, hw.column, hw.text, f"H number out of range (0 "
                                  f"to {INT_MAX})")
-        if h is None or h not in cfg.tools:
+        if h is None or (h not in tools and not cfg.fresh):
             ww = hw or w
             raise GCodeError(file, lineno, ww.column, ww.text, f"no tool length for H{h} "
-                             f"(tool_lengths has {sorted(cfg.tools)})" if h is not None else
+                             f"(tool_lengths has {sorted(tools)})" if h is not None else
                              "G43 with no H and no tool selected (T)")
-        st.tlo = cfg.tools[h]
+        if h not in tools:
+            prog.warn(f"H{h}", lineno, f"G43 H{h}: tool length 0 (a fresh tool table)")
+        st.tlo = tools.get(h, 0.0)
         st.update_offset()
     elif hw is not None:
         raise GCodeError(file, lineno, hw.column, hw.text, "'H' is only allowed with G43")
@@ -268,13 +297,17 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         if c in codes:
             if c not in cfg.work:
                 w = gword[c]
-                raise GCodeError(file, lineno, w.column, w.text, f"work offset {_gcode_name(c)}"
-                                 " is not given (pass work_offsets)")
-            st.system, st.work = c, cfg.work[c]
+                if not cfg.fresh:
+                    raise GCodeError(file, lineno, w.column, w.text, "work offset "
+                                     f"{_gcode_name(c)} is not given (pass work_offsets)")
+                prog.warn(_gcode_name(c), lineno, f"{_gcode_name(c)}: work offset 0 (a fresh "
+                          "configuration's)")
+            st.system, st.work = c, cfg.work.get(c, [0.0, 0.0, 0.0])
             st.update_offset()
     # 5. path control, distance mode
     if 610 in codes or 611 in codes:
         st.blend = math.nan
+        st.naive, st.chain = 0.0, None
     if 640 in codes:
         if pw is not None:
             if not pw.value > 0:
@@ -282,9 +315,20 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             st.blend = pw.value * st.units
         else:
             st.blend = cfg.blend
-    elif pw is not None and 40 not in codes:
-        raise GCodeError(file, lineno, pw.column, pw.text, "'P' is only allowed with G4 or "
-                         "G64")
+        if qw is not None:  # LinuxCNC's convert_control_mode: Q, else P, else 0
+            if not qw.value >= 0:
+                raise GCodeError(file, lineno, qw.column, qw.text, "G64 Q must be >= 0 (Q0: "
+                                 "no merging)")
+            st.naive = qw.value * st.units
+        else:
+            st.naive = st.blend if pw is not None else 0.0
+        st.chain = None
+    elif pw is not None and 40 not in codes and not io_p:
+        raise GCodeError(file, lineno, pw.column, pw.text, "'P' is only allowed with G4 or G64 "
+                         "(or M62-M66, M100-M199)")
+    if qw is not None and 640 not in codes and not io_q:
+        raise GCodeError(file, lineno, qw.column, qw.text, "'Q' is only allowed with G64, "
+                         "M66-M68 or M100-M199")
     for c in (900, 910):
         if c in codes:
             st.absolute = c == 900
@@ -308,6 +352,10 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
     for c, pos in ((280, cfg.g28), (300, cfg.g30)):
         if c in codes:
             w = gword[c]
+            if pos is None and cfg.fresh:
+                pos = [0.0, 0.0, 0.0]
+                prog.warn(_gcode_name(c), lineno, f"{_gcode_name(c)}: to machine zero (the "
+                          "robot base frame's origin: a fresh configuration's stored position)")
             if pos is None:
                 raise GCodeError(file, lineno, w.column, w.text, f"unsupported: "
                                  f"{_gcode_name(c)} return with no stored position (pass "
@@ -341,6 +389,61 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
     return 2 in mset or 30 in mset
 
 
+def _channel(w, name: str, file, lineno) -> int:
+    n = word_integer(w)
+    if n is None or not 0 <= n <= INT_MAX:
+        raise GCodeError(file, lineno, w.column, w.text, f"{name} must be an integer from 0 to "
+                         f"{INT_MAX}")
+    return n
+
+
+def _io_event(code: int, mw: Word, pw, ew, lw, qw, file, lineno, prog: _Program) -> None:
+    """M62-M68 as events, with LinuxCNC's checks (``convert_m``): M62/M63/M67 are synchronised
+    with motion (at the start of the next move, no stop); M64/M65/M68 are immediate and M66
+    waits, both stopping the tool (they break blending)."""
+    if code <= 65:
+        if pw is None:
+            raise GCodeError(file, lineno, mw.column, mw.text, f"M{code} needs P: the digital "
+                             "output number")
+        prog.event("digital_output", lineno, stop=code >= 64,
+                   output=_channel(pw, "P (digital output)", file, lineno),
+                   on=code in (62, 64), synchronized=code <= 63)
+    elif code == 66:
+        if pw is not None and ew is not None:
+            raise GCodeError(file, lineno, ew.column, ew.text, "M66 takes P (digital input) or "
+                             "E (analog input), not both")
+        if pw is None and ew is None:
+            raise GCodeError(file, lineno, mw.column, mw.text, "M66 needs P (digital input) or "
+                             "E (analog input)")
+        mode = 0
+        if lw is not None:
+            mode = word_integer(lw)
+            if mode is None or not 0 <= mode <= 4:
+                raise GCodeError(file, lineno, lw.column, lw.text, "M66 L must be 0 (immediate), "
+                                 "1 (rise), 2 (fall), 3 (high) or 4 (low)")
+        if ew is not None and mode != 0:
+            raise GCodeError(file, lineno, lw.column, lw.text, "M66 with an analog input (E) "
+                             "only waits in mode L0 (immediate)")
+        timeout = 0.0 if qw is None or mode == 0 else qw.value
+        if mode != 0 and not timeout > 0:
+            w = qw or lw
+            raise GCodeError(file, lineno, w.column, w.text, "M66 L1-L4 needs a timeout Q > 0 [s]")
+        digital = pw is not None
+        prog.event("wait_input", lineno, stop=True,
+                   input=_channel(pw if digital else ew, "P (digital input)" if digital else
+                                  "E (analog input)", file, lineno),
+                   analog=not digital, mode=mode, timeout_s=timeout)
+    else:  # 67, 68
+        if ew is None:
+            raise GCodeError(file, lineno, mw.column, mw.text, f"M{code} needs E: the analog "
+                             "output number")
+        if qw is None:
+            raise GCodeError(file, lineno, mw.column, mw.text, f"M{code} needs Q: the value")
+        prog.event("analog_output", lineno, stop=code == 68,
+                   output=_channel(ew, "E (analog output)", file, lineno), value=qw.value,
+                   synchronized=code == 67)
+
+
 def parse_program(text: str, file: str = "<gcode>", start: np.ndarray | None = None,
                   origin: np.ndarray | None = None, feed_override: float = 1.0,
                   **settings) -> list[Block]:
@@ -355,7 +458,7 @@ def parse_program(text: str, file: str = "<gcode>", start: np.ndarray | None = N
         origin: position of the program's zero in the robot base frame [m] (the G54 offset).
         feed_override: factor on every programmed feed (a CNC's feed override; 1 = 100 %).
         settings: ``work_offsets``, ``g28_position``, ``g30_position``, ``tool_lengths``,
-            ``blend_tolerance``, ``arc_tolerance`` (see :func:`load_gcode`).
+            ``blend_tolerance``, ``arc_tolerance``, ``machine`` (see :func:`load_gcode`).
 
     Raises:
         GCodeError: unknown or unsupported word, number out of range, arc with no centre, arc
@@ -393,6 +496,15 @@ def _add_line(st: _State, target: list[float], file, lineno, prog: _Program, w: 
     if not math.isfinite(length):
         raise GCodeError(file, lineno, w.column, w.text,
                          "move length out of range (not a finite number)")
+    if motion == 1 and st.naive > 0.0:  # G64 Q: extend the chain, or start one
+        key = (prog.n, len(prog.events), st.feed, st.blend)
+        if st.chain is not None and st.chain_key == key and linkable(st.chain, b, st.naive):
+            prog.set_end(prog.n - 1, b, lineno, column)
+            st.chain.append(b)
+            return
+        prog.add(a, b, st.feed, lineno, column, False, tol=st.blend)
+        st.chain, st.chain_key = [a, b], (prog.n, len(prog.events), st.feed, st.blend)
+        return
     prog.add(a, b, st.feed, lineno, column, motion == 0,
              tol=st.blend if motion == 1 else math.nan)
 

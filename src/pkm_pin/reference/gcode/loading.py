@@ -82,7 +82,8 @@ def load_gcode(path: str | Path, limits: MachineLimits, robot=None,
                feed_override: float = 1.0, *, work_offsets: dict | None = None,
                g28_position=None, g30_position=None, tool_lengths: dict | None = None,
                blend_tolerance: float = BLEND_TOLERANCE,
-               arc_tolerance: tuple[float, float] | None = ARC_TOLERANCE) -> Plan:
+               arc_tolerance: tuple[float, float] | None = ARC_TOLERANCE,
+               machine: str | None = None) -> Plan:
     """Parse, check against the robot's workspace (if given) and plan a G-code file (UTF-8;
     else read as latin-1, non-ASCII bytes being allowed in comments only).
 
@@ -97,6 +98,10 @@ def load_gcode(path: str | Path, limits: MachineLimits, robot=None,
         blend_tolerance: G64 path tolerance when no P is programmed [m].
         arc_tolerance: (absolute [m], relative) end-radius tolerance of G2/G3; None: LinuxCNC's
             (0.0028 in or 0.028 mm absolute by the program's units, 0.1 % relative).
+        machine: None (strict: a work offset, tool length or G28/G30 position the program uses
+            must be given) or "fresh": what is not given is a fresh LinuxCNC configuration's
+            (work offsets 0, tool lengths 0, G28/G30 at machine zero, the base frame's origin),
+            each assumption listed in ``plan.warnings`` (and ``spec["warnings"]``).
 
     The returned plan has ``events`` (also ``spec["events"]``): dicts with ``kind``, ``line``
     and ``time_s``.
@@ -109,7 +114,7 @@ def load_gcode(path: str | Path, limits: MachineLimits, robot=None,
     text, latin1 = _decode(data, path)
     del data
     prog = _parse(text, str(path), start, origin, feed_override, work_offsets, g28_position,
-                  g30_position, tool_lengths, blend_tolerance, arc_tolerance, latin1)
+                  g30_position, tool_lengths, blend_tolerance, arc_tolerance, latin1, machine)
     if robot is not None:
         _check(prog, robot)
     return _plan(prog, limits, {"name": path.name, "source": str(path),

@@ -62,6 +62,8 @@ class _ProgramPlan(Plan):
         self._t1 = pieces._t0 + durations
         self._tail = tail
         self.events = [] if events is None else events
+        #: What ``machine="fresh"`` assumed ({"line", "message"}), in program order.
+        self.warnings: list[dict] = []
 
     @property
     def duration(self) -> float:

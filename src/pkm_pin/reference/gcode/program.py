@@ -45,6 +45,9 @@ class _Program:
         self.events: list[tuple[str, int, int, dict]] = []
         self.breaks: set[int] = set()  # boundaries where the tool stops (events)
         self.dwell: dict[int, float] = {}  # boundary -> dwell [s]
+        #: What ``machine="fresh"`` assumed: {"line", "message"}, once per assumption.
+        self.warnings: list[dict] = []
+        self._warned: set[str] = set()
 
     def add(self, a, b, feed, line, col, rapid, segment: Segment | None = None,
             tol: float = math.nan):
@@ -57,6 +60,17 @@ class _Program:
         self._col.append(col)
         self._tol.append(tol)
         self.n += 1
+
+    def set_end(self, k: int, b, line: int, col: int) -> None:
+        """Move block k's end to ``b`` (a G64 Q merge), now from ``line``."""
+        self._ab[6 * k + 3:6 * k + 6] = array("d", b)
+        self._line[k] = line
+        self._col[k] = col
+
+    def warn(self, key: str, line: int, message: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.warnings.append({"line": line, "message": message})
 
     def event(self, kind: str, line: int, stop: bool = True, **details) -> None:
         self.events.append((kind, line, self.n, details))

@@ -48,10 +48,21 @@ class _Settings:
     blend: float
     arc_tol: tuple[float, float] | None
     latin1: bool = False
+    #: ``machine="fresh"``: what is not given is a fresh LinuxCNC configuration's (work
+    #: offsets 0, tool lengths 0, G28/G30 at machine zero), each use a warning.
+    fresh: bool = False
+
+
+#: ``machine`` values: None (strict: what the program uses must be given) or "fresh".
+MACHINES = (None, "fresh")
 
 
 def _settings(origin, work_offsets, g28_position, g30_position, tool_lengths,
-              blend_tolerance, arc_tolerance, latin1=False) -> _Settings:
+              blend_tolerance, arc_tolerance, latin1=False, machine=None) -> _Settings:
+    if not (machine is None or (isinstance(machine, str) and machine in MACHINES)):
+        raise ParameterError("machine", machine, "None (strict: every offset, tool length and "
+                             "stored position the program uses must be given) or 'fresh' (a "
+                             "fresh LinuxCNC configuration's zeros, with warnings)")
     origin = _finite_vector("origin", origin)
     work: dict[int, list[float]] = {}
     for key, vec in (work_offsets or {}).items():
@@ -91,4 +102,4 @@ def _settings(origin, work_offsets, g28_position, g30_position, tool_lengths,
         arc_tol = (a_tol, r_tol)
     return _Settings(work, None if g28 is None else g28.tolist(),
                      None if g30 is None else g30.tolist(), tools, float(blend_tolerance),
-                     arc_tol, latin1)
+                     arc_tol, latin1, machine == "fresh")
