@@ -61,7 +61,7 @@ def test_r_form_major_and_minor_arcs():
     ("program", "line", "col", "text", "message"),
     [
         ("G0 X0 Y0\nG1 X1 Q5 F100\n", 2, 7, "Q5", "'Q' is only allowed with G64"),
-        ("G0 X0 Y0\nG1 X1 D5 F100\n", 2, 7, "D5", "unknown word"),
+        ("G0 X0 Y0\nG1 X1 W5 F100\n", 2, 7, "W5", "unknown word"),
         ("G0 X0\nG5.1 X1\n", 2, 1, "G5.1", "unsupported: splines"),
         ("G0 X0\nG12 X1\n", 2, 1, "G12", "unsupported G-code"),
         ("G0 X0\nM200\n", 2, 1, "M200", "unsupported M-code"),  # M100-M199: user events
@@ -71,7 +71,7 @@ def test_r_form_major_and_minor_arcs():
         ("G0 X0\no<drill> call\n", 2, 1, "o<drill> call", "unsupported: O-word"),
         ("G0 X0\n#1 = 5\n", 2, 1, "#1", "unsupported: # parameters"),
         ("G0 X0\nG41 D1\n", 2, 1, "G41", "unsupported: cutter radius compensation"),
-        ("G0 X0\nG81 X1 Z-1 R1\n", 2, 1, "G81", "unsupported: canned cycles"),
+        ("G0 X0\nG85 X1 Z-1 R1\n", 2, 1, "G85", "unsupported: canned cycles"),  # G81: done
         ("G0 X0\nG16\n", 2, 1, "G16", "unsupported: polar coordinates"),
         ("G0 X0\nG1 X1 A90 F100\n", 2, 7, "A90", "unsupported: rotary axis A"),
         ("G0 X0\nG55 G0 X1\n", 2, 1, "G55", "work offset G55 is not given"),

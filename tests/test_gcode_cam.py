@@ -235,7 +235,7 @@ def test_spiral_path_and_its_plan_are_continuous():
 # -- 3. unsupported features, named -------------------------------------------------------------
 
 def test_scan_lists_each_unsupported_feature_at_its_first_location():
-    text = ("G0 X0\nG81 X1 Z-1 R1\n#1 = 2\no100 sub\nG83 X1\nG1 B4 F100\nG41 D1\nG16\n"
+    text = ("G0 X0\nG85 X1 Z-1 R1\n#1 = 2\no100 sub\nG86 X1\nG1 B4 F100\nG41 D1\nG16\n"
             "G1 X[1+#1]\n")
     found = [(u["feature"].split(" ")[0], u["line"], u["column"])
              for u in scan_unsupported(text, "s.ngc")]
@@ -337,7 +337,7 @@ def test_cli_gcode_reports_and_exits_2_on_errors(tmp_path, capsys):
     assert rep["duration_s"] >= rep["length_over_feed_s"]
     assert (tmp_path / "p.png").stat().st_size > 1000
     bad = tmp_path / "bad.ngc"
-    bad.write_text("G0 X0\nG83 X1 Z-1\nG55 G0 X1\n")
+    bad.write_text("G0 X0\nG85 X1 Z-1\nG55 G0 X1\n")  # G85: a cycle still refused
     capsys.readouterr()
     assert main(["gcode", str(bad), "--json", str(out)]) == 2
     err = capsys.readouterr().err

@@ -10,6 +10,7 @@ import numpy as np
 
 from ...exceptions import GCodeError, ParameterError
 from .arcs import _arc
+from .cycles import CYCLES, run_cycle
 from .dialect import (
     _AXES,
     _G_GROUP,
@@ -58,6 +59,12 @@ class _State:
     naive: float = 0.0  # G64 Q: the naive-CAM merging tolerance [m] (0: off)
     chain: list | None = None  # the G64 Q chain: its start, then the points merged since
     chain_key: tuple | None = None  # (blocks, events, feed, tolerance) when it was extended
+    retract_r_plane: bool = True  # G99 (a fresh configuration's); G98: False
+    cycle_il: float | None = None  # the drilling axis' position before the cycles [m]
+    cycle_r: float = 0.0  # the sticky words of the canned cycles: R, Z [m], P [s], Q [m]
+    cycle_z: float = 0.0
+    cycle_p: float = 0.0
+    cycle_q: float = 0.0
 
     def update_offset(self) -> None:
         self.chain = None  # LinuxCNC flushes the chain when an offset changes
@@ -113,7 +120,7 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
     mmodes: dict[int, Word] = {}  # modal group -> word
     ms: list[tuple[int, Word]] = []
     fw = sw = tw = pw = hw = nw = None
-    extra: dict[str, Word] = {}  # Q, E, L
+    extra: dict[str, Word] = {}  # Q, E, L, D
     for w in words:
         L = w.letter
         if L == "N":
@@ -188,7 +195,7 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             if hw is not None:
                 raise _repeated(file, lineno, w, hw)
             hw = w
-        elif L in "QEL":
+        elif L in "QELD":
             if L in extra:
                 raise _repeated(file, lineno, w, extra[L])
             extra[L] = w
@@ -234,15 +241,22 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         st.tool = tool
         prog.event("tool_select", lineno, stop=False, tool=st.tool)
     mset = {c for c, _ in ms}
-    qw, ew, lw = extra.get("Q"), extra.get("E"), extra.get("L")
+    qw, ew, lw, dw = extra.get("Q"), extra.get("E"), extra.get("L"), extra.get("D")
     io = mmodes.get(5)  # M62-M68 (LinuxCNC runs them before M6)
     user = mmodes.get(10)  # M100-M199
-    io_p = (io is not None and int(io.value) <= 66) or user is not None
-    io_q = (io is not None and int(io.value) >= 66) or user is not None
+    mg = gmodes.get(1)  # this line's motion mode (a canned cycle's words are P, Q, L, D)
+    line_motion = st.motion if mg is None else None if mg[0] == 800 else mg[0] // 10
+    cyc = line_motion if line_motion in CYCLES else None
+    io_p = (io is not None and int(io.value) <= 66) or user is not None or cyc == 82
+    io_q = (io is not None and int(io.value) >= 66) or user is not None or cyc in (73, 83)
     if ew is not None and (io is None or int(io.value) < 66):
         raise GCodeError(file, lineno, ew.column, ew.text, "'E' is only allowed with M66-M68")
-    if lw is not None and (io is None or int(io.value) != 66):
-        raise GCodeError(file, lineno, lw.column, lw.text, "'L' is only allowed with M66")
+    if lw is not None and (io is None or int(io.value) != 66) and cyc is None:
+        raise GCodeError(file, lineno, lw.column, lw.text, "'L' is only allowed with M66 or a "
+                         "canned cycle")
+    if dw is not None and cyc not in (73, 83):
+        raise GCodeError(file, lineno, dw.column, dw.text, "'D' is only allowed with G73 or G83"
+                         " (the peck clearance)")
     if io is not None:
         _io_event(int(io.value), io, pw, ew, lw, qw, file, lineno, prog)
     if 6 in mset:
@@ -325,13 +339,15 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         st.chain = None
     elif pw is not None and 40 not in codes and not io_p:
         raise GCodeError(file, lineno, pw.column, pw.text, "'P' is only allowed with G4 or G64 "
-                         "(or M62-M66, M100-M199)")
+                         "(or G82, M62-M66, M100-M199)")
     if qw is not None and 640 not in codes and not io_q:
         raise GCodeError(file, lineno, qw.column, qw.text, "'Q' is only allowed with G64, "
-                         "M66-M68 or M100-M199")
+                         "G73, G83, M66-M68 or M100-M199")
     for c in (900, 910):
         if c in codes:
             st.absolute = c == 900
+    if 980 in codes or 990 in codes:  # canned-cycle return: initial level (G98) or R (G99)
+        st.retract_r_plane = 990 in codes
     # 6. non-modal: G53, G28/G30, G92/G92.1
     if 921 in codes:
         st.g92 = [0.0, 0.0, 0.0]
@@ -365,12 +381,18 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             _move_to(st, list(pos), file, lineno, prog, w, motion=0)
             axes = {}
     # 7. motion
-    for c in (0, 10, 20, 30):
+    prev_motion = st.motion
+    for c in (0, 10, 20, 30, 730, 810, 820, 830):
         if c in codes:
             st.motion = c // 10
     if 800 in codes:
         st.motion = None
-    if axes or params:
+    if st.motion not in CYCLES:  # the cycles' initial level is forgotten (G98's)
+        st.cycle_il = None
+    if st.motion in CYCLES and 530 not in codes and (axes or params or mg is not None):
+        _cycle(st, axes, params, {"P": pw, "Q": qw, "L": lw, "D": dw}, prev_motion, file,
+               lineno, prog, mg[1] if mg is not None else next(iter({**axes, **params}.values())))
+    elif axes or params:
         if 530 in codes:
             w = gword[530]
             if st.motion not in (0, 1) or not st.absolute or params:
@@ -387,6 +409,29 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         if c in mset:
             prog.event(_M_EVENTS[c], lineno)
     return 2 in mset or 30 in mset
+
+
+def _cycle(st: _State, axes, params, words, prev_motion, file, lineno, prog: _Program,
+           first: Word) -> None:
+    """A canned-cycle block (:mod:`.cycles`): its moves are exact-path (no blending)."""
+    if not axes:
+        raise GCodeError(file, lineno, first.column, first.text, f"G{st.motion} needs an axis "
+                         "word (X, Y or Z): a canned cycle with none is an error")
+    col = next(iter(axes.values())).column
+
+    def dwell(sec: float) -> None:
+        prog.event("dwell", lineno, seconds=sec)
+        prog.dwell[prog.n] = prog.dwell.get(prog.n, 0.0) + sec
+
+    blend, naive = st.blend, st.naive
+    st.blend, st.naive, st.chain = math.nan, 0.0, None
+    try:
+        run_cycle(st, st.motion, prev_motion, axes, params,
+                  {k: w for k, w in words.items() if w is not None}, file, lineno, first,
+                  lambda p: _add_line(st, p, file, lineno, prog, first, col, 0),
+                  lambda p: _add_line(st, p, file, lineno, prog, first, col, 1), dwell)
+    finally:
+        st.blend, st.naive = blend, naive
 
 
 def _channel(w, name: str, file, lineno) -> int:
