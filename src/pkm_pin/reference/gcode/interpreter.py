@@ -206,9 +206,9 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             raise _unsupported(file, lineno, w, f"rotary axis {L} (axes: X, Y, Z only)")
         else:
             raise GCodeError(file, lineno, w.column, w.text, f"unknown word '{L}'")
-    gs = list(gmodes.values())
-    codes = {c for c, _ in gs}
-    gword = dict((c, w) for c, w in gs)
+    codes = {c for c, _ in gmodes.values()}
+    gword = {c: w for c, w in gmodes.values()}
+    mg = gmodes.get(1)  # this line's motion code
     # 1. units before the feed (the F number is in the units of its line)
     for c in (200, 210):
         if c in codes:
@@ -241,22 +241,25 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         st.tool = tool
         prog.event("tool_select", lineno, stop=False, tool=st.tool)
     mset = {c for c, _ in ms}
-    qw, ew, lw, dw = extra.get("Q"), extra.get("E"), extra.get("L"), extra.get("D")
-    io = mmodes.get(5)  # M62-M68 (LinuxCNC runs them before M6)
-    user = mmodes.get(10)  # M100-M199
-    mg = gmodes.get(1)  # this line's motion mode (a canned cycle's words are P, Q, L, D)
-    line_motion = st.motion if mg is None else None if mg[0] == 800 else mg[0] // 10
-    cyc = line_motion if line_motion in CYCLES else None
-    io_p = (io is not None and int(io.value) <= 66) or user is not None or cyc == 82
-    io_q = (io is not None and int(io.value) >= 66) or user is not None or cyc in (73, 83)
-    if ew is not None and (io is None or int(io.value) < 66):
-        raise GCodeError(file, lineno, ew.column, ew.text, "'E' is only allowed with M66-M68")
-    if lw is not None and (io is None or int(io.value) != 66) and cyc is None:
-        raise GCodeError(file, lineno, lw.column, lw.text, "'L' is only allowed with M66 or a "
-                         "canned cycle")
-    if dw is not None and cyc not in (73, 83):
-        raise GCodeError(file, lineno, dw.column, dw.text, "'D' is only allowed with G73 or G83"
-                         " (the peck clearance)")
+    qw = ew = lw = dw = io = user = None
+    io_p = io_q = False
+    if extra or mmodes or pw is not None:  # not the common line: the words P, Q, E, L, D
+        qw, ew, lw, dw = extra.get("Q"), extra.get("E"), extra.get("L"), extra.get("D")
+        io = mmodes.get(5)  # M62-M68 (LinuxCNC runs them before M6)
+        user = mmodes.get(10)  # M100-M199
+        line_motion = st.motion if mg is None else None if mg[0] == 800 else mg[0] // 10
+        cyc = line_motion if line_motion in CYCLES else None  # a cycle's: P, Q, L, D
+        io_p = (io is not None and int(io.value) <= 66) or user is not None or cyc == 82
+        io_q = (io is not None and int(io.value) >= 66) or user is not None or cyc in (73, 83)
+        if ew is not None and (io is None or int(io.value) < 66):
+            raise GCodeError(file, lineno, ew.column, ew.text, "'E' is only allowed with "
+                             "M66-M68")
+        if lw is not None and (io is None or int(io.value) != 66) and cyc is None:
+            raise GCodeError(file, lineno, lw.column, lw.text, "'L' is only allowed with M66 "
+                             "or a canned cycle")
+        if dw is not None and cyc not in (73, 83):
+            raise GCodeError(file, lineno, dw.column, dw.text, "'D' is only allowed with G73 "
+                             "or G83 (the peck clearance)")
     if io is not None:
         _io_event(int(io.value), io, pw, ew, lw, qw, file, lineno, prog)
     if 6 in mset:
@@ -382,17 +385,17 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             axes = {}
     # 7. motion
     prev_motion = st.motion
-    for c in (0, 10, 20, 30, 730, 810, 820, 830):
-        if c in codes:
-            st.motion = c // 10
-    if 800 in codes:
-        st.motion = None
-    if st.motion not in CYCLES:  # the cycles' initial level is forgotten (G98's)
+    if mg is not None:  # G0-G3, G73, G80-G83
+        st.motion = None if mg[0] == 800 else mg[0] // 10
+    if st.motion in CYCLES:
+        if 530 not in codes and (axes or params or mg is not None):
+            _cycle(st, axes, params, {"P": pw, "Q": qw, "L": lw, "D": dw}, prev_motion, file,
+                   lineno, prog,
+                   mg[1] if mg is not None else next(iter({**axes, **params}.values())))
+            axes = params = {}
+    elif st.cycle_il is not None:  # the cycles' initial level is forgotten (G98's)
         st.cycle_il = None
-    if st.motion in CYCLES and 530 not in codes and (axes or params or mg is not None):
-        _cycle(st, axes, params, {"P": pw, "Q": qw, "L": lw, "D": dw}, prev_motion, file,
-               lineno, prog, mg[1] if mg is not None else next(iter({**axes, **params}.values())))
-    elif axes or params:
+    if axes or params:
         if 530 in codes:
             w = gword[530]
             if st.motion not in (0, 1) or not st.absolute or params:
@@ -541,7 +544,7 @@ def _add_line(st: _State, target: list[float], file, lineno, prog: _Program, w: 
     if not math.isfinite(length):
         raise GCodeError(file, lineno, w.column, w.text,
                          "move length out of range (not a finite number)")
-    if motion == 1 and st.naive > 0.0:  # G64 Q: extend the chain, or start one
+    if st.naive and motion == 1:  # G64 Q > 0: extend the chain, or start one
         key = (prog.n, len(prog.events), st.feed, st.blend)
         if st.chain is not None and st.chain_key == key and linkable(st.chain, b, st.naive):
             prog.set_end(prog.n - 1, b, lineno, column)
