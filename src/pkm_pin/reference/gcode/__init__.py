@@ -2,13 +2,16 @@
 
 The supported subset is in ``docs/gcode.md``: in short, G0-G3 (IJK or R, helices, end-radius
 tolerance as LinuxCNC's: a mismatched arc is a spiral ending at the programmed point), G4,
-G17-G21, G28/G30 (stored positions as arguments), G40/G49/G80 (off), G43 H (``tool_lengths``),
-G53, G54-G59.3 (``work_offsets``), G61/G61.1/G64 [P], G90/G91, G92/G92.1, G94, F, S, T, N, M0,
-M1, M2, M3-M9, M30, comments, ``%`` lines; the words of a line execute in RS274NGC's order
-(units before the feed, ...). Spindle, tool, coolant, pause and dwell are events of the plan
-(``plan.events``, with line and time). The NGC macro language (O-words, #, [...]), cutter
-compensation, canned cycles, polar coordinates and rotary axes are refused by name. Anything
-else is an error that names the file, the line, the column and the offending text.
+G17-G21, G28/G30 (stored positions as arguments), G40/G49 (off), G43 H (``tool_lengths``),
+G53, G54-G59.3 (``work_offsets``), G61/G61.1/G64 [P] [Q], G73/G81/G82/G83 canned cycles with
+G98/G99 and G80, G90/G91, G92/G92.1, G94, F, S, T, N, M0-M9, M30, M62-M68, M100-M199,
+comments, ``%`` lines; the words of a line execute in RS274NGC's order (units before the feed,
+...), and a line repeats no word and no modal group, as LinuxCNC's reader. Spindle, tool,
+coolant, I/O, user commands, pause and dwell are events of the plan (``plan.events``, with
+line and time). ``machine="fresh"`` takes a fresh LinuxCNC configuration's data for what is
+not given (warnings in ``plan.warnings``). The NGC macro language (O-words, #, [...]), cutter
+compensation, the other canned cycles, polar coordinates and rotary axes are refused by name.
+Anything else is an error that names the file, the line, the column and the offending text.
 
 One concern per module:
 
@@ -18,6 +21,8 @@ One concern per module:
 - :mod:`.program`: the interpreted blocks in compact arrays, events, located errors;
 - :mod:`.interpreter`: the modal state and one block's execution in RS274NGC's order;
 - :mod:`.arcs`: G2/G3 geometry and LinuxCNC's end-radius tolerance;
+- :mod:`.cycles`: canned cycles G73, G81-G83 expanded into moves;
+- :mod:`.naivecam`: G64 Q, LinuxCNC's merging of nearly collinear G1 points;
 - :mod:`.limits`, :mod:`.feed`: the machine's Cartesian limits and the feed planning;
 - :mod:`.blending`: G64 corners rounded by clothoid pairs;
 - :mod:`.plan`: the plan of a program, its pieces built on access;

@@ -17,6 +17,7 @@ a fresh configuration's 1 mm (0.05 in in G20 programs). Cycle moves are exact-pa
 from __future__ import annotations
 
 from ...exceptions import GCodeError
+from .dialect import _PLANES, INCH
 from .lexer import INT_MAX, word_integer
 
 CYCLES = (73, 81, 82, 83)
@@ -31,8 +32,6 @@ def run_cycle(st, motion: int, prev_motion, axes: dict, params: dict, words: dic
     sticky words need the same cycle); ``traverse(target)`` / ``feed(target)`` move to a point in
     the base frame [m], ``dwell(seconds)``. Positions are computed in program coordinates along
     the plane's axes (a, b in the plane, c the drilling axis), as LinuxCNC does."""
-    from .dialect import _PLANES, INCH  # a leaf module: no cycle
-
     (ia, ib, ic), _ = _PLANES[st.plane]
     letters = "XYZ"
     for letter in "IJK":
