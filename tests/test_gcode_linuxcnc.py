@@ -228,3 +228,12 @@ def test_cli_machine_fresh_lists_its_assumptions(tmp_path, capsys):
     assert f"warning: {prog}:5: G28: to machine zero" in text
     rep = json.loads(out.read_text())
     assert [w["line"] for w in rep["warnings"]] == [3, 4, 5]
+
+
+def test_cli_trajectory_machine_fresh(tmp_path, capsys):
+    prog = tmp_path / "t.ngc"
+    prog.write_text("G21 G90\nG0 X0 Y0 Z-450\nG55 G1 X10 F600\nM2\n")
+    assert main(["trajectory", "--gcode", str(prog)]) == 2  # strict: G55 not given
+    capsys.readouterr()
+    assert main(["trajectory", "--gcode", str(prog), "--machine", "fresh"]) == 0
+    assert f"warning: {prog}:3: G55: work offset 0" in capsys.readouterr().out
