@@ -117,10 +117,10 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
     axes: dict[int, Word] = {}
     params: dict[str, Word] = {}
     gmodes: dict[int, tuple[int, Word]] = {}  # modal group -> (code x 10, word)
-    mmodes: dict[int, Word] = {}  # modal group -> word
+    mmodes: dict[int, Word] | None = None  # modal group -> word (made when an M comes)
     ms: list[tuple[int, Word]] = []
     fw = sw = tw = pw = hw = nw = None
-    extra: dict[str, Word] = {}  # Q, E, L, D
+    extra: dict[str, Word] | None = None  # Q, E, L, D (made when one comes)
     for w in words:
         L = w.letter
         if L == "N":
@@ -161,6 +161,8 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
                 raise GCodeError(file, lineno, w.column, w.text,
                                  f"unsupported M-code; supported: {_SUPPORTED_M_TEXT}")
             group = _M_GROUP[code]
+            if mmodes is None:
+                mmodes = {}
             prev = mmodes.get(group)
             if prev is not None:
                 raise GCodeError(file, lineno, w.column, w.text, "two M-codes of one modal "
@@ -196,6 +198,8 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
                 raise _repeated(file, lineno, w, hw)
             hw = w
         elif L in "QELD":
+            if extra is None:
+                extra = {}
             if L in extra:
                 raise _repeated(file, lineno, w, extra[L])
             extra[L] = w
@@ -244,6 +248,7 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
     qw = ew = lw = dw = io = user = None
     io_p = io_q = False
     if extra or mmodes or pw is not None:  # not the common line: the words P, Q, E, L, D
+        extra, mmodes = extra or {}, mmodes or {}
         qw, ew, lw, dw = extra.get("Q"), extra.get("E"), extra.get("L"), extra.get("D")
         io = mmodes.get(5)  # M62-M68 (LinuxCNC runs them before M6)
         user = mmodes.get(10)  # M100-M199
