@@ -235,7 +235,7 @@ def test_spiral_path_and_its_plan_are_continuous():
 # -- 3. unsupported features, named -------------------------------------------------------------
 
 def test_scan_lists_each_unsupported_feature_at_its_first_location():
-    text = ("G0 X0\nG81 X1 Z-1 R1\n#1 = 2\no100 sub\nG83 X1\nG1 B4 F100\nG41 D1\nG16\n"
+    text = ("G0 X0\nG85 X1 Z-1 R1\n#1 = 2\no100 sub\nG86 X1\nG1 B4 F100\nG41 D1\nG16\n"
             "G1 X[1+#1]\n")
     found = [(u["feature"].split(" ")[0], u["line"], u["column"])
              for u in scan_unsupported(text, "s.ngc")]
@@ -312,12 +312,13 @@ def test_ten_thousand_line_g64_program_plans():
     rng = np.random.default_rng(1)
     ang = np.cumsum(rng.uniform(-0.2, 0.2, 10_000))
     pts = np.cumsum(np.column_stack([np.cos(ang), np.sin(ang)]) * 1.3, axis=0)
-    text = "G64 P0.01\nG0 X0 Y0 Z0\nF6000\n" + "".join(f"G1 X{x:.4f} Y{y:.4f}\n"
-                                                      for x, y in pts)
+    # Q0: blending only (LinuxCNC merges nearly collinear points within Q = P otherwise).
+    text = "G64 P0.01 Q0\nG0 X0 Y0 Z0\nF6000\n" + "".join(f"G1 X{x:.4f} Y{y:.4f}\n"
+                                                         for x, y in pts)
     plan = plan_text(text, LIMITS)
     stats = plan.program_stats()
     assert stats["blocks"] == 10_000
-    g61 = plan_text(text.replace("G64 P0.01", "G61"), LIMITS).program_stats()
+    g61 = plan_text(text.replace("G64 P0.01 Q0", "G61"), LIMITS).program_stats()
     # Most corners blended (the sharpest stop): well under the stop-at-every-corner time.
     assert stats["duration_s"] < 0.8 * g61["duration_s"]
     assert stats["pieces"] < 0.5 * g61["pieces"]
@@ -336,7 +337,7 @@ def test_cli_gcode_reports_and_exits_2_on_errors(tmp_path, capsys):
     assert rep["duration_s"] >= rep["length_over_feed_s"]
     assert (tmp_path / "p.png").stat().st_size > 1000
     bad = tmp_path / "bad.ngc"
-    bad.write_text("G0 X0\nG83 X1 Z-1\nG55 G0 X1\n")
+    bad.write_text("G0 X0\nG85 X1 Z-1\nG55 G0 X1\n")  # G85: a cycle still refused
     capsys.readouterr()
     assert main(["gcode", str(bad), "--json", str(out)]) == 2
     err = capsys.readouterr().err

@@ -443,8 +443,9 @@ def test_blended_chunk_max_curvature_bounds_the_sampled_curvature():
     th = np.linspace(0, np.pi, 25)
     pts = np.column_stack([20 * np.cos(th), 20 * np.sin(th)])
     # A straight lead-in along +y (a collinear junction at Y-5: no blend there, ell = 0), then
-    # the half circle as a polyline.
-    text = "G21 G90 G64 P0.01\nG0 X20 Y-10 Z0\nF6000\nG1 X20 Y-5\n" + "".join(
+    # the half circle as a polyline. Q0: LinuxCNC's naive-CAM merging (Q = P by default) would
+    # make the collinear pair one line.
+    text = "G21 G90 G64 P0.01 Q0\nG0 X20 Y-10 Z0\nF6000\nG1 X20 Y-5\n" + "".join(
         f"G1 X{x:.4f} Y{y:.4f}\n" for x, y in pts)
     plan = plan_text(text, LIMITS_2G)
     chunks = [p.chunk for p in plan.pieces if isinstance(p.chunk, _BlendedChunk)]
@@ -917,7 +918,7 @@ def test_plan_chunk_shrinks_a_law_whose_jerk_the_shares_underestimate(monkeypatc
     first law tried at 1.58 j (v³ dκ/ds is outside the shares); the planner must shrink it
     until both limits hold on the sampled motion, without raising its budgets above the
     shares (a_t <= a/√2, j_t <= j/3). A rapid (no feed) runs at the top speed."""
-    import pkm_pin.reference.gcode as gcode
+    import pkm_pin.reference.gcode.feed as gcode  # plan_chunk looks peak_cartesian up there
     from pkm_pin.reference.paths import Chunk, ClothoidBlend, Line
     from pkm_pin.reference.timelaw import DoubleS
     from pkm_pin.reference.trajectory import peak_cartesian
