@@ -53,7 +53,7 @@ BUGS = [
      "cm.m_baumgarte_parameters.Kp = -float(baumgarte[0])",
      ["tests/test_behaviour.py::test_baumgarte_alone_holds_the_loops_closed_without_projection"]),
     ("torque saturation removed", "sim/closed_loop.py",
-     "tau = np.clip(tau, -lim, lim)",
+     "tau = np.minimum(np.maximum(tau, -lim), lim)",
      "tau = tau",
      ["tests/test_behaviour.py::test_saturation_clips_the_controller_output"]),
     ("PIDFF Ki halved", "control/laws.py",
