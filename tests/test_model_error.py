@@ -67,3 +67,28 @@ def test_cli_info(capsys):
     assert main(["info"]) == 0
     out = capsys.readouterr().out
     assert "pinocchio" in out and "delta.urdf" in out
+
+
+def _drawn(fig):
+    """(bars of the left panel, lines of the right panel) of a model-error figure."""
+    left, right = fig.axes[:2]
+    return len(left.patches), len(right.get_lines())
+
+
+def test_model_error_plot_draws_a_robot_without_a_cycle(tmp_path):
+    """The SPIDER4's setup has a G-code path and no point-to-point cycle: the figure shows the
+    path's error bars and the fastest path's torques (it drew two empty panels)."""
+    sp = robot_setup("spider4")
+    rep = model_error("spider4", accels_g=(0.5,), payloads=(0.0,),
+                      grid=sp.workspace_grid((2, 2, 1)))
+    fig = rep.plot(tmp_path / "me.png")
+    n_over = len(sp.model_error_feed_overrides)  # a bar per feed override and split
+    # One solid (plant) and one dashed (model) line per actuator: 4 actuators.
+    assert _drawn(fig) == (n_over * 2, 2 * 4)
+    assert (tmp_path / "me.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_model_error_plot_draws_the_delta_cycle(report):
+    fig = report.plot()
+    # Bars: 2 accelerations x (2 payloads x 2 splits); lines: plant and model for 3 joints.
+    assert _drawn(fig) == (2 * 4, 2 * 3)

@@ -18,6 +18,25 @@ EXPECTED_OUTPUT = {
     "02_pidff_vs_ffstsmc.ipynb": [r"pidff +RMSE_T \d", r"ff-st-smc +RMSE_T \d"],
     "04_studies.ipynb": [r"10 cases, 5 readings", r"FF-ST-SMC better", r"change \(alone\)"],
 }
+#: A cell that draws a figure (a ``plot_*``/``.plot`` call or a ``Figure``) or a replay.
+FIGURE_CELL = re.compile(r"\bplot(_\w+)?\(|\bFigure\(")
+REPLAY_CELL = re.compile(r"\bjupyter_replay\(")
+
+
+def _missing_figures(nb) -> list[str]:
+    """The figure cells of an executed notebook without an image output, and the replay cells
+    without the replay's page (their first line each)."""
+    missing = []
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        kinds = {k for o in cell.outputs for k in o.get("data", {})}
+        if FIGURE_CELL.search(cell.source) and "image/png" not in kinds:
+            missing.append(cell.source.splitlines()[0])
+        if REPLAY_CELL.search(cell.source) and not any(
+                "<iframe" in o.get("data", {}).get("text/html", "") for o in cell.outputs):
+            missing.append(cell.source.splitlines()[0])
+    return missing
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
@@ -44,6 +63,9 @@ def test_notebook_executes(path, monkeypatch, tmp_path):
     # The notebooks hold no assertions of their own: check that each printed what it is for.
     for expected in EXPECTED_OUTPUT.get(path.name, ()):
         assert re.search(expected, text), f"{path.name}: no output matching {expected!r}"
+    # Every figure the notebook builds is shown (a figure assigned and never displayed is not).
+    assert any(FIGURE_CELL.search(c.source) for c in nb.cells), f"{path.name} draws nothing"
+    assert not _missing_figures(nb), f"{path.name}: no image from {_missing_figures(nb)}"
     if path.name == "02_pidff_vs_ffstsmc.ipynb":
         rmse = {m[0]: float(m[1]) for m in re.findall(r"(\S+)\s+RMSE_T (\S+) mm", text)}
         assert set(rmse) == {"pidff", "ff-st-smc"}

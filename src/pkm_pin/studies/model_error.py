@@ -86,7 +86,8 @@ class ModelErrorReport:
     Attributes:
         robot: robot name.
         rows: the statistics.
-        series: time series {"t", "tau_plant", "tau_simp"} of the fastest cycle per payload.
+        series: time series {"t", "tau_plant", "tau_simp"} of the fastest cycle per payload
+            (of the fastest G-code path on a robot without a cycle, as the SPIDER4).
     """
 
     robot: str
@@ -235,6 +236,10 @@ def model_error(robot: str = "delta", accels_g=None, payloads=None,
                              lambda i, t=t: {"t": float(t[i])}, peak_v)
                 row.feed_override = float(ov)
                 rows.append(row)
+            if setup.model_error_points is None and ov == max(o for o, *_ in paths):
+                # No cycle on this robot: the plot's torques are those of the fastest path.
+                series[f"path F×{ov:g}, payload {payload * 1e3:.0f} g"] = {
+                    "t": t.tolist(), "tau_plant": tp.tolist(), "tau_simp": ts[0].tolist()}
             done += 1
             if progress:
                 progress(done, total, f"path x{ov:g}, payload {payload:g} kg")

@@ -4,7 +4,8 @@ acceleration (Figs. 23–24), the reference path (Figs. 7–8), the model-error 
 and deg, as the paper.
 
 Figures are ``matplotlib.figure.Figure`` objects made without pyplot: no global backend is
-switched, nothing is registered with pyplot (no figure to close), and Jupyter still shows them.
+switched, nothing is registered with pyplot (no figure to close); importing this module in
+Jupyter registers the PNG display of figures (pyplot's inline backend is not there to).
 Every file is written atomically, by :func:`save_figure`."""
 
 from __future__ import annotations
@@ -20,6 +21,28 @@ from ..exceptions import PkmError
 from ..io import atomic_write
 from ..reference.motion import G0
 from ..sim.runs import Run
+
+
+def _figure_png(fig: Figure) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
+    return buf.getvalue()
+
+
+def _show_figures_in_jupyter() -> None:
+    """Let Jupyter show a ``Figure`` as a PNG. Without pyplot (whose inline backend registers
+    that display on its import) a figure shows only as ``<Figure size ...>`` text."""
+    import sys
+
+    ipython = sys.modules.get("IPython")  # loaded by every Jupyter kernel; absent elsewhere
+    shell = ipython.get_ipython() if ipython is not None else None
+    if shell is not None and hasattr(shell, "display_formatter"):
+        shell.display_formatter.formatters["image/png"].for_type(Figure, _figure_png)
+
+
+_show_figures_in_jupyter()
 
 
 def save_figure(fig: Figure, path: str | Path | None) -> Figure:
@@ -188,24 +211,36 @@ def plot_trajectory(traj, path: str | Path | None = None, constraints: dict | No
 
 
 def plot_model_error(report, path: str | Path | None = None) -> Figure:
-    """Bars of the simplified model's relative RMS torque error against the acceleration, and
-    the fastest cycle's torques (plant and model)."""
+    """Bars of the simplified model's relative RMS torque error against the acceleration (of
+    the cycle; of the G-code path, per feed override, on a robot without a cycle, as the
+    SPIDER4), and the fastest cycle's (path's) torques, plant and model."""
     fig = Figure(figsize=(13, 4.8))
     axes = fig.subplots(1, 2)
-    cyc = [r for r in report.rows if r.case == "cycle"]
-    combos = sorted({(r.payload, r.split) for r in cyc})
-    accels = sorted({r.accel_g for r in cyc})
+    case = "cycle" if any(r.case == "cycle" for r in report.rows) else "path"
+    rows = [r for r in report.rows if r.case == case]
+    combos = sorted({(r.payload, r.split) for r in rows})
+    # The bars' x: the peak acceleration (cycle) or the feed override (path; its peak in G).
+    xs = sorted({r.accel_g if case == "cycle" else r.feed_override for r in rows})
+
+    def x_of(r):
+        return r.accel_g if case == "cycle" else r.feed_override
+
     width = 0.8 / max(len(combos), 1)
     for k, (pl, sp) in enumerate(combos):
-        vals = [100 * max(r.rel_rms) for a in accels for r in cyc
-                if r.accel_g == a and r.payload == pl and r.split == sp]
-        axes[0].bar(np.arange(len(accels)) + k * width, vals, width,
+        vals = [100 * max(r.rel_rms) for x in xs for r in rows
+                if x_of(r) == x and r.payload == pl and r.split == sp]
+        axes[0].bar(np.arange(len(xs)) + k * width, vals, width,
                     label=f"payload {pl * 1e3:.0f} g, split {sp:.2f}")
-    axes[0].set_xticks(np.arange(len(accels)) + 0.4 - width / 2)
-    axes[0].set_xticklabels([f"{a:g} G" for a in accels])
+    axes[0].set_xticks(np.arange(len(xs)) + 0.4 - width / 2)
+    if case == "cycle":
+        axes[0].set_xticklabels([f"{a:g} G" for a in xs])
+    else:
+        peak = {x_of(r): r.accel_g for r in rows}
+        axes[0].set_xticklabels([f"F×{x:g} ({peak[x]:.2g} G)" for x in xs])
     axes[0].set_ylabel("RMS(τ_plant − τ_simp) / RMS(τ_plant) [%] (worst joint)")
-    axes[0].set_title("Simplified-model torque error along the cycle")
-    axes[0].legend(fontsize=8)
+    axes[0].set_title(f"Simplified-model torque error along the {case}")
+    if combos:
+        axes[0].legend(fontsize=8)
     if report.series:
         key = sorted(report.series)[0]
         s = report.series[key]
@@ -215,7 +250,7 @@ def plot_model_error(report, path: str | Path | None = None) -> Figure:
                          label=f"plant q{j + 1}")
             axes[1].plot(t, np.asarray(s["tau_simp"])[:, j], "--", color=f"C{j}",
                          label=f"simplified q{j + 1}")
-        axes[1].set_title(f"Torques along the cycle, {key}")
+        axes[1].set_title(f"Torques along the {case}, {key}")
         axes[1].set_xlabel("t [s]")
         axes[1].set_ylabel("τ [N m]")
         axes[1].legend(fontsize=7, ncol=2)
