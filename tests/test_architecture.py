@@ -13,12 +13,13 @@ import pkm_pin
 
 PKG = Path(pkm_pin.__file__).resolve().parent
 #: Lower rank = lower layer; a module may import its own layer or lower ones only.
-LAYERS = {"exceptions": 0, "registry": 0, "io": 0, "_version": 0, "description": 1,
+LAYERS = {"exceptions": 0, "registry": 0, "io": 0, "progress": 0, "_version": 0, "description": 1,
           "dynamics": 2, "models": 3, "robot": 4, "reference": 5, "control": 6, "sim": 7,
           "studies": 8, "ui": 9, "__init__": 10}
 UI_ONLY = ("matplotlib", "meshcat", "tqdm", "umsgpack", "IPython")
-#: Thin lazy calls from a result object into ui/ (python-control style ``.plot()``).
-LAZY_UI_ALLOWED = {"plot"}
+#: Thin lazy calls into ui/: a result object's ``.plot()`` (python-control style), and the bar
+#: of ``progress=True`` / ``"auto"`` (pkm_pin.progress.progress_bar), imported only when drawn.
+LAZY_UI_ALLOWED = {"plot", "progress_bar"}
 
 
 def _module_name(path: Path) -> str:

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from ..exceptions import SchedulerUnreachableError
 from ..io import atomic_write_bytes, atomic_write_text
+from ..progress import ProgressOption, resolve_progress
 from .study import METRIC_COLUMNS, CaseSpec, _row, case_key, robot_files_hash, run_case_spec
 
 OnDone = Callable[[int, int, dict], None]
@@ -99,10 +100,23 @@ def _connect(scheduler: str | None, workers: int):
     return Client(cluster), cluster
 
 
+def _with_progress(on_done: OnDone | None, bar: OnDone | None) -> OnDone | None:
+    """``on_done`` and the progress callback, both called after each case."""
+    if bar is None or on_done is None:
+        return bar or on_done
+
+    def both(done: int, total: int, row: dict) -> None:
+        on_done(done, total, row)
+        bar(done, total, row)
+
+    return both
+
+
 def run_cases(cases: Sequence[CaseSpec], cache: CaseCache | None = None, workers: int = 1,
               scheduler: str | None = None, keep_runs: bool = False,
               on_done: OnDone | None = None,
-              fn: Callable[..., dict] = run_case_spec) -> list[dict]:
+              fn: Callable[..., dict] = run_case_spec,
+              progress: ProgressOption = "auto") -> list[dict]:
     """Every case's row, in the order of ``cases``: from the cache, or computed.
 
     Args:
@@ -111,11 +125,15 @@ def run_cases(cases: Sequence[CaseSpec], cache: CaseCache | None = None, workers
         keep_runs: also write each computed run file to the cache's ``runs/``.
         on_done: ``on_done(done, total, row)`` after each finished case (cached ones first).
         fn: the case function ``fn(spec, key, keep_run) -> row`` (tests replace it).
+        progress: ``"auto"`` (a bar of cases in a terminal or a notebook), ``True``,
+            ``False``/``None`` or a callable ``progress(done, total, row)``, called beside
+            ``on_done`` (:mod:`pkm_pin.progress`).
 
     Raises:
         SchedulerUnreachableError: ``scheduler`` does not answer within 10 s.
         KeyboardInterrupt: passed on after the finished cases are cached.
     """
+    on_done = _with_progress(on_done, resolve_progress(progress, "cases", "case"))
     keys = case_keys(cases)
     rows: list[dict | None] = [None] * len(cases)
     todo: dict[str, list[int]] = {}  # key -> the indices of the (identical) cases

@@ -25,6 +25,7 @@ from ..control.redundancy import redundancy_projection
 from ..exceptions import ParameterError
 from ..io import atomic_write_text
 from ..models.simplified import SimplifiedModel
+from ..progress import ProgressOption, resolve_progress
 from ..reference.motion import G0, PointToPointCycle
 from ..robot import Robot, load_robot
 
@@ -186,7 +187,7 @@ def _grid_rows(rob, simp, splits, grid, a_g, payload, rows) -> None:
 
 def model_error(robot: str = "delta", accels_g=None, payloads=None,
                 splits=DEFAULT_SPLITS, grid: np.ndarray | None = None, dt: float = 1e-3,
-                progress=None) -> ModelErrorReport:
+                progress: ProgressOption = "auto") -> ModelErrorReport:
     """Run the cross-check.
 
     Args:
@@ -196,7 +197,8 @@ def model_error(robot: str = "delta", accels_g=None, payloads=None,
         splits: elbow fractions of the forearm mass in the simplified model.
         grid: plate positions of the workspace grid [m] (default: the setup's workspace grid).
         dt: sampling period of the cycle [s].
-        progress: optional callable(n_done, n_total, label).
+        progress: ``"auto"`` (a bar in a terminal or a notebook), ``True``, ``False``/``None``
+            or a callable ``progress(n_done, n_total, label)``; see :mod:`pkm_pin.progress`.
     """
     base = load_robot(robot)
     setup = base.require_setup("the model-error cross-check")
@@ -207,6 +209,7 @@ def model_error(robot: str = "delta", accels_g=None, payloads=None,
     if payloads is None:
         payloads = tuple(dict.fromkeys((0.0, base.params.payload_mass)))
     grid = setup.workspace_grid() if grid is None else np.asarray(grid, dtype=float)
+    progress = resolve_progress(progress, f"model error, {robot}", "case")
     rows: list[ModelErrorRow] = []
     series: dict = {}
     paths = []

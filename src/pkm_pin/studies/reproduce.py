@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..exceptions import ParameterError
+from ..progress import ProgressOption
 from ..robot import robot_setup
 from ..sim.reading import Reading
 from .executor import CaseCache, OnDone, run_cases
@@ -85,7 +86,8 @@ def results_of(rows: list[dict], robot_name: str) -> list[ScenarioResult]:
 def reproduce(robot_name: str, scenarios=None, controllers=None, sweep_accels=None,
               cycles_override: int | None = None, workers: int = 0,
               scheduler: str | None = None, cache: CaseCache | None = None,
-              on_done: OnDone | None = None) -> list[ScenarioResult]:
+              on_done: OnDone | None = None, progress: ProgressOption = "auto"
+              ) -> list[ScenarioResult]:
     """Run the paper's scenarios of a robot at the default reading, each with every compared
     controller; the number after the last scenario is the acceleration sweep (with and
     without payload).
@@ -95,11 +97,13 @@ def reproduce(robot_name: str, scenarios=None, controllers=None, sweep_accels=No
         controllers: default: the setup's ``scenarios.controllers``.
         sweep_accels: accelerations of the sweep [G] (default: the setup's).
         cycles_override: cycles of every run instead of the setup's.
-        workers, scheduler, cache, on_done: as :func:`pkm_pin.studies.executor.run_cases`
-            (default: in this process, no cache).
+        workers, scheduler, cache, on_done, progress: as
+            :func:`pkm_pin.studies.executor.run_cases` (default: in this process, no cache, a
+            bar of cases in a terminal or a notebook).
     """
     cases = default_cases(robot_name, scenarios, controllers, sweep_accels, cycles_override)
-    rows = run_cases(cases, cache=cache, workers=workers, scheduler=scheduler, on_done=on_done)
+    rows = run_cases(cases, cache=cache, workers=workers, scheduler=scheduler, on_done=on_done,
+                     progress=progress)
     return results_of(rows, robot_name)
 
 

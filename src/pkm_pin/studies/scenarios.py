@@ -23,6 +23,7 @@ from ..description.setup import RobotSetup, Scenario
 from ..exceptions import ParameterError, TrajectoryError
 from ..io import atomic_write_text
 from ..models.simplified import SimplifiedModel
+from ..progress import ProgressOption, resolve_progress
 from ..reference.gcode import MachineLimits, load_gcode, program_path
 from ..reference.motion import G0
 from ..reference.trajectory import Plan, Trajectory, pick_and_place
@@ -186,27 +187,34 @@ def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
 
 def run_case(robot_name: str, controller: str, accel_g: float, speed: float, payload: float,
              cycles: int, sensors: SensorModel | None = None,
-             progress: Progress | None = None, reading: Reading | None = None) -> Run:
+             progress: ProgressOption = "auto", reading: Reading | None = None) -> Run:
     """One closed-loop run on the robot's plant under the scenario conditions above, on its
-    pick-and-place cycle at ``accel_g`` [G] and ``speed`` [m/s] with ``payload`` [kg]."""
+    pick-and-place cycle at ``accel_g`` [G] and ``speed`` [m/s] with ``payload`` [kg].
+    ``progress``: as :func:`run_scenario`'s."""
+    progress = resolve_progress(progress, f"{controller}, {accel_g:g} G", "step")
     sc = Scenario(id=0, payload=payload, cycles=cycles, table="", accel_g=accel_g, speed=speed)
     return _run(robot_name, controller, sc, None, sensors, progress, record=False,
                 reading=reading)
 
 
 def run_scenario(robot_name: str, scenario: int, controller: str,
-                 sensors: SensorModel | None = None, progress: Progress | None = None,
+                 sensors: SensorModel | None = None, progress: ProgressOption = "auto",
                  cycles: int | None = None, reading: Reading | None = None) -> Run:
     """Scenario ``scenario`` of the robot's setup file with one controller (``cycles``
     overrides the scenario's number of cycles), under ``reading`` (default: the default
     reading; :class:`~pkm_pin.sim.reading.Reading`): the controllers' model (payload known,
     split), anti-windup, the velocity estimator and encoder noise (unless ``sensors`` is
-    given), the cycle, the feedforward's timing in the hold, the torque limit and the delay."""
+    given), the cycle, the feedforward's timing in the hold, the torque limit and the delay.
+
+    ``progress``: ``"auto"`` (a bar in a terminal or a notebook), ``True``, ``False``/``None``
+    or a callable ``progress(done, total)`` called after each control period
+    (:mod:`pkm_pin.progress`)."""
     setup = robot_setup(robot_name)
     sc = get_scenario(setup, scenario)
     if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int)
                                or cycles < 1):
         raise ParameterError("cycles", cycles, "must be an integer >= 1")
+    progress = resolve_progress(progress, f"{controller}, scenario {scenario}", "step")
     return _run(robot_name, controller, sc, cycles, sensors, progress, record=True,
                 reading=reading)
 

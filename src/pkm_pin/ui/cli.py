@@ -101,10 +101,11 @@ def _cmd_model_error(args: argparse.Namespace) -> int:
     grid = robot_setup(args.robot).workspace_grid((3, 3, 1)) if args.quick else None
 
     def progress(k, n, label):
-        if args.verbose:
-            print(f"[{k}/{n}] {label}", file=sys.stderr)
+        print(f"[{k}/{n}] {label}", file=sys.stderr)
 
-    rep = model_error(args.robot, accels_g=accels, grid=grid, progress=progress)
+    # -v: a line per case; -q: nothing; else a bar on a terminal.
+    rep = model_error(args.robot, accels_g=accels, grid=grid,
+                      progress=progress if args.verbose else not args.quiet and "auto")
     if not args.quiet:
         print(rep.markdown() if args.markdown else rep.table())
     if args.json:
@@ -306,7 +307,8 @@ def _run_study_cases(args, cases, cache, desc):
     on_done, close = _case_bar(args, desc)
     try:
         return run_cases(cases, cache=cache, workers=_workers(args), scheduler=args.scheduler,
-                         keep_runs=getattr(args, "keep_runs", False), on_done=on_done)
+                         keep_runs=getattr(args, "keep_runs", False), on_done=on_done,
+                         progress=None)  # the bar is on_done's (and -q silences it)
     finally:
         close()
 
