@@ -1,5 +1,6 @@
-"""The README's promises: the CI script runs its test command, and its model-error table is
-what the code computes (generated files do not drift from their generator)."""
+"""The README's promises: the CI script runs its test command; and the result pages of the docs
+that hold the README's former tables (docs/results/) show what the code computes (generated
+tables do not drift from their generator)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,11 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 README = (REPO / "README.md").read_text(encoding="utf-8")
+RESULTS = REPO / "docs" / "results"
+
+
+def _page(name: str) -> str:
+    return (RESULTS / name).read_text(encoding="utf-8")
 
 
 def _bash_blocks(text):
@@ -33,9 +39,9 @@ def _numeric_cells(table):
 def test_readme_model_error_table_is_current():
     from pkm_pin.studies.model_error import model_error
 
-    m = re.search(r"<!-- model-error table:.*?-->\n(.*?)\n<!-- end model-error table -->", README,
-                  flags=re.S)
-    assert m, "README lost its model-error table markers"
+    m = re.search(r"<!-- model-error table:.*?-->\n(.*?)\n<!-- end model-error table -->",
+                  _page("model_error.md"), flags=re.S)
+    assert m, "docs/results/model_error.md lost its model-error table markers"
     assert _numeric_cells(m.group(1)) == _numeric_cells(model_error().markdown())
 
 
@@ -44,19 +50,20 @@ def test_readme_spider4_model_error_table_is_current():
     from pkm_pin.studies.model_error import model_error
 
     m = re.search(r"<!-- spider4 model-error table:.*?-->\n(.*?)\n<!-- end spider4 model-error "
-                  r"table -->", README, flags=re.S)
-    assert m, "README lost its SPIDER4 model-error table markers"
+                  r"table -->", _page("spider4.md"), flags=re.S)
+    assert m, "docs/results/spider4.md lost its SPIDER4 model-error table markers"
     assert _numeric_cells(m.group(1)) == _numeric_cells(model_error("spider4").markdown())
 
 
 @pytest.mark.slow
 def test_readme_scenario_3_rows_are_current():
-    """The reproduced table in the README is what the code computes (scenario 3, 2 cycles)."""
+    """The reproduced table of docs/results/paper_tables.md is what the code computes (scenario
+    3, 2 cycles)."""
     from pkm_pin.studies.reproduce import reproduce
 
     results = reproduce("delta", scenarios=(3,))
     for r in results:
-        row = next(line for line in README.splitlines()
+        row = next(line for line in _page("paper_tables.md").splitlines()
                    if line.startswith(f"| 3 | {r.controller} |"))
         cells = [c.strip() for c in row.split("|")[1:-1]]
         assert cells[2] == f"{r.rmse_T_mm:.4f}" and cells[3] == f"{r.rmse_J_deg:.4f}", cells

@@ -3,34 +3,34 @@ paper does not state, each with the levels a study may give it.
 
 The default reading is the project's historical one (``pkm-pin reproduce`` before the studies):
 
-============== ====================== ==========================================================
-field          default                levels
-============== ====================== ==========================================================
-torque_limit   ``"paper"``            ``"paper"`` (the robot file's motor limit), ``"unlimited"``
-payload_known  ``False``              whether the controllers' model carries the scenario payload
-velocity       ``"lowpass-difference"`` ``"lowpass-difference"`` (the setup's 200 Hz filter),
-                                      ``"difference"`` (raw backward difference),
-                                      ``"alpha-beta"`` (steady-state Kalman of the encoder),
-                                      ``"exact"`` (oracle)
-feedforward    ``"sample"``           when the feedforward is taken within the zero-order hold:
-                                      ``"sample"`` (at t_k), ``"hold-mean"`` (its mean over
-                                      [t_k, t_k+1), 3-point Gauss–Legendre), ``"hold-mid"`` (at
-                                      t_k + T/2)
-delay          ``0``                  computation delay [periods]: 0 or 1 (Γ_k applied on
-                                      [t_k+1, t_k+2))
-anti_windup    ``"off"``              ``"off"``, ``"clamp"`` (conditional integration of w and
-                                      of the PID integral, :mod:`pkm_pin.control.base`)
-split          ``None``               forearm split of the controllers' model: None (the setup's
-                                      ``model_split``), ``"1/2"``, ``"2/3"``
-cycle          ``"widened"``          pick-and-place cycle: ``"widened"`` (the setup's points),
-                                      ``"fig8"`` (the setup's ``paper_picks``/``paper_places``
-                                      at the fastest speed they reach within the peak, at most
-                                      the scenario's), ``"1s"`` (the leading pick-and-place
-                                      pairs whose cycle lasts closest to 1 s, so that 10 cycles
-                                      last about 10 s)
-encoder_noise  ``0.0``                Gaussian encoder noise std [counts] (0: quantisation only)
-noise_seed     ``0``                  its seed (an integer >= 0)
-============== ====================== ==========================================================
+============== ========================== ==========================================================
+field          default                    levels
+============== ========================== ==========================================================
+torque_limit   ``"paper"``                ``"paper"`` (the robot file's motor limit), ``"unlimited"``
+payload_known  ``False``                  whether the controllers' model carries the scenario payload
+velocity       ``"lowpass-difference"``   ``"lowpass-difference"`` (the setup's 200 Hz filter),
+                                          ``"difference"`` (raw backward difference),
+                                          ``"alpha-beta"`` (steady-state Kalman of the encoder),
+                                          ``"exact"`` (oracle)
+feedforward    ``"sample"``               when the feedforward is taken within the zero-order hold:
+                                          ``"sample"`` (at t_k), ``"hold-mean"`` (its mean over
+                                          [t_k, t_k+1), 3-point Gauss–Legendre), ``"hold-mid"`` (at
+                                          t_k + T/2)
+delay          ``0``                      computation delay [periods]: 0 or 1 (Γ_k applied on
+                                          [t_k+1, t_k+2))
+anti_windup    ``"off"``                  ``"off"``, ``"clamp"`` (conditional integration of w and
+                                          of the PID integral, :mod:`pkm_pin.control.base`)
+split          ``None``                   forearm split of the controllers' model: None (the setup's
+                                          ``model_split``), ``"1/2"``, ``"2/3"``
+cycle          ``"widened"``              pick-and-place cycle: ``"widened"`` (the setup's points),
+                                          ``"fig8"`` (the setup's ``paper_picks``/``paper_places``
+                                          at the fastest speed they reach within the peak, at most
+                                          the scenario's), ``"1s"`` (the leading pick-and-place
+                                          pairs whose cycle lasts closest to 1 s, so that 10 cycles
+                                          last about 10 s)
+encoder_noise  ``0.0``                    Gaussian encoder noise std [counts] (0: quantisation only)
+noise_seed     ``0``                      its seed (an integer >= 0)
+============== ========================== ==========================================================
 """
 
 from __future__ import annotations
