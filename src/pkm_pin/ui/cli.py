@@ -329,34 +329,42 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                           else tuple(args.scenarios), **kw)
     rows = _run_study_cases(args, cases, cache, "default reading")
     results = results_of(rows, args.robot)
-    if not args.quiet:
-        print(results_table(results, markdown=args.markdown))
+    if not args.quiet and args.markdown:
+        print(results_table(results, markdown=True))
     if args.json:
         write_results_json(results, args.json)
         if not args.quiet:
             print(f"wrote {args.json}")
     ok = all(r.complete for r in results)
+    summary, all_rows = None, list(rows)
     if studies:
         from ..studies.robustness import oat_table, robustness_table, summarize
         from ..studies.study import write_table
 
-        all_rows = []
+        st_rows_all = []
         for st in studies:
             cases = [c for c in st.cases if args.scenarios is None or c.scenario in args.scenarios]
             st_rows = _run_study_cases(args, cases, cache, st.name)
             write_table(st_rows, cache.root / f"{st.name}.parquet")
-            all_rows += st_rows
-        summary = summarize(all_rows)
+            st_rows_all += st_rows
+        all_rows += st_rows_all
+        summary = summarize(st_rows_all)
         n_read = len({tuple(sorted(r.items())) for st in studies for r in
                       (x.to_dict() for x in st.readings)})
-        if not args.quiet:
+        if not args.quiet and args.markdown:
             print(f"\nRobustness over {n_read} readings of the unstated settings "
-                  f"({len(all_rows)} runs: {', '.join(st.name for st in studies)}; tables in "
+                  f"({len(st_rows_all)} runs: {', '.join(st.name for st in studies)}; tables in "
                   f"{cache.root}):")
-            print(robustness_table(summary, markdown=args.markdown))
+            print(robustness_table(summary, markdown=True))
             print("\nOne factor at a time (improvement of FF-ST-SMC on PIDFF in RMSE_T; ⇄: the "
                   "ranking flips):")
-            print(oat_table(summary, markdown=args.markdown))
+            print(oat_table(summary, markdown=True))
+        elif not args.quiet:
+            print(f"{len(st_rows_all)} runs over {n_read} readings "
+                  f"({', '.join(st.name for st in studies)})")
+    if not args.quiet and not args.markdown:
+        _print_reproduce_summary(args.robot, results, summary, all_rows, cache)
+    if studies:
         from .plots import plot_robustness
 
         fig_path = args.figure or cache.root / "robustness.png"
@@ -364,6 +372,27 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"wrote {fig_path}")
     return 0 if ok else 1
+
+
+def _print_reproduce_summary(robot, results, summary, rows, cache) -> None:
+    """The claims at a glance (100 columns), the failed cases named with their reasons, and
+    where the full tables are (``DIR/reproduce-ROBOT.md``, written here)."""
+    from ..io import atomic_write_text
+    from ..studies.summary import claims_table, failed_cases, full_tables
+
+    print(claims_table(robot, results, summary))
+    failed = failed_cases(rows)
+    if failed:
+        print(f"{len(failed)} failed case(s), not counted above:")
+        print("\n".join(failed))
+    if cache is not None:
+        cache.root.mkdir(parents=True, exist_ok=True)
+        path = atomic_write_text(cache.root / f"reproduce-{robot}.md",
+                                 full_tables(robot, results, summary, rows))
+        print(f"full tables: {path}")
+    else:
+        print("full tables: --markdown, or --out DIR to write them to DIR/reproduce-"
+              f"{robot}.md")
 
 
 def _execution_arguments(p) -> None:
