@@ -61,6 +61,7 @@ nb_execution_cache_path = str(DOCS / "_build" / ".jupyter_cache")
 nb_execution_timeout = 600
 nb_execution_raise_on_error = True  # a failing tutorial fails the build
 nb_merge_streams = True
+nb_output_stderr = "remove"  # kernel notices and IPython's iframe advice are not page content
 nb_ipywidgets_js = {}  # no widget manager from a CDN: the pages work offline
 
 # -- API reference -------------------------------------------------------------------------

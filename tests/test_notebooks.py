@@ -17,10 +17,29 @@ EXPECTED_OUTPUT = {
                              r"grid", r"30\.0G"],
     "02_pidff_vs_ffstsmc.ipynb": [r"pidff +RMSE_T \d", r"ff-st-smc +RMSE_T \d"],
     "04_studies.ipynb": [r"10 cases, 5 readings", r"FF-ST-SMC better", r"change \(alone\)"],
+    "05_delta_explorer.ipynb": [r"pidff, 30 G, 0 g, torque_limit=unlimited: RMSE_T \d",
+                                r"pidff, 30 G, 0 g, default: RMSE_T \d"],
 }
-#: A cell that draws a figure (a ``plot_*``/``.plot`` call or a ``Figure``) or a replay.
-FIGURE_CELL = re.compile(r"\bplot(_\w+)?\(|\bFigure\(")
-REPLAY_CELL = re.compile(r"\bjupyter_replay\(")
+#: A cell that draws a figure (a ``plot_*``/``.plot`` call, a ``Figure``, an explorer's
+#: ``.show()``) or a replay.
+FIGURE_CELL = re.compile(r"\bplot(_\w+)?\(|\bFigure\(|\bexplorer\.show\(")
+REPLAY_CELL = re.compile(r"\bjupyter_replay\(|\bexplorer\.show\(")
+WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"
+
+
+def _outputs(cell, nb) -> list[dict]:
+    """A cell's outputs; for a cell that displays widgets, also what its Image and HTML widgets
+    show (an explorer draws its figures and replay there), from the stored widget state."""
+    outs = list(cell.outputs)
+    if any(WIDGET_VIEW in o.get("data", {}) for o in outs):
+        state = nb.metadata.get("widgets", {}).get(
+            "application/vnd.jupyter.widget-state+json", {}).get("state", {})
+        for m in state.values():
+            if m.get("model_name") == "ImageModel" and m.get("state", {}).get("format") == "png":
+                outs.append({"data": {"image/png": "(in the widget's buffer)"}})
+            if m.get("model_name") == "HTMLModel":
+                outs.append({"data": {"text/html": m.get("state", {}).get("value", "")}})
+    return outs
 
 
 def _missing_figures(nb) -> list[str]:
@@ -30,11 +49,12 @@ def _missing_figures(nb) -> list[str]:
     for cell in nb.cells:
         if cell.cell_type != "code":
             continue
-        kinds = {k for o in cell.outputs for k in o.get("data", {})}
-        if FIGURE_CELL.search(cell.source) and "image/png" not in kinds:
+        outs = _outputs(cell, nb)
+        if FIGURE_CELL.search(cell.source) and not any("image/png" in o.get("data", {})
+                                                       for o in outs):
             missing.append(cell.source.splitlines()[0])
         if REPLAY_CELL.search(cell.source) and not any(
-                "<iframe" in o.get("data", {}).get("text/html", "") for o in cell.outputs):
+                "<iframe" in o.get("data", {}).get("text/html", "") for o in outs):
             missing.append(cell.source.splitlines()[0])
     return missing
 
@@ -54,7 +74,7 @@ def test_notebook_executes(path, monkeypatch, tmp_path):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     nb = nbformat.read(path, as_version=4)
     try:
-        NotebookClient(nb, timeout=600, kernel_name="python3",
+        NotebookClient(nb, timeout=600, kernel_name="python3", store_widget_state=True,
                        resources={"metadata": {"path": str(tmp_path)}}).execute()
     except CellExecutionError as exc:  # fail with the cell's own error, not a client traceback
         pytest.fail(f"{path.name}: a cell raised:\n{exc}", pytrace=False)

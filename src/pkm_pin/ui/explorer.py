@@ -1,0 +1,228 @@
+"""The Delta explorer: one closed-loop cycle re-run on every change of the controller, its
+gains, the peak acceleration, the payload or the reading's settings, and redrawn (the tracking
+error, the torques against the limit, the replay).
+
+In Jupyter with ipywidgets (``pip install ".[notebooks]"``) :meth:`DeltaExplorer.show`
+displays sliders; without it (or when the docs are built, ``PKM_PIN_DOCS=1``) it shows the
+static figures of the current settings, with a one-line hint. The same object is driven from
+code: :meth:`DeltaExplorer.update` runs a cycle with changed settings, and a test sets the
+widgets' values as a person would.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import fields, replace
+
+from ..control.registry import make_controller, setup_gains
+from ..control.sensors import SensorModel
+from ..description.setup import Scenario
+from ..models.simplified import SimplifiedModel
+from ..robot import load_robot, robot_setup, setup_friction
+from ..sim.closed_loop import simulate
+from ..sim.reading import LEVELS, Reading
+from ..sim.runs import Run
+from ..studies.scenarios import hold_feedforward, scenario_reference
+from .plots import plot_torques, plot_tracking
+
+HINT = 'Static figures: pip install ".[notebooks]" (ipywidgets) and run this notebook for sliders.'
+DOCS_HINT = ("Static figures of the default settings: run this notebook in Jupyter with "
+             'pip install ".[notebooks]" for the sliders.')
+
+
+def widgets_available() -> bool:
+    """ipywidgets importable and not building the docs (whose pages have no live kernel)."""
+    if os.environ.get("PKM_PIN_DOCS") == "1":
+        return False
+    try:
+        import ipywidgets  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class DeltaExplorer:
+    """One cycle of the robot's pick-and-place, closed loop on its plant, under settings a
+    person changes.
+
+    Attributes:
+        settings: controller, accel_g [G], payload_kg [kg], gains (name -> value, the setup's
+            by default), reading (:class:`~pkm_pin.sim.reading.Reading`).
+        run: the last run; figures: its (tracking, torques) figures.
+        runs: how many cycles were run; last_wall_s: the wall time of the last update [s]
+            (run, figures and replay page).
+    """
+
+    def __init__(self, robot: str = "delta", controller: str = "ff-st-smc",
+                 accel_g: float = 5.0, payload_kg: float = 0.0):
+        self.robot_name = robot
+        self.setup = robot_setup(robot)
+        self._robots: dict[float, object] = {}
+        self.settings = {"controller": controller, "accel_g": float(accel_g),
+                         "payload_kg": float(payload_kg), "gains": self._default_gains(controller),
+                         "reading": Reading()}
+        self.run: Run | None = None
+        self.figures: tuple = ()
+        self.runs = 0
+        self.last_wall_s = float("nan")
+        self.controls: dict = {}
+        self._outputs = None
+        self._t0 = 0.0
+
+    # -- the model -------------------------------------------------------------------------
+    def _robot(self, payload: float):
+        if payload not in self._robots:
+            self._robots[payload] = load_robot(self.robot_name, payload=payload,
+                                               friction=setup_friction(self.setup))
+        return self._robots[payload]
+
+    def _default_gains(self, controller: str) -> dict[str, float]:
+        """The setup's gains of ``controller``, one value each (its first joint's: a slider sets
+        every joint)."""
+        g = setup_gains(self._robot(0.0), controller)
+        return {f.name: float(getattr(g, f.name)[0]) for f in fields(g)}
+
+    def update(self, **changes) -> Run:
+        """Run one cycle with the settings changed (``controller``, ``accel_g``, ``payload_kg``,
+        ``gains``: a dict, ``reading``: a Reading or a dict of its fields) and redraw."""
+        t0 = time.perf_counter()
+        if "controller" in changes and "gains" not in changes:
+            changes["gains"] = self._default_gains(changes["controller"])
+        if isinstance(changes.get("reading"), dict):
+            changes["reading"] = replace(self.settings["reading"], **changes["reading"])
+        self.settings.update(changes)
+        s = self.settings
+        rd: Reading = s["reading"]
+        robot = self._robot(s["payload_kg"])
+        setup = self.setup
+        sc = Scenario(id=0, payload=s["payload_kg"], cycles=1, table="", accel_g=s["accel_g"],
+                      speed=float(setup.sweep.speed(s["accel_g"])))
+        model = SimplifiedModel(robot.params, robot.kin, split=rd.split_value(setup.model_split),
+                                payload=s["payload_kg"] if rd.payload_known
+                                else setup.model_payload)
+        base = setup_gains(robot, s["controller"])
+        ctl = make_controller(s["controller"], model, replace(base, **s["gains"]),
+                              anti_windup=rd.anti_windup)
+        traj = scenario_reference(robot, setup, sc, 1, rd.cycle)
+        counts = setup.counts_per_rev
+        noise = 0.0 if counts is None else rd.encoder_noise * 2 * 3.141592653589793 / counts
+        sensors = SensorModel.from_setup(setup, noise_std=noise, seed=rd.noise_seed,
+                                         velocity_estimator=rd.velocity)
+        ff = hold_feedforward(model, traj, robot, rd.feedforward) if ctl.has_feedforward \
+            else None
+        self.run = simulate(robot, ctl, traj, sensors=sensors, reading=rd, feedforward=ff,
+                            scenario={"id": f"{s['accel_g']:g}G"})
+        self.runs += 1
+        self.figures = (plot_tracking([self.run]), plot_torques([self.run]))
+        self._redraw()
+        self.last_wall_s = time.perf_counter() - t0
+        return self.run
+
+    def summary(self) -> str:
+        """One line: the settings and the run's figures."""
+        m = self.run.metrics()
+        s = self.settings
+        return (f"{s['controller']}, {s['accel_g']:g} G, {s['payload_kg'] * 1e3:.0f} g, "
+                f"{s['reading'].label()}: RMSE_T {m.rmse_T_mm:.4f} mm, peak |Γ| "
+                f"{m.tau_max:.1f} N m, saturated {100 * m.saturated_fraction:.0f} %")
+
+    # -- the display -----------------------------------------------------------------------
+    def _redraw(self) -> None:
+        """The figures as PNG images and the replay page as HTML, into the widgets (no Output
+        widget: a kernel sends each as one state update)."""
+        if self._outputs is None:
+            return
+        from .plots import _figure_png
+        from .viz import jupyter_replay
+
+        text, images, replay = self._outputs
+        took = f" (updated in {time.perf_counter() - self._t0:.2f} s)" if self._t0 else ""
+        text.value = self.summary() + took
+        for image, fig in zip(images, self.figures, strict=True):
+            image.value = _figure_png(fig)
+        replay.value = jupyter_replay(self.run, height=360).data
+
+    def widget(self):
+        """The sliders and the outputs (ipywidgets), built once."""
+        import ipywidgets as w
+
+        s = self.settings
+        ctl = w.Dropdown(options=list(self.setup.scenario_controllers), value=s["controller"],
+                         description="controller")
+        accel = w.FloatSlider(value=s["accel_g"], min=2.5, max=30.0, step=0.5,
+                              description="peak [G]", continuous_update=False)
+        payload = w.IntSlider(value=round(s["payload_kg"] * 1e3), min=0, max=300, step=10,
+                              description="payload [g]", continuous_update=False)
+        reading = {}
+        for name, levels in LEVELS.items():
+            value = getattr(s["reading"], name)
+            reading[name] = w.Dropdown(options=[(str(v), v) for v in levels], value=value,
+                                       description=name)
+        reading["encoder_noise"] = w.FloatSlider(value=s["reading"].encoder_noise, min=0.0,
+                                                 max=3.0, step=0.5, description="noise [counts]",
+                                                 continuous_update=False)
+        gains_box = w.VBox()
+        self.controls = {"controller": ctl, "accel_g": accel, "payload_g": payload,
+                         "gains": {}, **{f"reading.{k}": v for k, v in reading.items()}}
+
+        def gain_sliders():
+            sliders = {}
+            for name, v in s["gains"].items():
+                sliders[name] = w.FloatLogSlider(value=v, base=10, min=_log10(v) - 1,
+                                                 max=_log10(v) + 1, step=0.05, description=name,
+                                                 continuous_update=False)
+                sliders[name].observe(lambda ch, n=name: self._on_change(
+                    gains={**self.settings["gains"], n: ch["new"]}), names="value")
+            self.controls["gains"] = sliders
+            gains_box.children = list(sliders.values())
+
+        def on_controller(ch):
+            self._on_change(controller=ch["new"])
+            gain_sliders()
+
+        ctl.observe(on_controller, names="value")
+        accel.observe(lambda ch: self._on_change(accel_g=ch["new"]), names="value")
+        payload.observe(lambda ch: self._on_change(payload_kg=ch["new"] / 1e3), names="value")
+        for name, widget in reading.items():
+            widget.observe(lambda ch, n=name: self._on_change(reading={n: ch["new"]}),
+                           names="value")
+        gain_sliders()
+        text = w.Label()
+        images = (w.Image(format="png", layout=w.Layout(width="100%")),
+                  w.Image(format="png", layout=w.Layout(width="100%")))
+        replay = w.HTML()
+        self._outputs = (text, images, replay)
+        left = w.VBox([w.HTML("<b>run</b>"), ctl, accel, payload, w.HTML("<b>gains</b>"),
+                       gains_box])
+        right = w.VBox([w.HTML("<b>the reading</b>"), *reading.values()])
+        return w.VBox([w.HBox([left, right]), text, *images, replay])
+
+    def _on_change(self, **changes) -> None:
+        self._t0 = time.perf_counter()
+        self.update(**changes)
+
+    def show(self):
+        """Sliders in Jupyter with ipywidgets; else the static figures and replay of the
+        current settings with a one-line hint (returned for display)."""
+        if self.run is None:
+            self.update()
+        if widgets_available():
+            box = self.widget()
+            self._redraw()
+            return box
+        from IPython.display import HTML, display
+
+        from .viz import jupyter_replay
+
+        print(DOCS_HINT if os.environ.get("PKM_PIN_DOCS") == "1" else HINT)
+        print(self.summary())
+        for f in self.figures:
+            display(f)
+        return HTML(jupyter_replay(self.run, height=360).data)
+
+
+def _log10(x: float) -> float:
+    import math
+
+    return math.log10(x) if x > 0 else -3.0

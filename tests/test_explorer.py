@@ -1,0 +1,69 @@
+"""The Delta explorer driven as a person drives it: set a widget's value, a cycle is re-run with
+that setting and the outputs are redrawn; without ipywidgets it shows the static figures with a
+one-line hint."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from pkm_pin.ui import explorer as ex
+
+
+@pytest.fixture(scope="module")
+def explorer():
+    pytest.importorskip("ipywidgets")
+    e = ex.DeltaExplorer(controller="ff-st-smc", accel_g=5.0)
+    e.update()
+    e.widget()
+    return e
+
+
+def _lim_lines(fig):
+    """The horizontal limit lines (±limit) of a torque figure's first panel."""
+    ys = [ln.get_ydata() for ln in fig.axes[0].get_lines()]
+    return sorted({float(y[0]) for y in ys if len(y) == 2 and y[0] == y[1]})
+
+
+def test_each_widget_reruns_one_cycle_with_its_setting(explorer):
+    c = explorer.controls
+    n = explorer.runs
+    c["accel_g"].value = 20.0
+    assert explorer.runs == n + 1 and explorer.settings["accel_g"] == 20.0
+    # The same cycle as the project's own run_case at 20 G (the sweep's speed for 20 G): the
+    # explorer runs what the studies run, deterministically (the same bytes, so equal figures).
+    from pkm_pin.robot import robot_setup
+    from pkm_pin.studies.scenarios import run_case
+
+    ref = run_case("delta", "ff-st-smc", 20.0, robot_setup("delta").sweep.speed(20.0),
+                   payload=0.0, cycles=1, progress=False)
+    np.testing.assert_array_equal(explorer.run.tau, ref.tau)
+    c["controller"].value = "pidff"
+    assert explorer.run.meta.controller == "pidff" and set(c["gains"]) == {"Kp", "Kd", "Ki"}
+    c["gains"]["Kp"].value = 1440.0
+    assert explorer.settings["gains"]["Kp"] == pytest.approx(1440.0)
+    c["payload_g"].value = 210
+    assert explorer.settings["payload_kg"] == pytest.approx(0.21)
+    c["reading.torque_limit"].value = "unlimited"
+    assert explorer.run.meta.torque_limit is None or not np.isfinite(explorer.run.meta.torque_limit)
+    assert _lim_lines(explorer.figures[1]) == []  # no limit drawn without a limit
+    c["reading.torque_limit"].value = "paper"
+    assert _lim_lines(explorer.figures[1]) == [-23.0, 23.0]  # the Delta's motors (robot file)
+    c["reading.velocity"].value = "exact"
+    assert explorer.settings["reading"].velocity == "exact"
+    assert explorer.runs == n + 7
+    text = explorer._outputs[0].value
+    assert "pidff, 20 G, 210 g" in text and "velocity=exact" in text
+
+
+def test_without_ipywidgets_the_static_figures_and_a_hint(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "ipywidgets", None)  # import fails
+    monkeypatch.delenv("PKM_PIN_DOCS", raising=False)
+    assert not ex.widgets_available()
+    e = ex.DeltaExplorer(controller="pidff", accel_g=2.5)
+    page = e.show()
+    out = capsys.readouterr().out
+    assert out.splitlines()[0] == ex.HINT
+    assert "<iframe" in page.data and len(e.figures) == 2
