@@ -3,8 +3,9 @@ its two figures and the replay page, per kind of change (the notebook's budget: 
 
     PYTHONPATH=src python tools/bench_explorer.py
 
-Prints, per change, the wall time of ``DeltaExplorer.update`` plus the replay page (what a
-slider's release costs before the browser draws), best of 3, and the machine's load average.
+Prints, per change, the wall and CPU time of ``DeltaExplorer.update`` plus the replay page
+(what a slider's release costs before the browser draws), best of 3, and the machine's load
+average (on a busy machine the wall time is the CPU time times the contention).
 """
 
 from __future__ import annotations
@@ -30,15 +31,17 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     worst = 0.0
     for label, change in CHANGES:
-        best = float("inf")
+        best, cpu = float("inf"), float("inf")
         for _ in range(3):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             e.update(**change)
             jupyter_replay(e.run, height=360)
             best = min(best, time.perf_counter() - t0)
+            cpu = min(cpu, time.process_time() - c0)
         worst = max(worst, best)
-        print(f"{label:42s} {best:5.2f} s   {e.summary()}")
-    print(f"slowest change: {worst:.2f} s (budget 2 s)")
+        print(f"{label:40s} wall {best:5.2f} s  CPU {cpu:5.2f} s   {e.summary()}")
+    print(f"slowest change: {worst:.2f} s of wall time (budget 2 s; the CPU time is what a "
+          "quiet core would take)")
 
 
 if __name__ == "__main__":

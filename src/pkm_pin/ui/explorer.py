@@ -27,8 +27,7 @@ from ..studies.scenarios import hold_feedforward, scenario_reference
 from .plots import plot_torques, plot_tracking
 
 HINT = 'Static figures: pip install ".[notebooks]" (ipywidgets) and run this notebook for sliders.'
-DOCS_HINT = ("Static figures of the default settings: run this notebook in Jupyter with "
-             'pip install ".[notebooks]" for the sliders.')
+DOCS_HINT = 'Static figures (no live kernel here): pip install ".[notebooks]", run it for sliders.'
 
 
 def widgets_available() -> bool:
