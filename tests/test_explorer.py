@@ -67,3 +67,26 @@ def test_without_ipywidgets_the_static_figures_and_a_hint(monkeypatch, capsys):
     out = capsys.readouterr().out
     assert out.splitlines()[0] == ex.HINT
     assert "<iframe" in page.data and len(e.figures) == 2
+
+
+def test_model_error_explorer_splits_gravity_from_inertia():
+    pytest.importorskip("ipywidgets")
+    e = ex.ModelErrorExplorer("delta")
+    e.widget()
+    n = e.runs
+    e.controls["accel_g"].value = 0.0  # at rest: gravity alone
+    t = e.last
+    # With the split 1/2 the model's gravity is exact (a uniform rod's potential is that of
+    # half its mass at each end): equal to round-off, as tests/test_simplified.py asserts.
+    np.testing.assert_allclose(t["model"]["gravity"], t["plant"]["gravity"], atol=1e-12)
+    np.testing.assert_allclose(t["plant"]["inertial"], 0.0, atol=1e-12)
+    e.controls["split"].value = 0.7  # more forearm mass at the elbow: the gravity term moves
+    assert np.max(np.abs(e.last["model"]["gravity"] - e.last["plant"]["gravity"])) > 1e-3
+    e.controls["accel_g"].value = 30.0
+    e.controls["direction"].value = "-z"
+    e.controls["X0"].value = 50.0
+    assert e.settings["X_mm"] == [50.0, 0.0, -450.0] and e.runs == n + 5
+    # The three panels (gravity, inertial, total) each with a plant and a model bar per joint.
+    assert [len(ax.patches) for ax in e.figure.axes] == [6, 6, 6]
+    t = e.last["plant"]
+    np.testing.assert_allclose(t["gravity"] + t["inertial"], t["total"], atol=1e-12)

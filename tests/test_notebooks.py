@@ -19,11 +19,13 @@ EXPECTED_OUTPUT = {
     "04_studies.ipynb": [r"10 cases, 5 readings", r"FF-ST-SMC better", r"change \(alone\)"],
     "05_delta_explorer.ipynb": [r"pidff, 30 G, 0 g, torque_limit=unlimited: RMSE_T \d",
                                 r"pidff, 30 G, 0 g, default: RMSE_T \d"],
+    "06_model_error_explorer.ipynb": [r"split 0\.500: plant - model at 30 G -x",
+                                      r"split 0\.667: plant - model"],
 }
 #: A cell that draws a figure (a ``plot_*``/``.plot`` call, a ``Figure``, an explorer's
 #: ``.show()``) or a replay.
 FIGURE_CELL = re.compile(r"\bplot(_\w+)?\(|\bFigure\(|\bexplorer\.show\(")
-REPLAY_CELL = re.compile(r"\bjupyter_replay\(|\bexplorer\.show\(")
+REPLAY_CELL = re.compile(r"\bjupyter_replay\(|\bDeltaExplorer\(.*\.show\(", flags=re.S)
 WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"
 
 

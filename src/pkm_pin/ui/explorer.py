@@ -225,3 +225,112 @@ def _log10(x: float) -> float:
     import math
 
     return math.log10(x) if x > 0 else -3.0
+
+
+class ModelErrorExplorer:
+    """The simplified model against the plant at one state: a plate position, a Cartesian
+    acceleration (magnitude and direction, zero velocity) and the model's forearm split; per
+    joint, the gravity term (the torque at rest) and the inertial term (the rest) of each.
+
+    Attributes:
+        settings: X_mm (plate position [mm]), accel_g [G], direction ("+x" ... "-z"),
+            split, payload_kg; last: the torques of the last update (dict of arrays [N m]).
+    """
+
+    DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+    def __init__(self, robot: str = "delta", payload_kg: float = 0.0):
+        self.robot = load_robot(robot, payload=payload_kg)
+        self.settings = {"X_mm": [0.0, 0.0, -450.0], "accel_g": 10.0, "direction": "+x",
+                         "split": 0.5, "payload_kg": float(payload_kg)}
+        self.last: dict = {}
+        self.figure = None
+        self.controls: dict = {}
+        self._image = None
+        self.runs = 0
+
+    def update(self, **changes) -> dict:
+        """Recompute with the settings changed and redraw; returns the torques (the plant's and
+        the model's, each as gravity + inertial = total) [N m]."""
+        import numpy as np
+
+        from ..reference.motion import G0
+
+        self.settings.update(changes)
+        s = self.settings
+        X = np.asarray(s["X_mm"], dtype=float) / 1e3
+        axis = "xyz".index(s["direction"][1])
+        Xdd = np.zeros(3)
+        Xdd[axis] = (1.0 if s["direction"][0] == "+" else -1.0) * s["accel_g"] * G0
+        rob = self.robot
+        model = SimplifiedModel(rob.params, rob.kin, split=s["split"], payload=s["payload_kg"])
+        q, qd, qdd = rob.kin.joint_motion(X, np.zeros(3), Xdd)
+        zero = np.zeros_like(q)
+        out = {}
+        for name, f in (("plant", rob.plant.inverse_dynamics), ("model", model.inverse_dynamics)):
+            g, total = f(q, zero, zero), f(q, qd, qdd)
+            out[name] = {"gravity": g, "inertial": total - g, "total": total}
+        self.last = out
+        self.runs += 1
+        self.figure = self._plot()
+        if self._image is not None:
+            from .plots import _figure_png
+
+            self._image.value = _figure_png(self.figure)
+        return out
+
+    def _plot(self):
+        import numpy as np
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(10, 3.6))
+        axes = fig.subplots(1, 3, sharey=False)
+        n = len(self.last["plant"]["total"])
+        x = np.arange(n)
+        for ax, term in zip(axes, ("gravity", "inertial", "total"), strict=True):
+            ax.bar(x - 0.2, self.last["plant"][term], 0.4, label="plant")
+            ax.bar(x + 0.2, self.last["model"][term], 0.4, label=f"model, split {self.settings['split']:.2f}")
+            ax.set_xticks(x, [f"q{j + 1}" for j in range(n)])
+            ax.set_title(f"{term} [N m]")
+            ax.axhline(0.0, color="k", lw=0.5)
+        axes[0].legend(fontsize=8)
+        s = self.settings
+        fig.suptitle(f"X = ({', '.join(f'{v:.0f}' for v in s['X_mm'])}) mm, Ẍ = {s['accel_g']:g} G "
+                     f"{s['direction']}, payload {s['payload_kg'] * 1e3:.0f} g")
+        fig.tight_layout()
+        return fig
+
+    def widget(self):
+        import ipywidgets as w
+
+        s = self.settings
+        sliders = {}
+        for k, (lo, hi) in enumerate(((-100, 100), (-100, 100), (-500, -400))):
+            sliders[f"X{k}"] = w.FloatSlider(value=s["X_mm"][k], min=lo, max=hi, step=5,
+                                             description=f"{'xyz'[k]} [mm]",
+                                             continuous_update=False)
+            sliders[f"X{k}"].observe(lambda ch, k=k: self.update(
+                X_mm=[ch["new"] if i == k else v for i, v in enumerate(self.settings["X_mm"])]),
+                names="value")
+        sliders["accel_g"] = w.FloatSlider(value=s["accel_g"], min=0.0, max=30.0, step=0.5,
+                                           description="|Ẍ| [G]", continuous_update=False)
+        sliders["direction"] = w.Dropdown(options=self.DIRECTIONS, value=s["direction"],
+                                          description="direction")
+        sliders["split"] = w.FloatSlider(value=s["split"], min=0.0, max=1.0, step=0.05,
+                                         description="split", continuous_update=False)
+        for key in ("accel_g", "direction", "split"):
+            sliders[key].observe(lambda ch, key=key: self.update(**{key: ch["new"]}),
+                                 names="value")
+        self.controls = sliders
+        self._image = w.Image(format="png", layout=w.Layout(width="100%"))
+        self.update()
+        return w.VBox([w.HBox([w.VBox(list(sliders.values())[:3]),
+                               w.VBox(list(sliders.values())[3:])]), self._image])
+
+    def show(self):
+        """Sliders with ipywidgets; else the figure of the current settings and a hint."""
+        if widgets_available():
+            return self.widget()
+        print(DOCS_HINT if os.environ.get("PKM_PIN_DOCS") == "1" else HINT)
+        self.update()
+        return self.figure
