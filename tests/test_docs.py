@@ -27,7 +27,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 PAGES = ["index", "getting_started", "glossary", "development", "mutation", "gcode",
          "tutorials/index", "tutorials/01_model_error", "tutorials/02_pidff_vs_ffstsmc",
          "tutorials/03_spider4_redundancy", "tutorials/04_studies", "tutorials/05_delta_explorer",
-         "tutorials/06_model_error_explorer",
+         "tutorials/06_model_error_explorer", "tutorials/07_spider4_explorer",
          "guide/index", "guide/robots", "guide/reading", "guide/closed_loop",
          "guide/trajectories", "guide/retiming", "guide/compliance", "guide/studies",
          "guide/replay", "results/index", "results/paper_tables", "results/robustness",

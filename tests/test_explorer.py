@@ -90,3 +90,19 @@ def test_model_error_explorer_splits_gravity_from_inertia():
     assert [len(ax.patches) for ax in e.figure.axes] == [6, 6, 6]
     t = e.last["plant"]
     np.testing.assert_allclose(t["gravity"] + t["inertial"], t["total"], atol=1e-12)
+
+
+def test_spider4_explorer_eq52_removes_the_internal_force():
+    pytest.importorskip("ipywidgets")
+    e = ex.Spider4Explorer("pidff", scenario=2, seconds=0.1)
+    e.widget()
+    m = e.run.metrics()
+    # Without eq. 52 the arms' gravity torques carry an internal part (17-30 N m RMS measured
+    # on whole scenarios; > 1 N m here), loading the rods.
+    assert m.internal_torque_rms > 1.0 and m.internal_rod_force_rms > 1.0
+    e.controls["eq52"].value = True
+    m = e.run.metrics()
+    # eq. 52 leaves round-off and the KKT solve's regularisation (notebook 03's bounds).
+    assert m.internal_torque_rms < 1e-9 and m.internal_rod_force_rms < 1e-5
+    assert "eq. 52 on" in e._outputs[0].value and "<iframe" in e._outputs[2].value
+    assert e.runs == 2

@@ -21,11 +21,13 @@ EXPECTED_OUTPUT = {
                                 r"pidff, 30 G, 0 g, default: RMSE_T \d"],
     "06_model_error_explorer.ipynb": [r"split 0\.500: plant - model at 30 G -x",
                                       r"split 0\.667: plant - model"],
+    "07_spider4_explorer.ipynb": [r"eq\. 52 off, noise 0 rad: internal torque RMS \d",
+                                  r"eq\. 52 on, noise 0 rad: internal torque RMS"],
 }
 #: A cell that draws a figure (a ``plot_*``/``.plot`` call, a ``Figure``, an explorer's
 #: ``.show()``) or a replay.
 FIGURE_CELL = re.compile(r"\bplot(_\w+)?\(|\bFigure\(|\bexplorer\.show\(")
-REPLAY_CELL = re.compile(r"\bjupyter_replay\(|\bDeltaExplorer\(.*\.show\(", flags=re.S)
+REPLAY_CELL = re.compile(r"\bjupyter_replay\(|\b(Delta|Spider4)Explorer\(.*\.show\(", flags=re.S)
 WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"
 
 

@@ -334,3 +334,127 @@ class ModelErrorExplorer:
         print(DOCS_HINT if os.environ.get("PKM_PIN_DOCS") == "1" else HINT)
         self.update()
         return self.figure
+
+
+class Spider4Explorer:
+    """The SPIDER4's internal forces: a segment of a scenario closed loop, with eq. 52 on or off
+    and encoder noise on or off; the internal torque, the rods' prestress and the replay, whose
+    rods are coloured by their prestress.
+
+    Attributes:
+        settings: controller, scenario, seconds [s], eq52 (bool), noise [rad];
+            run: the last run; figure: its internal torque and rod forces.
+    """
+
+    def __init__(self, controller: str = "pidff", scenario: int = 2, seconds: float = 0.3):
+        from ..studies.scenarios import scenario_plan
+
+        self.robot = load_robot("spider4", friction=setup_friction(robot_setup("spider4")))
+        self.setup = self.robot.setup
+        self.settings = {"controller": controller, "scenario": scenario,
+                         "seconds": float(seconds), "eq52": False, "noise": 0.0}
+        self._plan = scenario_plan
+        self._traj: dict = {}
+        self.run: Run | None = None
+        self.figure = None
+        self.controls: dict = {}
+        self._outputs = None
+        self.runs = 0
+
+    def _reference(self):
+        s = self.settings
+        key = (s["scenario"], s["seconds"])
+        if key not in self._traj:
+            sc = self.setup.scenarios[s["scenario"]]
+            tr = self._plan(self.robot, self.setup, sc).discretize(self.setup.control_period)
+            k = max(2, round(s["seconds"] / self.setup.control_period))
+            tr.t, tr.X, tr.Xd, tr.Xdd = (a[:k] for a in (tr.t, tr.X, tr.Xd, tr.Xdd))
+            tr.to_joint_space(self.robot)
+            self._traj[key] = tr
+        return self._traj[key]
+
+    def update(self, **changes) -> Run:
+        """Run the segment with the settings changed and redraw."""
+        from ..control.registry import controller_for
+
+        self.settings.update(changes)
+        s = self.settings
+        sensors = SensorModel.from_setup(self.setup, noise_std=s["noise"], seed=1)
+        self.run = simulate(self.robot, controller_for(self.robot, s["controller"]),
+                            self._reference(), sensors=sensors, project_redundancy=s["eq52"])
+        self.runs += 1
+        self.figure = self._plot()
+        self._redraw()
+        return self.run
+
+    def summary(self) -> str:
+        m = self.run.metrics()
+        s = self.settings
+        return (f"{s['controller']}, scenario {s['scenario']}, eq. 52 "
+                f"{'on' if s['eq52'] else 'off'}, noise {s['noise']:g} rad: internal torque RMS "
+                f"{m.internal_torque_rms:.3g} N m, prestress RMS {m.internal_rod_force_rms:.3g} N,"
+                f" RMSE_T {m.rmse_T_mm:.4f} mm")
+
+    def _plot(self):
+        from matplotlib.figure import Figure
+
+        run = self.run
+        fig = Figure(figsize=(10, 5))
+        ax1, ax2 = fig.subplots(2, 1, sharex=True)
+        ax1.plot(run.t, run.tau_internal, lw=0.8)
+        ax1.set_ylabel("internal torque [N m]")
+        ax2.plot(run.t, run.rod_force_internal, lw=0.6)
+        ax2.set_ylabel("prestress per rod [N]")
+        ax2.set_xlabel("t [s]")
+        ax1.set_title(self.summary().split(": ")[0])
+        fig.tight_layout()
+        return fig
+
+    def _redraw(self) -> None:
+        if self._outputs is None:
+            return
+        from .plots import _figure_png
+        from .viz import jupyter_replay
+
+        text, image, replay = self._outputs
+        text.value = self.summary()
+        image.value = _figure_png(self.figure)
+        replay.value = jupyter_replay(self.run, height=360).data
+
+    def widget(self):
+        import ipywidgets as w
+
+        s = self.settings
+        c = {"controller": w.Dropdown(options=list(self.setup.scenario_controllers),
+                                      value=s["controller"], description="controller"),
+             "scenario": w.Dropdown(options=sorted(self.setup.scenarios), value=s["scenario"],
+                                    description="scenario"),
+             "eq52": w.Checkbox(value=s["eq52"], description="eq. 52 (projection)"),
+             "noise": w.Dropdown(options=[("none", 0.0), ("2e-5 rad", 2e-5)], value=s["noise"],
+                                 description="encoder noise")}
+        for key, widget in c.items():
+            widget.observe(lambda ch, key=key: self.update(**{key: ch["new"]}), names="value")
+        self.controls = c
+        self._outputs = (w.Label(), w.Image(format="png", layout=w.Layout(width="100%")),
+                         w.HTML())
+        if self.run is None:
+            self.update()
+        else:
+            self._redraw()
+        return w.VBox([w.HBox(list(c.values())), *self._outputs])
+
+    def show(self):
+        """Widgets with ipywidgets; else the figure and replay of the current settings with a
+        one-line hint."""
+        if widgets_available():
+            return self.widget()
+        from IPython.display import HTML, display
+
+        from .viz import jupyter_replay
+
+        print(DOCS_HINT if os.environ.get("PKM_PIN_DOCS") == "1" else HINT)
+        if self.run is None:
+            self.update()
+        print(self.summary())
+        display(self.figure)
+        return HTML(jupyter_replay(self.run, height=360).data)
