@@ -452,7 +452,7 @@ print("G20 G64 P", [b.tolerance for b in parse_program("G20 G64 P0.001\\nG0 X0 Y
                                                        "G1 X1 F10\\nG1 Y1\\n")])
 p = plan_text("G0 X0 Y0 Z0\\nG1 X1 F60\\nG4 P0.5\\nG4 P0.25\\nG1 X2\\n", lim)
 print("dwells", round(p.duration, 9))
-corner = "G21 G90 G64 P{p0}\nG0 X0 Y0 Z0\nG1 X10 F{f}\nG64 P{p1}\nG1 X10 Y10\nG1 X0 Y10\n"
+corner = "G21 G90 G64 P{p0}\\nG0 X0 Y0 Z0\\nG1 X10 F{f}\\nG64 P{p1}\\nG1 X10 Y10\\nG1 X0 Y10\\n"
 lim = MachineLimits(speed=1.0, accel=50.0, jerk=1e6)
 for p0, p1, f in ((0.01, 0.5, 600), (0.5, 0.01, 600), (0.02, 0.02, 1200), (0.05, 0.05, 3000)):
     pl = plan_text(corner.format(p0=p0, p1=p1, f=f), lim)
