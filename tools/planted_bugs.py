@@ -194,10 +194,10 @@ REVIEW_BUGS = [
      "reference/gcode.py",
      "prog.dwell[prog.n] = prog.dwell.get(prog.n, 0.0) + pw.value",
      "prog.dwell[prog.n] = pw.value"),
-    ("gcode", "G18 plane axes in X, Z order (arcs in XZ turn the wrong way)",
+    ("gcode", "R-form arc ignores the sign of R (R < 0: the major arc)",
      "reference/gcode.py",
-     '18: ((2, 0, 1), ("K", "I")),',
-     '18: ((0, 2, 1), ("I", "K")),'),
+     "sgn = (1.0 if ccw else -1.0) * (1.0 if R > 0 else -1.0)",
+     "sgn = 1.0 if ccw else -1.0"),
     ("gcode", "blend admission: centripetal κ v instead of κ v² against a/2",
      "reference/gcode.py",
      "cand &= (kap * v * v <= 0.5 * limits.accel * (1 - 1e-9)) & \\",
@@ -327,9 +327,9 @@ REVIEW_TESTS: dict = {
                            "tests/test_mutation_sim.py", "tests/test_controllers.py"],
     "reference/retiming.py": ["tests/test_retiming.py", "tests/test_mutation_reference.py"],
     "reference/gcode.py": ["tests/test_gcode_cam.py", "tests/test_gcode.py",
-                           "tests/test_mutation_reference.py", "tests/test_behaviour.py",
-                           "tests/test_spider4.py", "tests/test_gcode_fuzz.py",
-                           "tests/test_architecture.py"],
+                           "tests/test_mutation_reference.py", "tests/test_gcode_fuzz.py",
+                           "tests/test_architecture.py", "tests/test_behaviour.py",
+                           "tests/test_spider4.py"],
     "models/beam.py": ["tests/test_compliance.py", "tests/test_mutation_models.py"],
     ("compliance", "robot.py"): ["tests/test_compliance.py", "tests/test_mutation_models.py",
                                  "tests/test_mutation_dynamics.py"],
@@ -448,6 +448,7 @@ print("G53", ends("G0 X0 Y0 Z0\\nG53 G0 Z5\\n", origin=[0.1, 0.0, 0.02]))
 print("G28/G30", ends("G0 X0 Y0 Z0\\nG30\\nG28\\n", g28_position=[0.01, 0, 0],
                       g30_position=[0, 0.02, 0]))
 print("G18", ends("G18 G0 X0 Y0 Z0\\nG2 X2 Z0 I1 K0 F60\\n"))
+print("R", ends("G0 X0 Y0 Z0\\nG2 X10 Y0 R6 F60\\nG2 X0 Y0 R-6\\n"))
 print("G20 G64 P", [b.tolerance for b in parse_program("G20 G64 P0.001\\nG0 X0 Y0 Z0\\n"
                                                        "G1 X1 F10\\nG1 Y1\\n")])
 p = plan_text("G0 X0 Y0 Z0\\nG1 X1 F60\\nG4 P0.5\\nG4 P0.25\\nG1 X2\\n", lim)
@@ -607,7 +608,7 @@ def review(scratch: Path, only: list[str] | None, files: list[str] | None, timeo
         t0 = time.perf_counter()
         try:
             proc = subprocess.run(
-                [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+                [sys.executable, "-m", "pytest", "-x", "-v", "-p", "no:cacheprovider", *tests],
                 cwd=scratch, capture_output=True, text=True, env=env, timeout=timeout)
             code, out = proc.returncode, proc.stdout + proc.stderr
         except subprocess.TimeoutExpired as exc:
@@ -616,16 +617,20 @@ def review(scratch: Path, only: list[str] | None, files: list[str] | None, timeo
         finally:
             path.write_text(text)
         dt = time.perf_counter() - t0
+        ran = [ln.split(" ")[0] for ln in out.splitlines()
+               if ln.startswith("tests/") and " PASSED" in ln]
         if code is None:
-            result, by = "timeout", f"no failure within {timeout:.0f} s"
+            result = "timeout"
+            by = (f"no failure in {len(ran)} tests within {timeout:.0f} s"
+                  + (f" (last: {ran[-1]})" if ran else ""))
         elif code == 0:
-            result, by = "missed", ""
+            result, by = "missed", f"{len(ran)} tests passed"
         elif code in (1, 2):  # 1: a test failed; 2: collection error (an import broke)
             result, by = "caught", _first_failure(out) or f"pytest exit {code}"
         else:
             result, by = "error", f"pytest exit {code}: {out[-300:]}"
         results.append({"feature": feature, "bug": bug, "file": rel, "result": result,
-                        "by": by, "seconds": round(dt, 1), "tests": tests})
+                        "by": by, "seconds": round(dt, 1), "tests": tests, "passed": len(ran)})
         print(f"{'caught' if result == 'caught' else result.upper():8}[{feature}] {bug:<70} "
               f"{dt:6.1f} s  {by}", flush=True)
     tally: dict[str, list[int]] = {}
