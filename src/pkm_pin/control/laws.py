@@ -11,8 +11,8 @@ matrices), validated and immutable.
 * :class:`FFSTSMC` — the proposed feedforward super-twisting SMC, eq. 20:
   Γ = M(q_d)q̈_d + C(q_d, q̇_d)q̇_d + G(q_d) + K1 s + K2 |s|^½ sign(s) + w, ẇ = K3 sign(s).
 
-The feedforward depends only on the desired trajectory: :meth:`Controller.reset` precomputes it
-for the whole run (the paper's efficiency argument); the online cost per call is then a few
+The feedforward depends only on the desired trajectory: :meth:`Controller.reset` takes it from
+the context for the whole run (the paper's efficiency argument); the online cost per call is then a few
 vector operations (see ``tools/bench_controllers.py``). The integrators (∫e, w) are discrete,
 forward Euler at the controller period.
 """
@@ -33,15 +33,17 @@ class PIDFF(Controller):
     name = "pidff"
     gains_type = PIDGains
 
-    def __init__(self, model: SimplifiedModel, gains: PIDGains, feedforward: bool = True,
+    def __init__(self, model: SimplifiedModel | None, gains: PIDGains, feedforward: bool = True,
                  anti_windup: str = "off"):
         super().__init__(model, gains, anti_windup)
         self.use_ff = self.has_feedforward = feedforward
         if not feedforward:
             self.name = "pid"
 
-    def _reset_states(self):
-        self.ff = self._model_feedforward() if self.use_ff else np.zeros_like(self.ref.q)
+    def reset(self, ctx, *args, **kwargs):
+        super().reset(ctx, *args, **kwargs)
+        if not self.use_ff:
+            self.ff = np.zeros_like(self.ref.q)
         self.integral = np.zeros(self.model.kin.n)
 
     def torque(self, k, q, qd):
@@ -61,7 +63,8 @@ class PIDFF(Controller):
 class _SuperTwisting(Controller):
     gains_type = STSMCGains
 
-    def _reset_states(self):
+    def reset(self, ctx, *args, **kwargs):
+        super().reset(ctx, *args, **kwargs)
         self.w = np.zeros(self.model.kin.n)
 
     def _st(self, k, q, qd):
@@ -86,10 +89,6 @@ class FFSTSMC(_SuperTwisting):
 
     name = "ff-st-smc"
     has_feedforward = True
-
-    def _reset_states(self):
-        super()._reset_states()
-        self.ff = self._model_feedforward()
 
     def torque(self, k, q, qd):
         u, _ = self._st(k, q, qd)

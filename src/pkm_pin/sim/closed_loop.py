@@ -12,11 +12,12 @@ import pinocchio as pin
 import scipy
 
 from .._version import __version__
-from ..control.base import Controller, JointReference
+from ..control.base import ControlContext, JointReference, controller_name, gains_dict
 from ..control.redundancy import redundancy_projection
 from ..control.sensors import SensorModel, Sensors
 from ..exceptions import DivergenceError, ParameterError
 from ..models.kinematics import MEASURED_FK_TOL
+from ..models.simplified import SimplifiedModel
 from ..reference.trajectory import Trajectory
 from ..robot import Robot
 from .reading import Reading
@@ -38,12 +39,17 @@ def _params_dict(robot: Robot) -> dict:
     return out
 
 
-def simulate(robot: Robot, controller: Controller, traj: Trajectory,
+def simulate(robot: Robot, controller, traj: Trajectory,
              sensors: SensorModel | None = None, torque_limit: float | None = None,
              progress: Progress | None = None, scenario: dict | None = None,
              project_redundancy: bool | None = None, reading: Reading | None = None,
-             feedforward: np.ndarray | None = None) -> Run:
+             feedforward: np.ndarray | Callable[[], np.ndarray] | None = None,
+             model: SimplifiedModel | None = None) -> Run:
     """Run ``controller`` on ``robot``'s plant along ``traj`` (sampled at the control period).
+
+    ``controller`` is any object of the controller protocol (:mod:`pkm_pin.control.base`):
+    ``reset(ctx)`` once, with a :class:`~pkm_pin.control.base.ControlContext`, then
+    ``torque(k, q, qd)`` at each period.
 
     The plant starts at rest (q_d(0), q̇_d(0)) with its loops closed. At each period k the
     sensors measure the plant, the controller computes Γ_k, Γ_k is saturated at
@@ -67,8 +73,10 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
         sensors: the sensor model (default: the robot's setup file's, noise-free).
         progress: optional callback ``progress(done, total)`` after each period.
         scenario: the paper's scenario this run reproduces, recorded in the metadata.
-        feedforward: the controller's feedforward per sample (N, n) [N m] instead of the model
-            at the samples (see :meth:`~pkm_pin.control.base.Controller.reset`).
+        feedforward: the context's feedforward per sample (N, n) [N m], or a function
+            returning it (called on first use), instead of the model at the samples.
+        model: the controllers' simplified model of the context (default: the controller's
+            ``model`` attribute, else the robot's simplified model).
 
     Returns:
         the recorded :class:`~pkm_pin.sim.runs.Run`.
@@ -88,9 +96,14 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
         lim = np.inf if reading.torque_limit == "unlimited" else robot.params.torque_limit
     else:
         lim = float(torque_limit)
-    ref = JointReference(traj.q, traj.qd, traj.qdd)
+    ref = JointReference(traj.q, traj.qd, traj.qdd, t=traj.t, X=traj.X)
+    if model is None:
+        model = getattr(controller, "model", None)
+        model = robot.simplified if not isinstance(model, SimplifiedModel) else model
+    ctx = ControlContext(robot, model, ref, dt, torque_limit=lim, feedforward=feedforward)
+    name = controller_name(controller)
     t_start = time.perf_counter()
-    controller.reset(ref, dt, feedforward=feedforward, torque_limit=lim)
+    controller.reset(ctx)
     sens = Sensors(sensors, dt)
     plant = robot.plant
     plant.reset_actuated(traj.q[0], traj.qd[0])
@@ -119,8 +132,11 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
         q_true, qd_true = plant.q_act, plant.qd_act
         q_m, qd_m = sens.measure(q_true, qd_true)
         tau = controller.torque(k, q_m, qd_m)
+        if np.shape(tau) != (n,):
+            raise ParameterError(f"controller {name}: torque({k}, q, qd)", np.shape(tau),
+                                 f"must return an array of shape ({n},) [N m]")
         if not np.all(np.isfinite(tau)):
-            error = (f"controller {controller.name} returned a non-finite torque "
+            error = (f"controller {name} returned a non-finite torque "
                      f"{np.asarray(tau).tolist()} N m at t = {traj.t[k]:.6f} s")
             break
         if redundant:
@@ -163,13 +179,18 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
     arrays["X_meas"] = X_meas[sl] if redundant else np.array(
         [robot.kin.fk(q, tol=MEASURED_FK_TOL) for q in arrays["q_meas"]]).reshape(-1, 3)
     setup = robot.setup
+    # The model torque the reference asks for (the feedforward), against the limit: the
+    # controller's own (ff), else the context's if the controller used it.
+    ff = getattr(controller, "ff", None)
+    if ff is None and ctx.feedforward_computed:
+        ff = ctx.feedforward
     meta = RunMeta(
         robot=robot.name,
         robot_params=_params_dict(robot),
         payload_kg=robot.payload,
-        controller=controller.name,
-        gains=controller.gains.to_dict(),
-        controller_model={"split": controller.model.split, "payload_kg": controller.model.payload},
+        controller=name,
+        gains=gains_dict(controller),
+        controller_model={"split": model.split, "payload_kg": model.payload},
         scenario=scenario,
         trajectory=traj.spec,
         control_period_s=dt,
@@ -182,9 +203,7 @@ def simulate(robot: Robot, controller: Controller, traj: Trajectory,
                "integrator": plant.integrator},
         torque_limit=lim,
         redundancy_projection=bool(project_redundancy),
-        # The model torque the reference asks for (the feedforward), against the limit.
-        reference_peak_torque_nm=float("nan") if controller.ff is None
-        else float(np.max(np.abs(controller.ff))),
+        reference_peak_torque_nm=float("nan") if ff is None else float(np.max(np.abs(ff))),
         replay=None if setup is None else {"scene_offset_m": setup.scene_offset.tolist(),
                                            "camera_position_m": setup.camera_position.tolist()},
         versions=VERSIONS,

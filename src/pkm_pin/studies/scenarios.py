@@ -178,10 +178,12 @@ def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
         sensors = SensorModel.from_setup(
             setup, noise_std=0.0 if counts is None else reading.encoder_noise * 2 * np.pi / counts,
             seed=reading.noise_seed, velocity_estimator=reading.velocity)
-    ff = hold_feedforward(model, traj, robot, reading.feedforward) if ctl.has_feedforward \
-        else None
+    # The context's feedforward under the reading's timing, computed if the controller uses it.
+    ff = None if reading.feedforward == "sample" else (
+        lambda: hold_feedforward(model, traj, robot, reading.feedforward))
     return simulate(robot, ctl, traj, sensors=sensors, progress=progress,
-                    scenario=asdict(sc) if record else None, reading=reading, feedforward=ff)
+                    scenario=asdict(sc) if record else None, reading=reading, feedforward=ff,
+                    model=model)
 
 
 def run_case(robot_name: str, controller: str, accel_g: float, speed: float, payload: float,
