@@ -9,10 +9,11 @@ from ..models.simplified import SimplifiedModel
 from ..registry import Registry
 from .base import Controller
 from .gains import Gains
+from .imported import build_imported, is_import_path
 from .laws import CTSTSMC, FFSTSMC, PIDFF
 
 CONTROLLERS: Registry[type[Controller]] = Registry(
-    "controller", "add one with pkm_pin.control.CONTROLLERS.register(name, ControllerClass)")
+    "controller", "or name your own by import path 'module:Class' (docs/controllers.md)")
 for _cls in (PIDFF, CTSTSMC, FFSTSMC):
     CONTROLLERS.register(_cls.name, _cls)
 
@@ -29,8 +30,9 @@ def make_controller(name: str, model: SimplifiedModel, gains: Gains,
     return CONTROLLERS.get(name)(model, gains, anti_windup=anti_windup)
 
 
-def setup_gains(robot, name: str) -> Gains:
-    """The gains of controller ``name`` from the robot's setup file (``[gains.<name>]``).
+def setup_gains(robot, name: str, overrides: dict | None = None) -> Gains:
+    """The gains of controller ``name`` from the robot's setup file (``[gains.<name>]``),
+    with ``overrides`` (gain -> value) replacing the file's values of those gains.
 
     Raises:
         UnknownNameError: unknown controller.
@@ -45,17 +47,27 @@ def setup_gains(robot, name: str) -> Gains:
     if sorted(expected) != given:
         raise ParameterError(f"gains.{name}", given, f"{name} takes exactly {expected}",
                              setup.file)
+    values = dict(table.values)
+    for g, v in (overrides or {}).items():
+        if g not in expected:
+            raise ParameterError(f"gains.{name}.{g}", v, f"unknown gain: {name} takes "
+                                 f"{expected}")
+        values[g] = v
     try:
-        gains = cls.gains_type(**table.values)
+        gains = cls.gains_type(**values)
         gains.for_joints(robot.n)
     except ParameterError as exc:
-        raise ParameterError(f"gains.{name}", table.values, exc.allowed, setup.file) from exc
+        raise ParameterError(f"gains.{name}", values, exc.allowed,
+                             None if overrides else setup.file) from exc
     return gains
 
 
 def controller_for(robot, name: str, model: SimplifiedModel | None = None,
-                   anti_windup: str = "off") -> Controller:
-    """Controller ``name`` with the robot's gains (its setup file) on ``model`` (default: the
-    robot's simplified model)."""
+                   anti_windup: str = "off", gains: dict | None = None):
+    """Controller ``name`` on ``model`` (default: the robot's simplified model): a registered
+    one with the robot's gains (its setup file; ``gains`` replaces some of them), or an import
+    path ``module:Class`` built as ``Class(**gains)`` (:mod:`pkm_pin.control.imported`)."""
+    if is_import_path(name):
+        return build_imported(name, gains, anti_windup)
     return make_controller(name, robot.simplified if model is None else model,
-                           setup_gains(robot, name), anti_windup)
+                           setup_gains(robot, name, gains), anti_windup)

@@ -72,9 +72,24 @@ class CaseCache:
                               json.dumps(_json_safe(row), sort_keys=True) + "\n")
 
 
+def _controller_hash(name: str) -> str | None:
+    """The source hash of a controller named by import path (None: a registered one); one
+    that cannot be imported here gets its error's hash (its worker reports the error)."""
+    from ..control.imported import controller_source_hash, is_import_path
+    from ..exceptions import ParameterError
+
+    if not is_import_path(name):
+        return None
+    try:
+        return controller_source_hash(name)
+    except ParameterError as exc:
+        return "unimportable:" + str(exc)
+
+
 def case_keys(cases: Sequence[CaseSpec]) -> list[str]:
     hashes = {r: robot_files_hash(r) for r in sorted({c.robot for c in cases})}
-    return [case_key(c, hashes[c.robot]) for c in cases]
+    ctl = {c: _controller_hash(c) for c in sorted({c.controller for c in cases})}
+    return [case_key(c, hashes[c.robot], ctl[c.controller]) for c in cases]
 
 
 def default_workers() -> int:

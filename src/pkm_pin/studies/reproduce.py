@@ -27,10 +27,13 @@ def shipped_studies(robot: str) -> list[Path]:
 
 
 def default_cases(robot_name: str, scenarios=None, controllers=None, sweep_accels=None,
-                  cycles_override: int | None = None, reading: Reading | None = None
-                  ) -> list[CaseSpec]:
+                  cycles_override: int | None = None, reading: Reading | None = None,
+                  gains: dict[str, dict] | None = None) -> list[CaseSpec]:
     """The cases of the paper's scenarios (and the sweep, numbered after the last scenario)
-    with each compared controller, at one reading (default: the default reading)."""
+    with each compared controller, at one reading (default: the default reading); ``gains``:
+    controller -> its gains (an import path's keyword arguments, or replacements of the
+    setup's)."""
+    gains = gains or {}
     setup = robot_setup(robot_name)
     rd = (Reading() if reading is None else reading).to_dict()
     sweep_no = sweep_id(setup) if setup.sweep is not None else None
@@ -46,7 +49,7 @@ def default_cases(robot_name: str, scenarios=None, controllers=None, sweep_accel
             sc = setup.scenarios[sc_id]
             for ctl in (scenario_controllers(setup, sc) if controllers is None else controllers):
                 cases.append(CaseSpec(robot_name, sc_id, str(sc_id), ctl, rd,
-                                      cycles=cycles_override))
+                                      cycles=cycles_override, gains=gains.get(ctl)))
             continue
         sw = setup.sweep
         for payload in sw.payloads:
@@ -56,7 +59,8 @@ def default_cases(robot_name: str, scenarios=None, controllers=None, sweep_accel
                                           f"{payload * 1e3:.0f} g)", ctl, rd, accel_g=float(a),
                                           speed_m_s=float(sw.speed(a)),
                                           payload_kg=float(payload),
-                                          cycles=cycles_override or sw.cycles))
+                                          cycles=cycles_override or sw.cycles,
+                                          gains=gains.get(ctl)))
     return cases
 
 

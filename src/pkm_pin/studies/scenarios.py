@@ -160,15 +160,18 @@ def hold_feedforward(model: SimplifiedModel, traj: Trajectory, robot, timing: st
 
 def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
          sensors: SensorModel | None, progress: Progress | None, record: bool,
-         reading: Reading | None = None) -> Run:
+         reading: Reading | None = None, gains: dict | None = None,
+         overrides: dict | None = None, traj: Trajectory | None = None) -> Run:
     reading = Reading() if reading is None else reading
-    setup = robot_setup(robot_name)
+    setup, params, gains = _case_files(robot_name, controller, gains, overrides)
     plant = {} if setup.plant_max_step is None else {"max_step": setup.plant_max_step}
-    robot = load_robot(robot_name, payload=sc.payload, friction=setup_friction(setup), **plant)
+    robot = load_robot(robot_name, payload=sc.payload, friction=setup_friction(setup),
+                       setup=setup, params=params, **plant)
     model = SimplifiedModel(robot.params, robot.kin, split=reading.split_value(setup.model_split),
                             payload=sc.payload if reading.payload_known else setup.model_payload)
-    ctl = controller_for(robot, controller, model, anti_windup=reading.anti_windup)
-    traj = scenario_reference(robot, setup, sc, cycles, reading.cycle)
+    ctl = controller_for(robot, controller, model, anti_windup=reading.anti_windup, gains=gains)
+    if traj is None:
+        traj = scenario_reference(robot, setup, sc, cycles, reading.cycle)
     if sensors is None:
         counts = setup.counts_per_rev
         if reading.encoder_noise > 0 and counts is None:
@@ -186,19 +189,69 @@ def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
                     model=model)
 
 
+def _case_files(robot_name: str, controller: str, gains: dict | None,
+                overrides: dict | None):
+    """The case's setup, parameters (None: the robot's files) and the controller's gains,
+    with the overrides of :mod:`pkm_pin.studies.factors` applied."""
+    from ..description.params import load_params, parse_params
+    from ..description.resources import robot_file
+    from ..description.setup import parse_setup
+    from . import factors
+
+    f = factors.facts(robot_name, overrides)
+    params = None
+    if f.params_data is not None:
+        params = parse_params(f.params_data, f"{robot_file(robot_name, 'toml')} with "
+                                             f"{sorted(k for k in overrides if k[:6] == 'robot.')}")
+    if f.setup_data is None:
+        setup = robot_setup(robot_name)
+    else:
+        n_legs = (params or load_params(robot_file(robot_name, "toml"))).n_legs
+        setup = parse_setup(f.setup_data, n_legs, f"{robot_file(robot_name, 'setup')} with "
+                                                  f"{sorted(k for k in overrides if k[:6] == 'setup.')}")
+    if f.gains.get(controller) or controller in f.scales:
+        from ..control.imported import is_import_path
+
+        base = gains if is_import_path(controller) else {
+            **setup.gain_table(controller).values, **(gains or {})}
+        gains = factors.case_gains(controller, base, f)
+    return setup, params, gains
+
+
 def run_case(robot_name: str, controller: str, accel_g: float, speed: float, payload: float,
              cycles: int, sensors: SensorModel | None = None,
-             progress: Progress | None = None, reading: Reading | None = None) -> Run:
+             progress: Progress | None = None, reading: Reading | None = None,
+             gains: dict | None = None, overrides: dict | None = None) -> Run:
     """One closed-loop run on the robot's plant under the scenario conditions above, on its
-    pick-and-place cycle at ``accel_g`` [G] and ``speed`` [m/s] with ``payload`` [kg]."""
+    pick-and-place cycle at ``accel_g`` [G] and ``speed`` [m/s] with ``payload`` [kg].
+    ``gains``: the controller's (an import path's keyword arguments, or a registered one's
+    replacements of the setup's); ``overrides``: factor -> value
+    (:mod:`pkm_pin.studies.factors`)."""
     sc = Scenario(id=0, payload=payload, cycles=cycles, table="", accel_g=accel_g, speed=speed)
     return _run(robot_name, controller, sc, None, sensors, progress, record=False,
-                reading=reading)
+                reading=reading, gains=gains, overrides=overrides)
+
+
+def run_reference(robot_name: str, controller: str, traj: Trajectory, payload: float = 0.0,
+                  sensors: SensorModel | None = None, progress: Progress | None = None,
+                  reading: Reading | None = None, gains: dict | None = None,
+                  scenario: dict | None = None) -> Run:
+    """One closed-loop run along a given reference (a G-code program or a cycle sampled at the
+    robot's period, e.g. by ``pkm-pin simulate --gcode``) under the scenario conditions above
+    with ``payload`` [kg] (the reading's ``cycle`` does not apply)."""
+    sc = Scenario(id=0, payload=payload, cycles=int(traj.spec.get("n_cycles", 1)), table="",
+                  accel_g=1.0, speed=1.0)
+    run = _run(robot_name, controller, sc, None, sensors, progress, record=False,
+               reading=reading, gains=gains, traj=traj)
+    if scenario is not None:
+        run.meta = replace(run.meta, scenario=scenario)
+    return run
 
 
 def run_scenario(robot_name: str, scenario: int, controller: str,
                  sensors: SensorModel | None = None, progress: Progress | None = None,
-                 cycles: int | None = None, reading: Reading | None = None) -> Run:
+                 cycles: int | None = None, reading: Reading | None = None,
+                 gains: dict | None = None, overrides: dict | None = None) -> Run:
     """Scenario ``scenario`` of the robot's setup file with one controller (``cycles``
     overrides the scenario's number of cycles), under ``reading`` (default: the default
     reading; :class:`~pkm_pin.sim.reading.Reading`): the controllers' model (payload known,
@@ -210,7 +263,7 @@ def run_scenario(robot_name: str, scenario: int, controller: str,
                                or cycles < 1):
         raise ParameterError("cycles", cycles, "must be an integer >= 1")
     return _run(robot_name, controller, sc, cycles, sensors, progress, record=True,
-                reading=reading)
+                reading=reading, gains=gains, overrides=overrides)
 
 
 def scenario_controllers(setup: RobotSetup, sc: Scenario) -> tuple[str, ...]:

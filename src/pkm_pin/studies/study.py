@@ -50,11 +50,12 @@ from ..description.quantities import read_toml
 from ..description.resources import ROBOT_FILES, available_robots, robot_file
 from ..exceptions import ParameterError, PkmError, UnknownNameError
 from ..sim.reading import LEVELS, Reading
+from . import designs
 
-DESIGNS = ("full-factorial", "one-at-a-time", "list")
+DESIGNS = ("full-factorial", "one-at-a-time", "list", "latin-hypercube", "sobol")
 STUDY_KEYS = ("name", "robot", "scenarios", "controllers", "design", "cycles", "sweep_accels_g",
-              "sweep_payloads_kg", "description")
-TOP_KEYS = ("study", "baseline", "factors", "case")
+              "sweep_payloads_kg", "description", "samples", "seed")
+TOP_KEYS = ("study", "baseline", "factors", "case", "gains")
 #: Columns of the results table, in order (the reading's fields come after "controller").
 METRIC_COLUMNS = ("rmse_T_mm", "rmse_J_deg", "E_tau", "E_tau_per_cycle", "E_tau_per_s",
                   "max_T_mm", "tau_max", "saturated_fraction", "joint_speed_max",
@@ -74,6 +75,10 @@ class CaseSpec:
         reading: the :class:`~pkm_pin.sim.reading.Reading` as a dict.
         accel_g, speed_m_s, payload_kg: a sweep point's peaks and payload (None: the scenario's).
         cycles: cycles of the run (None: the scenario's or the sweep's).
+        gains: the controller's gains from the study file (an import path's keyword
+            arguments), or None.
+        overrides: gain and robot-fact factors -> value (:mod:`pkm_pin.studies.factors`), or
+            None.
     """
 
     robot: str
@@ -85,6 +90,8 @@ class CaseSpec:
     speed_m_s: float | None = None
     payload_kg: float | None = None
     cycles: int | None = None
+    gains: dict | None = None
+    overrides: dict | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -103,6 +110,9 @@ class Study:
     description: str = ""
     factors: dict[str, list] = field(default_factory=dict)
     baseline: Reading = field(default_factory=Reading)
+    #: The factors of a design with gain or robot-fact factors, or a sampled one
+    #: (:class:`~pkm_pin.studies.designs.Factor`), else empty.
+    design_factors: list = field(default_factory=list)
 
 
 def _fail(key: str, value: Any, allowed: str, source: str) -> ParameterError:
@@ -148,8 +158,13 @@ def readings_of(design: str, factors: dict[str, list], baseline: Reading,
     return out
 
 
-def load_study(path: str | Path) -> Study:
+def load_study(path: str | Path, allow_imports: bool = False) -> Study:
     """Read and validate a study file.
+
+    Args:
+        allow_imports: whether controllers named by import path (``module:Class``, the user's
+            own code on the user's path) may be imported; a study file is data, so naming one
+            without this opt-in is refused (``pkm-pin study --allow-import``).
 
     Raises:
         ParameterError: names the file, the key, the value and what is allowed.
@@ -196,6 +211,9 @@ def load_study(path: str | Path) -> Study:
         if not isinstance(ctls, list) or not ctls:
             raise _fail("study.controllers", ctls, "must be a non-empty list of names", source)
         for c in ctls:
+            if designs.is_import_path(c):
+                designs.check_import(c, allow_imports, source)
+                continue
             if c not in CONTROLLERS or c not in setup.gains:
                 known = sorted(set(CONTROLLERS.names()) & set(setup.gains))
                 raise UnknownNameError("controller", c, known,
@@ -217,7 +235,13 @@ def load_study(path: str | Path) -> Study:
                             source)
 
     fac = data.get("factors", {})
-    if design != "list":
+    study_gains = designs.study_gains(data.get("gains"), ctls, source)
+    points = designs.design_points(st, data, design, robot, ctls or list(
+        setup.scenario_controllers), study_gains, source)
+    if points is not None:
+        design_factors, points = points
+        factors = {}
+    elif design != "list":
         if not isinstance(fac, dict) or not fac:
             raise _fail("factors", fac, f"design '{design}' needs a [factors] table of "
                         f"field = [levels], fields: {list(LEVELS)} and the numeric ones", source)
@@ -237,7 +261,10 @@ def load_study(path: str | Path) -> Study:
     elif "case" in data:
         raise _fail("case", data["case"], f"[[case]] tables need design = 'list', not "
                     f"'{design}'", source)
-    readings = readings_of(design, factors, baseline, listed)
+    readings = readings_of(design, factors, baseline, listed) if points is None else list(
+        dict.fromkeys(r for r, _ in points))
+    if points is None:
+        points, design_factors = [(r, None) for r in readings], []
     # Readings that do not apply to a scenario are refused here, not at run time.
     for r in readings:
         if r.cycle != "widened":
@@ -256,26 +283,28 @@ def load_study(path: str | Path) -> Study:
     for s in scs:
         if s == "sweep":
             sw = setup.sweep
-            points = [(a, p) for p in (sw.payloads if sw_pay is None else sw_pay)
-                      for a in (sw.accels_g if sw_acc is None else sw_acc)]
+            sweep_points = [(a, p) for p in (sw.payloads if sw_pay is None else sw_pay)
+                            for a in (sw.accels_g if sw_acc is None else sw_acc)]
             ctl_list = ctls or list(setup.scenario_controllers)
-            for r in readings:
-                for a, p in points:
+            for r, ov in points:
+                for a, p in sweep_points:
                     for c in ctl_list:
                         cases.append(CaseSpec(robot, sweep_no, f"{sweep_no} ({a:g} G, "
                                               f"{p * 1e3:.0f} g)", c, r.to_dict(),
                                               accel_g=float(a), speed_m_s=float(sw.speed(a)),
                                               payload_kg=float(p),
-                                              cycles=cycles or sw.cycles))
+                                              cycles=cycles or sw.cycles,
+                                              gains=study_gains.get(c), overrides=ov))
             continue
         ctl_list = ctls or list(scenario_controllers(setup, setup.scenarios[s]))
-        for r in readings:
+        for r, ov in points:
             for c in ctl_list:
-                cases.append(CaseSpec(robot, s, str(s), c, r.to_dict(), cycles=cycles))
+                cases.append(CaseSpec(robot, s, str(s), c, r.to_dict(), cycles=cycles,
+                                      gains=study_gains.get(c), overrides=ov))
     desc = st.get("description", "")
     return Study(name=name, robot=robot, design=design, cases=cases, readings=readings,
                  file=source, description=desc if isinstance(desc, str) else "",
-                 factors=factors, baseline=baseline)
+                 factors=factors, baseline=baseline, design_factors=design_factors)
 
 
 # -- content hash --------------------------------------------------------------------------------
@@ -312,11 +341,14 @@ def robot_files_hash(robot: str) -> str:
     return h.hexdigest()
 
 
-def case_key(spec: CaseSpec, files_hash: str) -> str:
-    """The case's content hash (hex, 24 characters)."""
-    blob = json.dumps({"spec": spec.to_dict(), "robot_files": files_hash,
-                       "version": __version__, "source": source_hash()},
-                      sort_keys=True, separators=(",", ":"))
+def case_key(spec: CaseSpec, files_hash: str, controller_hash: str | None = None) -> str:
+    """The case's content hash (hex, 24 characters); ``controller_hash``: the source file's
+    hash of a controller named by import path."""
+    key = {"spec": spec.to_dict(), "robot_files": files_hash, "version": __version__,
+           "source": source_hash()}
+    if controller_hash is not None:
+        key["controller_source"] = controller_hash
+    blob = json.dumps(key, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
 
@@ -326,6 +358,7 @@ def _row(spec: CaseSpec, key: str) -> dict:
     row = {"key": key, "robot": spec.robot, "scenario": spec.scenario, "label": spec.label,
            "accel_g": spec.accel_g, "payload_kg": spec.payload_kg, "controller": spec.controller}
     row.update({f"reading.{k}": v for k, v in spec.reading.items()})
+    row.update(spec.overrides or {})
     row.update({m: math.nan for m in METRIC_COLUMNS})
     row.update({"wall_s": math.nan, "status": "error", "error": ""})
     return row
@@ -349,11 +382,11 @@ def run_case_spec(spec: CaseSpec, key: str = "", keep_run: bool = False) -> dict
             sc = Scenario(id=0, payload=spec.payload_kg, cycles=spec.cycles, table="",
                           accel_g=spec.accel_g, speed=spec.speed_m_s)
             run = _run(spec.robot, spec.controller, sc, None, None, None, record=False,
-                       reading=reading)
+                       reading=reading, gains=spec.gains, overrides=spec.overrides)
         else:
             sc = get_scenario(setup, spec.scenario)
             run = _run(spec.robot, spec.controller, sc, spec.cycles, None, None, record=True,
-                       reading=reading)
+                       reading=reading, gains=spec.gains, overrides=spec.overrides)
         m = run.metrics()
         row.update({k: getattr(m, k) for k in METRIC_COLUMNS if hasattr(m, k)})
         row["reference_peak_torque_nm"] = float(run.meta.reference_peak_torque_nm)
@@ -381,7 +414,8 @@ def table_columns(rows: list[dict]) -> list[str]:
     head = ["key", "robot", "scenario", "label", "accel_g", "payload_kg", "controller"]
     reading = sorted({k for r in rows for k in r if k.startswith("reading.")},
                      key=lambda k: list(Reading.__dataclass_fields__).index(k.split(".", 1)[1]))
-    return [*head, *reading, *METRIC_COLUMNS, "wall_s", "status", "error"]
+    return [*head, *reading, *designs.columns(rows), *METRIC_COLUMNS, "wall_s", "status",
+            "error"]
 
 
 #: Column types of the table ("float" when not listed).

@@ -242,23 +242,179 @@ def _load_results(path):
     return rows
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
+def _import_paths_ready(names) -> None:
+    """Controllers named by import path are the user's modules: the current directory is on
+    the search path as with ``python -m`` (and reaches local Dask workers with sys.path)."""
+    import os
+
+    from ..control.imported import is_import_path
+
+    if any(is_import_path(n) for n in names) and os.getcwd() not in sys.path and \
+            "" not in sys.path:
+        sys.path.insert(0, os.getcwd())
+
+
+def _gain_value(text: str, where: str):
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise _UserError(f"{where}: expected NAME=NUMBER or NAME=N1,N2,... (one per joint)") \
+            from None
+    return vals[0] if len(vals) == 1 else vals
+
+
+def _gains_arg(args: argparse.Namespace, controllers: list[str]) -> dict[str, dict]:
+    """--gains FILE (TOML: NAME = number or [numbers], or a table per controller) and
+    --gain NAME=VALUE: controller -> its gains (an import path's keyword arguments, or a
+    registered controller's replacements of the setup's). Flat gains go to the one controller
+    named by import path (or, in simulate, the controller)."""
+    from ..control.imported import check_gains, is_import_path
+    from ..description.quantities import read_toml
+
+    out: dict[str, dict] = {}
+    flat: dict = {}
+    if getattr(args, "gains", None):
+        data = read_toml(args.gains)
+        for k, v in data.items():
+            if isinstance(v, dict):
+                if k not in controllers:
+                    raise _UserError(f"{args.gains}: table [{k}] names no controller given "
+                                     f"({controllers})")
+                out[k] = check_gains(k, v, args.gains, key=k)
+            else:
+                flat[k] = v
+    for item in getattr(args, "gain", None) or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip().isidentifier():
+            raise _UserError(f"--gain {item!r}: expected NAME=NUMBER or NAME=N1,N2,...")
+        flat[name.strip()] = _gain_value(value, f"--gain {item!r}")
+    if flat:
+        targets = controllers if len(controllers) == 1 else [
+            c for c in controllers if is_import_path(c)]
+        if len(targets) != 1:
+            raise _UserError(f"gains without a controller table apply to one controller named "
+                             f"by import path; given {controllers}: put them in a table "
+                             "[\"module:Class\"] of --gains")
+        out[targets[0]] = {**out.get(targets[0], {}),
+                           **check_gains(targets[0], flat, getattr(args, "gains", None))}
+    return out
+
+
+def _reading_arg(items: list[str] | None):
+    """--reading key=value[,key=value] (repeatable) as a Reading, each value checked against
+    the field's levels (one line naming the field, the value and the allowed ones)."""
+    from ..sim.reading import LEVELS, Reading
+
+    fields = list(Reading.__dataclass_fields__)
+    given: dict = {}
+    for item in items or []:
+        for part in item.split(","):
+            key, sep, text = part.partition("=")
+            key, text = key.strip(), text.strip()
+            if not sep or key not in fields:
+                raise _UserError(f"--reading {part!r}: expected FIELD=VALUE, fields {fields}")
+            if key in LEVELS:
+                match = [lv for lv in LEVELS[key] if str(lv).lower() == text.lower()]
+                if not match:
+                    raise _UserError(f"--reading {key}={text}: allowed "
+                                     f"{[str(lv) for lv in LEVELS[key]]}")
+                given[key] = match[0]
+            else:
+                try:
+                    given[key] = int(text) if key == "noise_seed" else float(text)
+                except ValueError:
+                    given[key] = text
+    try:
+        return Reading(**given)
+    except PkmError as exc:
+        raise _UserError(f"--reading: {exc}") from None
+
+
+def _simulate_run(args: argparse.Namespace, setup, progress):
+    """The run of ``pkm-pin simulate`` and what it ran: a scenario, a G-code program or a
+    cycle of the setup, under --reading, with the controller's --gains."""
+    from dataclasses import asdict, replace
+
+    import numpy as np
+
     from ..control.sensors import SensorModel
+    from ..reference.gcode import MachineLimits, load_gcode, program_path
+    from ..reference.trajectory import adept_cycle
+    from ..robot import load_robot
+    from ..studies.scenarios import get_scenario, run_case, run_reference, run_scenario
+
+    _import_paths_ready([args.controller])
+    reading = _reading_arg(args.reading)
+    gains = _gains_arg(args, [args.controller]).get(args.controller)
+    sensors = None
+    if args.noise is not None or args.seed is not None:
+        sensors = SensorModel.from_setup(setup, noise_std=args.noise or 0.0, seed=args.seed or 0,
+                                         velocity_estimator=reading.velocity)
+    kinds = [k for k in ("scenario", "gcode", "cycle") if getattr(args, k) is not None]
+    if len(kinds) > 1:
+        raise _UserError(f"give one of --scenario, --gcode, --cycle (given {kinds})")
+    if args.cycle is None:
+        for opt in ("accel_g", "speed", "payload"):
+            if getattr(args, opt) is not None and not (args.gcode and opt == "payload"):
+                raise _UserError(f"--{opt.replace('_', '-')} goes with --cycle")
+    if args.gcode is None and (args.origin is not None or args.work_offset
+                               or args.feed_override != 1.0):
+        raise _UserError("--origin, --work-offset and --feed-override go with --gcode")
+    kw = {"sensors": sensors, "progress": progress, "reading": reading, "gains": gains}
+    if args.gcode is not None:
+        path = Path(args.gcode)
+        if not path.exists():
+            path = program_path(args.gcode)
+        robot = load_robot(args.robot)
+        plan = load_gcode(path, MachineLimits.from_setup(setup), robot=robot,
+                          origin=None if args.origin is None else np.array(args.origin) * 1e-3,
+                          work_offsets=_parse_work_offsets(args.work_offset),
+                          feed_override=args.feed_override)
+        traj = plan.discretize(setup.control_period, robot, n_cycles=args.cycles or 1)
+        traj.check(robot, torque_limit=np.inf)
+        what = {"gcode": str(path), "origin_mm": args.origin,
+                "work_offsets_mm": args.work_offset or [], "feed_override": args.feed_override,
+                "payload_kg": args.payload or 0.0, "cycles": args.cycles or 1}
+        run = run_reference(args.robot, args.controller, traj, payload=args.payload or 0.0,
+                            scenario=what, **kw)
+        return run, f"{path.name} x{args.feed_override:g} feed", what
+    if args.cycle is not None:
+        if args.accel_g is None or args.speed is None:
+            raise _UserError(f"--cycle {args.cycle} needs --accel-g G and --speed M/S")
+        payload = 0.0 if args.payload is None else args.payload
+        label = (f"{args.cycle} cycle at {args.accel_g:g} G, {args.speed * 1e3:.0f} mm/s, "
+                 f"payload {payload * 1e3:.0f} g")
+        if args.cycle == "pick-place":
+            run = run_case(args.robot, args.controller, args.accel_g, args.speed, payload,
+                           args.cycles or 1, **kw)
+        else:
+            robot = load_robot(args.robot)
+            traj = adept_cycle(args.accel_g, args.speed, setup).discretize(
+                setup.control_period, robot, n_cycles=args.cycles or 1)
+            traj.check(robot, torque_limit=np.inf)
+            run = run_reference(args.robot, args.controller, traj, payload=payload, **kw)
+        what = {"cycle": args.cycle, "accel_g": args.accel_g, "speed": args.speed,
+                "payload_kg": payload, "cycles": args.cycles or 1}
+        run.meta = replace(run.meta, scenario=what)
+        return run, label, what
+    sc = get_scenario(setup, 1 if args.scenario is None else args.scenario)
+    run = run_scenario(args.robot, sc.id, args.controller, cycles=args.cycles, **kw)
+    n = int(run.meta.trajectory.get("n_cycles", sc.cycles))
+    return run, f"scenario {sc.id} ({replace(sc, cycles=n).label})", asdict(sc)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..robot import robot_setup
-    from ..studies.scenarios import get_scenario, run_scenario
 
     _check_output(args.out)
     setup = robot_setup(args.robot)
-    sc = get_scenario(setup, args.scenario)
-    sensors = SensorModel.from_setup(setup, noise_std=args.noise, seed=args.seed)
     factory = _progress_factory(args)
-    run = run_scenario(args.robot, args.scenario, args.controller, sensors,
-                       progress=None if factory is None else factory(args.controller),
-                       cycles=args.cycles)
+    run, label, _ = _simulate_run(args, setup,
+                                  None if factory is None else factory(args.controller))
     run.save(args.out)
     m = run.metrics()
     if not args.quiet:
-        print(f"scenario {sc.id} ({sc.label}), {args.controller}: RMSE_T {m.rmse_T_mm:.4f} mm, "
+        print(f"{label}, {args.controller}: RMSE_T {m.rmse_T_mm:.4f} mm, "
               f"RMSE_J {m.rmse_J_deg:.4f} deg, E_tau {m.E_tau:.5g} N m, peak |tau| "
               f"{m.tau_max:.2f} N m, wall {run.wall_time_s:.1f} s")
         print(f"wrote {args.out}")
@@ -311,6 +467,42 @@ def _run_study_cases(args, cases, cache, desc):
         close()
 
 
+def _reproduce_controllers(args: argparse.Namespace):
+    """reproduce's --controllers, checked (a registered name, or an importable module:Class),
+    and their --gains (None, None: the setup's)."""
+    from ..control.imported import is_import_path, load_controller_class
+    from ..control.registry import CONTROLLERS
+
+    if args.controllers is None:
+        if args.gains or args.gain:
+            raise _UserError("--gains and --gain go with --controllers")
+        return None, None
+    _import_paths_ready(args.controllers)
+    for c in args.controllers:
+        if is_import_path(c):
+            load_controller_class(c)
+        else:
+            CONTROLLERS.get(c)
+    return list(dict.fromkeys(args.controllers)), _gains_arg(args, args.controllers)
+
+
+def _with_controllers(cases, controllers, gains):
+    """A study's cases with --controllers instead of its own (each point once per controller)."""
+    from dataclasses import replace
+
+    if controllers is None:
+        return cases
+    out, seen = [], set()
+    for c in cases:
+        for ctl in controllers:
+            new = replace(c, controller=ctl, gains=(gains or {}).get(ctl))
+            key = repr(new)
+            if key not in seen:
+                seen.add(key)
+                out.append(new)
+    return out
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from ..studies.executor import CaseCache
     from ..studies.reproduce import default_cases, results_of, robustness_studies
@@ -323,8 +515,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     studies = [] if args.default_only or args.quick else robustness_studies(args.robot)
     cache = None if args.out is None and not studies else CaseCache(
         Path(args.out or f"pkm-pin-{args.robot}-studies"))
+    ctls, gains = _reproduce_controllers(args)
     cases = default_cases(args.robot, scenarios=None if args.scenarios is None
-                          else tuple(args.scenarios), **kw)
+                          else tuple(args.scenarios), controllers=ctls, gains=gains, **kw)
     rows = _run_study_cases(args, cases, cache, "default reading")
     results = results_of(rows, args.robot)
     if not args.quiet:
@@ -341,6 +534,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         all_rows = []
         for st in studies:
             cases = [c for c in st.cases if args.scenarios is None or c.scenario in args.scenarios]
+            cases = _with_controllers(cases, ctls, gains)
             st_rows = _run_study_cases(args, cases, cache, st.name)
             write_table(st_rows, cache.root / f"{st.name}.parquet")
             all_rows += st_rows
@@ -364,6 +558,30 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def _controller_arguments(p, names: list[str]) -> None:
+    """--controller (a registered name or an import path) and its --gains / --gain."""
+    p.add_argument("--controller", default="ff-st-smc", metavar="NAME",
+                   help=f"{', '.join(names)}, or your own as module:Class (docs/controllers.md; "
+                   "default ff-st-smc)")
+    _gain_arguments(p)
+
+
+def _gain_arguments(p) -> None:
+    p.add_argument("--gains", metavar="FILE.toml",
+                   help="gains as NAME = number or [numbers] (a table per controller with "
+                   "several): a module:Class's keyword arguments, or replacements of a "
+                   "registered controller's setup gains")
+    p.add_argument("--gain", action="append", metavar="NAME=VALUE",
+                   help="one gain (repeatable), as --gains")
+
+
+def _controllers_arguments(p) -> None:
+    """reproduce's --controllers (registered names or import paths) and their gains."""
+    p.add_argument("--controllers", nargs="+", metavar="NAME",
+                   help="controllers instead of the setup's (registered names, or module:Class)")
+    _gain_arguments(p)
+
+
 def _execution_arguments(p) -> None:
     """--workers and --scheduler (of a parser or a mutually exclusive group)."""
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core; "
@@ -378,7 +596,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from ..studies.executor import CaseCache, case_keys
     from ..studies.study import load_study, write_table
 
-    st = load_study(args.file)
+    if args.allow_import:
+        _import_paths_ready(["module:Class"])  # the study names them: cwd on the path
+    st = load_study(args.file, allow_imports=args.allow_import)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise _UserError(f"--out {out}: not a directory")
@@ -413,7 +633,21 @@ def _cmd_study(args: argparse.Namespace) -> int:
             if r["status"] in ("error", "lost"):
                 print(f"  {r['label']} {r['controller']} [{r['key']}]: {r['error']}",
                       file=sys.stderr)
+        _print_sensitivity(st, rows)
     return 0 if counts["ok"] == len(rows) else 1
+
+
+def _print_sensitivity(st, rows) -> None:
+    """A sampled design's summary: which factors the who-wins verdict is most sensitive to."""
+    from ..studies.designs import SAMPLED, sensitivity, sensitivity_text
+
+    if st.design not in SAMPLED:
+        return
+    sens = sensitivity(rows, st.design_factors)
+    if sens:
+        print("Global sensitivity of the verdict (improvement of ff-st-smc in RMSE_T; SALib "
+              "delta, S1):")
+        print(sensitivity_text(sens))
 
 
 def _estimate(st, cases, workers: int | None) -> dict:
@@ -721,12 +955,32 @@ def build_parser() -> argparse.ArgumentParser:
         "marked incomplete), 2 bad input.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("robot", help=f"robot name ({robots})")
-    p.add_argument("--controller", default="ff-st-smc", choices=CONTROLLERS.names())
-    p.add_argument("--scenario", type=int, default=1,
-                   help="a scenario of the robot's setup file (Delta: 1, 2, 3, Tables VII-IX)")
+    _controller_arguments(p, CONTROLLERS.names())
+    p.add_argument("--scenario", type=int,
+                   help="a scenario of the robot's setup file (Delta: 1, 2, 3, Tables VII-IX; "
+                   "default 1)")
+    p.add_argument("--gcode", metavar="FILE",
+                   help="run a G-code program (a path, or a shipped program's name) instead")
+    p.add_argument("--origin", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="program zero (G54) in the base frame [mm] (--gcode)")
+    p.add_argument("--work-offset", action="append", metavar="G55=X,Y,Z",
+                   help="a work offset [mm], base frame (--gcode; repeatable)")
+    p.add_argument("--feed-override", type=float, default=1.0,
+                   help="factor on programmed feeds (--gcode)")
+    p.add_argument("--cycle", choices=["pick-place", "adept"],
+                   help="run a cycle of the setup file instead (with --accel-g and --speed)")
+    p.add_argument("--accel-g", type=float, help="peak acceleration [G] (--cycle)")
+    p.add_argument("--speed", type=float, help="peak speed [m/s] (--cycle)")
+    p.add_argument("--payload", type=float, metavar="KG",
+                   help="payload on the plate, unknown to the controller [kg] (--cycle, "
+                   "--gcode; default 0)")
+    p.add_argument("--reading", action="append", metavar="FIELD=VALUE[,FIELD=VALUE]",
+                   help="a reading of the unstated settings (pkm_pin.sim.reading: torque_limit, "
+                   "payload_known, velocity, feedforward, delay, anti_windup, split, cycle, "
+                   "encoder_noise, noise_seed; repeatable)")
     p.add_argument("--cycles", type=int, help="override the scenario's number of cycles")
-    p.add_argument("--noise", type=float, default=0.0, help="encoder noise std [rad]")
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    p.add_argument("--noise", type=float, help="encoder noise std [rad] (default: the reading's)")
+    p.add_argument("--seed", type=int, help="seed of the noise (default: the reading's)")
     p.add_argument("--out", required=True, metavar="RUN.npz", help="the run file to write")
     p.set_defaults(func=_cmd_simulate)
 
@@ -751,6 +1005,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="cache and tables (default with the studies: "
                    "./pkm-pin-ROBOT-studies; without: no cache)")
     p.add_argument("--figure", metavar="PNG", help="the robustness figure (default: in --out)")
+    _controllers_arguments(p)
     _execution_arguments(p)
     p.set_defaults(func=_cmd_reproduce)
 
@@ -769,6 +1024,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print the number of cases and an estimate of the time, run nothing")
     p.add_argument("--csv", action="store_true", help="also write the table as CSV")
     p.add_argument("--keep-runs", action="store_true", help="also keep each run file in DIR/runs")
+    p.add_argument("--allow-import", action="store_true",
+                   help="let the study file name controllers by import path (module:Class): "
+                   "importing runs that module's code (docs/controllers.md)")
     p.set_defaults(func=_cmd_study)
 
     p = sub.add_parser(

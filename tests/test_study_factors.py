@@ -1,0 +1,117 @@
+"""Study factors over the gains and the robot's own facts, the sampled designs (latin
+hypercube, Sobol) and the global sensitivity of the verdict (SALib)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pkm_pin.exceptions import ParameterError
+from pkm_pin.studies.designs import Factor, sample, sensitivity
+from pkm_pin.studies.executor import case_keys, run_cases
+from pkm_pin.studies.study import load_study, table_columns
+
+
+def _study(tmp_path, factors: str, design="one-at-a-time", extra="", controllers='["pidff"]',
+           robot="delta"):
+    f = tmp_path / "s.toml"
+    f.write_text(f"""[study]
+name = "s"
+robot = "{robot}"
+scenarios = [1]
+controllers = {controllers}
+design = "{design}"
+cycles = 1
+{extra}
+[factors]
+{factors}
+""", encoding="utf-8")
+    return f
+
+
+@pytest.mark.parametrize(("factors", "message"), [
+    ('"setup.friction.colomb" = [0.0]', r"not a key of .*delta\.setup\.toml; did you mean "
+                                        r"'setup\.friction\.coulomb'"),
+    ('"robot.plate.mas" = [0.3]', r"did you mean 'robot\.plate\.mass'"),
+    ('"setup.sensors.velocity_estimator" = [1.0]', r"factors\.setup\.sensors\.velocity_estimator"
+                                                   r"' .*= 'lowpass-difference': not a numeric"),
+    ('"gains.pidff.Kq" = [1.0]', r"not a gain of pidff; did you mean 'Kp'"),
+    ('"gains.ff-st-smc.K1" = [1.0]', r"not a controller of the study"),
+    ('"gains.pidff.*" = [0.0]', r"a scale of the gains must be > 0"),
+    ('"setup.friction.coulomb" = ["none"]', r"levels of a gain or robot fact must be finite"),
+    ('"setup.friction.coulomb" = { range = [0.0, 1.0] }', r"a range needs design"),
+])
+def test_factor_keys_are_checked_against_the_robot_files(tmp_path, factors, message):
+    with pytest.raises(ParameterError, match=message):
+        load_study(_study(tmp_path, factors))
+
+
+def test_overrides_are_in_the_cache_key_and_the_columns(tmp_path):
+    st = load_study(_study(tmp_path, '"setup.friction.coulomb" = [0.0, 0.5]\n'
+                                     '"robot.plate.mass" = [0.4]'))
+    assert [c.overrides for c in st.cases] == [{}, {"setup.friction.coulomb": 0.0},
+                                               {"setup.friction.coulomb": 0.5},
+                                               {"robot.plate.mass": 0.4}]
+    assert len(set(case_keys(st.cases))) == 4
+    from pkm_pin.studies.study import _row
+
+    rows = [_row(c, "k") for c in st.cases]
+    cols = table_columns(rows)
+    assert "setup.friction.coulomb" in cols and "robot.plate.mass" in cols
+    assert rows[1]["setup.friction.coulomb"] == 0.0 and "setup.friction.coulomb" not in rows[3]
+
+
+def test_robot_fact_and_gain_factors_change_the_results_as_physics_says(tmp_path):
+    """PIDFF on the Delta's scenario 1 (one cycle). Its feedforward knows no friction, so the
+    Coulomb torque is a disturbance its PID rejects only after an error builds: zero Coulomb
+    friction lowers RMSE_T and ten times the file's (0.05 -> 0.5 N m) raises it. Scaling every
+    gain by 2 (a stiffer loop against the same disturbances) lowers RMSE_T, by 0.5 raises it.
+    A heavier plate the model also knows (robot files feed both the plant and the model) moves
+    the feedforward's peak up."""
+    st = load_study(_study(tmp_path, '"setup.friction.coulomb" = [0.0, 0.5]\n'
+                                     '"gains.pidff.*" = [0.5, 2.0]\n"robot.plate.mass" = [0.6]'))
+    rows = run_cases(st.cases, workers=0)
+    assert [r["status"] for r in rows] == ["ok"] * 6, [r["error"] for r in rows]
+    base, c0, c5, g05, g2, _heavy = (r["rmse_T_mm"] for r in rows)
+    assert c0 < base < c5
+    assert g2 < base < g05
+    assert rows[5]["reference_peak_torque_nm"] > rows[0]["reference_peak_torque_nm"]
+
+
+def test_sampled_designs_are_seeded_and_in_range(tmp_path):
+    fs = [Factor("gains.pidff.*", low=0.5, high=2.0, log=True),
+          Factor("velocity", levels=("exact", "difference"))]
+    a = sample(fs, "latin-hypercube", 8, 3, "x")
+    assert a == sample(fs, "latin-hypercube", 8, 3, "x") != sample(fs, "latin-hypercube", 8, 4,
+                                                                    "x")
+    scales = sorted(p["gains.pidff.*"] for p in a)
+    # A latin hypercube puts one point in each of the 8 strata of log(scale).
+    strata = np.floor((np.log(scales) - np.log(0.5)) / (np.log(4.0) / 8)).astype(int)
+    assert strata.tolist() == list(range(8))
+    assert {p["velocity"] for p in a} == {"exact", "difference"}
+    assert len(sample(fs, "sobol", 16, 0, "x")) == 16
+    with pytest.raises(ParameterError, match=r"'sobol' needs a power of 2"):
+        sample(fs, "sobol", 12, 0, "x")
+    st = load_study(_study(tmp_path, '"gains.pidff.*" = { range = [0.5, 2.0], log = true }\n'
+                                     'velocity = ["exact", "difference"]', design="sobol",
+                           extra="samples = 4\nseed = 1\n"))
+    assert len(st.cases) == 4 and all("gains.pidff.*" in c.overrides for c in st.cases)
+
+
+def test_sensitivity_names_the_factor_the_verdict_depends_on():
+    """Synthetic rows (no simulation): the improvement of FF-ST-SMC on PIDFF depends on the
+    Coulomb friction only; SALib's delta must rank it first, far above the gain scale (with 256
+    points delta's bias for an inert factor is below ~0.05; the driving factor's is ~0.5)."""
+    fs = [Factor("setup.friction.coulomb", low=0.0, high=12.0),
+          Factor("gains.pidff.*", low=0.5, high=2.0)]
+    rows = []
+    for i, p in enumerate(sample(fs, "latin-hypercube", 256, 0, "x")):
+        pid = 1.0 + p["setup.friction.coulomb"]
+        ff = 4.0 + 0.5 * p["setup.friction.coulomb"]  # wins above 6 N m of Coulomb friction
+        for ctl, v in (("pidff", pid), ("ff-st-smc", ff)):
+            rows.append({"label": "1", "controller": ctl, "status": "ok", "rmse_T_mm": v,
+                         "key": str(i), **p})
+    sens = sensitivity(rows, fs)["1"]
+    assert sens[0]["factor"] == "setup.friction.coulomb" and sens[0]["points"] == 256
+    assert sens[0]["delta"] > 0.3 and sens[1]["delta"] < 0.1
+    assert 100 < sens[0]["wins"] < 156  # wins on the half of the range above 6 N m
