@@ -133,6 +133,9 @@ class Controller:
     #: Whether the law adds the model's feedforward on the reference: then ``reset`` sets
     #: ``self.ff`` to ``ctx.feedforward``.
     has_feedforward: bool = False
+    #: Exponents p of the gear ratio N that turn the law's motor-side gains into joint-side
+    #: ones (x N**p, :func:`~pkm_pin.control.gains.joint_side_gains`); None: not derived.
+    MOTOR_TO_JOINT: ClassVar[dict[str, float] | None] = None
 
     def __init__(self, model: SimplifiedModel | None = None, gains: Any = None,
                  anti_windup: str = "off"):

@@ -71,3 +71,15 @@ class STSMCGains(Gains):
     K2: np.ndarray
     K3: np.ndarray
     _zero_ok: ClassVar[tuple[str, ...]] = ("K1",)
+
+
+def joint_side_gains(motor_to_joint: dict[str, float], values: dict, ratio: float) -> dict:
+    """Gains given on the motor side of a gearbox of ratio N (motor angle θ = N q, joint torque
+    Γ = N Γ_m) as the joint-side gains of the same law: each gain times N**p, with ``p`` the
+    law's exponent (``motor_to_joint``, e.g. PIDFF: Kp, Kd, Ki x N²; see
+    :mod:`pkm_pin.control.laws`). Lists stay lists."""
+    out = {}
+    for k, v in values.items():
+        f = float(ratio) ** motor_to_joint[k]
+        out[k] = [x * f for x in v] if isinstance(v, list) else v * f
+    return out

@@ -11,6 +11,16 @@ matrices), validated and immutable.
 * :class:`FFSTSMC` — the proposed feedforward super-twisting SMC, eq. 20:
   Γ = M(q_d)q̈_d + C(q_d, q̇_d)q̇_d + G(q_d) + K1 s + K2 |s|^½ sign(s) + w, ẇ = K3 sign(s).
 
+Gains on the motor side of a gearbox (ratio N: θ = N q, Γ = N Γ_m, e_θ = N e, s_θ = N s, the
+model's torque Γ_m = Γ/N and inertia M_m = M/N²) are the same law with joint-side gains N**p times
+theirs, ``MOTOR_TO_JOINT`` = p per gain:
+
+* PIDFF: Γ = N Γ_m = N(Γ_ff/N + Kp_m N e + Kd_m N ė + Ki_m N ∫e): Kp, Kd, Ki x N²;
+* FF-ST-SMC: N(K1_m N s + K2_m √N |s|^½ sign s + w_m), with w = N w_m, ẇ = N K3_m sign s:
+  K1 x N², K2 x N^1.5, K3 x N (Λ in 1/s on both sides);
+* CT-ST-SMC (eq. 19, acceleration level): N M_m(N r̈ + K1_m N s + K2_m √N |s|^½ sign s + w_m)
+  = M(r̈ + K1_m s + K2_m N^-½ |s|^½ sign s + w_m/N), with w = w_m/N: K1 x 1, K2 / √N, K3 / N.
+
 The feedforward depends only on the desired trajectory: :meth:`Controller.reset` takes it from
 the context for the whole run (the paper's efficiency argument); the online cost per call is then a few
 vector operations (see ``tools/bench_controllers.py``). The integrators (∫e, w) are discrete,
@@ -18,6 +28,8 @@ forward Euler at the controller period.
 """
 
 from __future__ import annotations
+
+from typing import ClassVar
 
 import numpy as np
 
@@ -32,6 +44,7 @@ class PIDFF(Controller):
 
     name = "pidff"
     gains_type = PIDGains
+    MOTOR_TO_JOINT: ClassVar[dict[str, float]] = {"Kp": 2.0, "Kd": 2.0, "Ki": 2.0}
 
     def __init__(self, model: SimplifiedModel | None, gains: PIDGains, feedforward: bool = True,
                  anti_windup: str = "off"):
@@ -89,6 +102,7 @@ class FFSTSMC(_SuperTwisting):
 
     name = "ff-st-smc"
     has_feedforward = True
+    MOTOR_TO_JOINT: ClassVar[dict[str, float]] = {"Lambda": 0.0, "K1": 2.0, "K2": 1.5, "K3": 1.0}
 
     def torque(self, k, q, qd):
         u, _ = self._st(k, q, qd)
@@ -101,6 +115,7 @@ class CTSTSMC(_SuperTwisting):
     """Computed-torque super-twisting SMC, eq. 19 (model on measured states, online)."""
 
     name = "ct-st-smc"
+    MOTOR_TO_JOINT: ClassVar[dict[str, float]] = {"Lambda": 0.0, "K1": 0.0, "K2": -0.5, "K3": -1.0}
 
     def torque(self, k, q, qd):
         u, ed = self._st(k, q, qd)

@@ -8,7 +8,7 @@ from ..exceptions import ParameterError
 from ..models.simplified import SimplifiedModel
 from ..registry import Registry
 from .base import Controller
-from .gains import Gains
+from .gains import Gains, joint_side_gains
 from .imported import build_imported, is_import_path
 from .laws import CTSTSMC, FFSTSMC, PIDFF
 
@@ -31,8 +31,9 @@ def make_controller(name: str, model: SimplifiedModel, gains: Gains,
 
 
 def setup_gains(robot, name: str, overrides: dict | None = None) -> Gains:
-    """The gains of controller ``name`` from the robot's setup file (``[gains.<name>]``),
-    with ``overrides`` (gain -> value) replacing the file's values of those gains.
+    """The joint-side gains of controller ``name`` from the robot's setup file
+    (``[gains.<name>]``; converted by the law's exponents when the file says ``[gains] side =
+    "motor"``), with ``overrides`` (gain -> joint-side value) replacing those gains.
 
     Raises:
         UnknownNameError: unknown controller.
@@ -48,6 +49,12 @@ def setup_gains(robot, name: str, overrides: dict | None = None) -> Gains:
         raise ParameterError(f"gains.{name}", given, f"{name} takes exactly {expected}",
                              setup.file)
     values = dict(table.values)
+    if setup.gains_side == "motor":  # the file's gains act at the motor: the law's exponents
+        exps = getattr(cls, "MOTOR_TO_JOINT", None)
+        if exps is None:
+            raise ParameterError("gains.side", "motor", f"{name} has no MOTOR_TO_JOINT "
+                                 "exponents to convert motor-side gains", setup.file)
+        values = joint_side_gains(exps, values, setup.gear_ratio)
     for g, v in (overrides or {}).items():
         if g not in expected:
             raise ParameterError(f"gains.{name}.{g}", v, f"unknown gain: {name} takes "

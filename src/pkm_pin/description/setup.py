@@ -6,7 +6,10 @@ Sections (every physical value a ``{value, unit, source}`` table, converted to S
   feasibility check (the torque limit is ``rear_arm.torque_limit`` of ``<robot>.toml``, which is
   also the URDF's effort limit);
 * ``[gains.<controller>]`` one table per controller: its gains (a number, or one per actuated
-  joint) and their ``source``;
+  joint) and their ``source``; ``[gains]`` may also say which side of a gearbox the gains act
+  on, ``side = { value = "joint" | "motor", source = ... }`` (default joint), with the
+  ``gear_ratio = { value = N, unit = "1", source = ... }`` (motor angle / joint angle) that
+  converts motor-side gains (:func:`pkm_pin.control.gains.joint_side_gains`);
 * ``[friction]`` viscous and Coulomb friction per actuated joint (lengths checked against n);
 * ``[sensors]`` encoder resolution, velocity estimator and its cut-off, the alpha-beta
   observer's process noise;
@@ -195,6 +198,12 @@ class RobotSetup:
     camera_position: np.ndarray
     plant_max_step: float | None = None
     file: str | None = field(default=None, compare=False)
+    #: The side of the gearbox the file's gains act on: "joint" (as the arm) or "motor".
+    gains_side: str = "joint"
+    #: Motor angle / joint angle of the drives (None: not given; needed by motor-side gains).
+    gear_ratio: float | None = None
+    #: Where the side comes from.
+    gains_side_source: str = ""
 
     def gain_table(self, controller: str) -> GainTable:
         """The gains of ``controller`` in this file.
@@ -333,6 +342,34 @@ def _scenario(entry: Any, k: int, source: str) -> Scenario:
     return Scenario(accel_g=accel, speed=speed, **common)
 
 
+#: The keys of ``[gains]`` that are not a controller's table.
+GAINS_SIDE_KEYS = ("side", "gear_ratio")
+#: The sides of a gearbox the gains may act on.
+GAINS_SIDES = ("joint", "motor")
+
+
+def _gains_side(sec: dict, source: str) -> tuple[str, str, float | None]:
+    """``[gains] side`` and ``gear_ratio`` (see the module docstring)."""
+    ratio = None
+    if "gear_ratio" in sec:
+        ratio = _q(sec, "gains", "gear_ratio", "count", None, "positive", source)
+        ratio = float(ratio)
+    entry = sec.get("side", {"value": "joint", "source": ""})
+    if not isinstance(entry, dict) or "value" not in entry:
+        raise ParameterError("gains.side", entry, 'must be a table { value = "joint" or '
+                             '"motor", source = ... }', source)
+    side, src = entry["value"], entry.get("source", "")
+    if side not in GAINS_SIDES:
+        raise ParameterError("gains.side", side, f"allowed: {list(GAINS_SIDES)}", source)
+    if "side" in sec and (not isinstance(src, str) or not src.strip()):
+        raise ParameterError("gains.side.source", src, "needs a 'source' (paper table or "
+                             "'assumed: why')", source)
+    if side == "motor" and ratio is None:
+        raise ParameterError("gains.side", side, "motor-side gains need gains.gear_ratio "
+                             "(motor angle / joint angle)", source)
+    return side, src, ratio
+
+
 def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> RobotSetup:
     """Build :class:`RobotSetup` from the parsed TOML of a setup file.
 
@@ -363,7 +400,11 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
         raise ParameterError("limits.parallel_measure_min", pm, "must be in (0, 1)", source)
 
     gains = {}
-    for ctl_name, table in _section(data, "gains", source).items():
+    gsec = _section(data, "gains", source)
+    side, side_src, ratio = _gains_side(gsec, source)
+    for ctl_name, table in gsec.items():
+        if ctl_name in GAINS_SIDE_KEYS:
+            continue
         key = f"gains.{ctl_name}"
         if not isinstance(table, dict):
             raise ParameterError(key, table, "must be a table of gains with a 'source'", source)
@@ -532,6 +573,9 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
                              source),
         parallel_measure_min=pm,
         gains=gains,
+        gains_side=side,
+        gains_side_source=side_src,
+        gear_ratio=ratio,
         friction=friction,
         counts_per_rev=counts,
         velocity_estimator=est,

@@ -286,7 +286,7 @@ def design_points(st: dict, data: dict, design: str, robot: str, controllers: li
                   gains: dict, source: str):
     """(factors, points) of a study with gain or robot-fact factors or a sampled design, else
     None (the reading-only designs of :func:`~pkm_pin.studies.study.readings_of`)."""
-    from .factors import check_fact, check_gain_factor
+    from .factors import SIDE_FACTOR, check_fact, check_gain_factor, check_gearbox
 
     fac = data.get("factors", {})
     if not isinstance(fac, dict):
@@ -308,7 +308,9 @@ def design_points(st: dict, data: dict, design: str, robot: str, controllers: li
     for name, spec in fac.items():
         key = f"factors.{name}"
         if is_override(name):
-            if name.startswith("gains."):
+            if name == SIDE_FACTOR:
+                check_gearbox(robot, source)
+            elif name.startswith("gains."):
                 check_gain_factor(name, controllers, names, source)
             else:
                 check_fact(robot, name, source)

@@ -6,6 +6,8 @@ A factor name is one of
 * ``gains.<controller>.<gain>``: one gain of one controller (e.g. ``gains.ff-st-smc.K1``,
   ``gains.my_ctl:PDGravity.Kp``), its value in the gain's unit;
 * ``gains.<controller>.*``: a factor on every gain of that controller (1: as given);
+* ``gains.side``: the side of the gearbox the setup's gains act on, ``"joint"`` or
+  ``"motor"`` (``[gains] side`` of the setup file; converted by each law's exponents);
 * ``setup.<key>`` or ``robot.<key>``: a numeric value of the robot's setup file
   (``<robot>.setup.toml``) or parameter file (``<robot>.toml``), by its dotted key as it stands
   in the file (``setup.friction.coulomb``, ``robot.plate.payload_mass``), *in the file's unit*
@@ -32,6 +34,9 @@ from ..description.resources import robot_file
 from ..exceptions import ParameterError, did_you_mean
 from ..sim.reading import Reading
 
+#: The gearbox-side factor and its levels.
+SIDE_FACTOR = "gains.side"
+SIDES = ("joint", "motor")
 #: Prefixes of the override factors and the robot file each addresses.
 FILE_PREFIXES = {"setup": "setup", "robot": "toml"}
 
@@ -85,14 +90,28 @@ def check_fact(robot: str, key: str, source: str | None = None) -> None:
                              "numbers (or per-joint lists of numbers) can be a factor", source)
 
 
-def check_level(key: str, value: Any, source: str | None = None) -> float:
-    """A numeric level of an override factor (a finite number)."""
+def check_level(key: str, value: Any, source: str | None = None) -> float | str:
+    """A level of an override factor: a finite number (``gains.side``: a side)."""
+    if key == SIDE_FACTOR:
+        if value not in SIDES:
+            raise ParameterError(f"factors.{key}", value, f"allowed: {list(SIDES)}", source)
+        return value
     if not _numeric(value):
         raise ParameterError(f"factors.{key}", value, "levels of a gain or robot fact must be "
                              "finite numbers", source)
     if key.endswith(".*") and not value > 0:
         raise ParameterError(f"factors.{key}", value, "a scale of the gains must be > 0", source)
     return float(value)
+
+
+def check_gearbox(robot: str, source: str | None = None) -> None:
+    """``gains.side`` needs the robot's gear ratio (``[gains] gear_ratio`` of its setup)."""
+    from ..robot import robot_setup
+
+    if robot_setup(robot).gear_ratio is None:
+        raise ParameterError(f"factors.{SIDE_FACTOR}", robot, "needs gains.gear_ratio in the "
+                             "robot's setup file (a direct-drive robot has no gearbox side)",
+                             source)
 
 
 def split_gain_key(key: str) -> tuple[str, str]:
@@ -150,6 +169,13 @@ def facts(robot: str, overrides: dict[str, float] | None) -> CaseFacts:
     out = CaseFacts(None, None, {}, {})
     for key, value in (overrides or {}).items():
         prefix = key.split(".", 1)[0]
+        if key == SIDE_FACTOR:
+            path = robot_file(robot, "setup")
+            if out.setup_data is None:
+                out.setup_data = copy.deepcopy(read_toml(path))
+            out.setup_data.setdefault("gains", {})["side"] = {
+                "value": value, "source": "a study's factor gains.side"}
+            continue
         if prefix == "gains":
             ctl, gain = split_gain_key(key)
             if gain == "*":
@@ -187,5 +213,5 @@ def reading_and_overrides(point: dict[str, Any], baseline: Reading
                           ) -> tuple[Reading, dict[str, float]]:
     """A design point (factor -> level) as its reading and its overrides."""
     fields = {k: v for k, v in point.items() if not is_override(k)}
-    ov = {k: float(v) for k, v in point.items() if is_override(k)}
+    ov = {k: (v if k == SIDE_FACTOR else float(v)) for k, v in point.items() if is_override(k)}
     return Reading(**{**baseline.to_dict(), **fields}), ov

@@ -424,7 +424,8 @@ COLUMN_TYPES = {"key": "str", "robot": "str", "scenario": "int", "label": "str",
                 "reading.payload_known": "bool", "reading.velocity": "str",
                 "reading.feedforward": "str", "reading.delay": "int",
                 "reading.anti_windup": "str", "reading.split": "str", "reading.cycle": "str",
-                "reading.noise_seed": "int", "n_cycles": "int", "status": "str", "error": "str"}
+                "reading.noise_seed": "int", "n_cycles": "int", "status": "str", "error": "str",
+                "gains.side": "str"}
 
 
 def _cell(v: Any, kind: str) -> Any:
