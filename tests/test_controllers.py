@@ -261,8 +261,8 @@ def test_closure_residual_below_1um_on_the_paper_30g_cycle(monkeypatch):
 
     raw = []
 
-    def recording(robot, name, model=None, anti_windup="off"):
-        ctl = controller_for(robot, name, model, anti_windup)
+    def recording(robot, name, model=None, anti_windup="off", **kwargs):
+        ctl = controller_for(robot, name, model, anti_windup, **kwargs)
         law = ctl.torque
         ctl.torque = lambda k, q, qd: raw.append(law(k, q, qd)) or raw[-1]
         return ctl

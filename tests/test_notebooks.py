@@ -17,6 +17,8 @@ EXPECTED_OUTPUT = {
                              r"grid", r"30\.0G"],
     "02_pidff_vs_ffstsmc.ipynb": [r"pidff +RMSE_T \d", r"ff-st-smc +RMSE_T \d"],
     "04_studies.ipynb": [r"10 cases, 5 readings", r"FF-ST-SMC better", r"change \(alone\)"],
+    "05_own_controller.ipynb": [r"ff-st-smc +RMSE_T \d", r"my_ctl:PDGravity +RMSE_T \d",
+                                r"6 cases", r"Kp +1600 +Kd +8\.0 +ok"],
 }
 
 
