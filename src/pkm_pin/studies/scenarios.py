@@ -239,6 +239,9 @@ def run_reference(robot_name: str, controller: str, traj: Trajectory, payload: f
     """One closed-loop run along a given reference (a G-code program or a cycle sampled at the
     robot's period, e.g. by ``pkm-pin simulate --gcode``) under the scenario conditions above
     with ``payload`` [kg] (the reading's ``cycle`` does not apply)."""
+    if reading is not None and reading.cycle != "widened":
+        raise ParameterError("reading.cycle", reading.cycle, "applies to the setup's "
+                             "pick-and-place scenarios only, not to a given reference")
     sc = Scenario(id=0, payload=payload, cycles=int(traj.spec.get("n_cycles", 1)), table="",
                   accel_g=1.0, speed=1.0)
     run = _run(robot_name, controller, sc, None, sensors, progress, record=False,
