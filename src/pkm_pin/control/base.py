@@ -167,8 +167,8 @@ class Controller:
         :class:`JointReference` and its period [s] make a context on ``self.model``.
         """
         if not isinstance(ctx, ControlContext):
-            if dt is None:
-                raise ParameterError("dt", dt, "reset(reference, dt): needs the period [s]")
+            if dt is None or not dt > 0:
+                raise ParameterError("dt", dt, "must be > 0 [s]")
             ctx = ControlContext(None, self.model, ctx, dt, torque_limit, feedforward)
         if self.model is None:
             self.model = ctx.model
