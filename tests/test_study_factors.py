@@ -111,7 +111,7 @@ def test_sensitivity_names_the_factor_the_verdict_depends_on():
         for ctl, v in (("pidff", pid), ("ff-st-smc", ff)):
             rows.append({"label": "1", "controller": ctl, "status": "ok", "rmse_T_mm": v,
                          "key": str(i), **p})
-    sens = sensitivity(rows, fs)["1"]
+    sens = sensitivity(rows, fs, resamples=10)["1"]  # the intervals are not checked
     assert sens[0]["factor"] == "setup.friction.coulomb" and sens[0]["points"] == 256
     assert sens[0]["delta"] > 0.3 and sens[1]["delta"] < 0.1
     assert 100 < sens[0]["wins"] < 156  # wins on the half of the range above 6 N m

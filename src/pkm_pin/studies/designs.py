@@ -34,6 +34,8 @@ from .factors import check_level, is_override, reading_and_overrides
 
 #: The designs that sample ranges.
 SAMPLED = ("latin-hypercube", "sobol")
+#: Fewest design points the sensitivity indices are computed from.
+MIN_POINTS = 32
 #: Sample count bound of a sampled design (a study file is data: it allocates within a budget).
 MAX_SAMPLES = 4096
 
@@ -175,10 +177,12 @@ def verdicts(rows: list[dict], names: list[str], proposed: str = "ff-st-smc",
 
 
 def sensitivity(rows: list[dict], factors: list[Factor], proposed: str = "ff-st-smc",
-                other: str | None = None, seed: int = 0) -> dict[str, list[dict]]:
+                other: str | None = None, seed: int = 0, resamples: int = 100
+                ) -> dict[str, list[dict]]:
     """Per scenario, each factor's SALib delta and S1 (with 95 % confidence half-widths) on
-    the verdict, sorted by delta, most influential first; a scenario with fewer than 4 points
-    or a constant verdict gets no indices."""
+    the verdict, sorted by delta, most influential first; a scenario with fewer than
+    :data:`MIN_POINTS` points or a constant verdict gets no indices (SALib's delta estimator
+    returns NaN below ~32 points)."""
     from SALib.analyze import delta
 
     names = [f.name for f in factors]
@@ -187,15 +191,15 @@ def sensitivity(rows: list[dict], factors: list[Factor], proposed: str = "ff-st-
     out = {}
     for label, pts in verdicts(rows, names, proposed, other).items():
         y = np.array([v for _, v in pts])
-        if len(pts) < 4 or np.ptp(y) == 0:
+        if len(pts) < MIN_POINTS or np.ptp(y) == 0:
             out[label] = []
             continue
         x = np.array([[f.coordinate(p[f.name]) for f in factors] for p, _ in pts])
         fmt = warnings.formatwarning  # SALib replaces it and sets its filters: both restored
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # its bin-merge notices
-                res = delta.analyze(problem, x, y, num_resamples=100, seed=seed + 1,
+            # record=True: its bin notices are kept from the output whatever filter it sets.
+            with warnings.catch_warnings(record=True):
+                res = delta.analyze(problem, x, y, num_resamples=resamples, seed=seed + 1,
                                     print_to_console=False)
         finally:
             warnings.formatwarning = fmt
@@ -214,7 +218,8 @@ def sensitivity_text(sens: dict[str, list[dict]], proposed: str = "ff-st-smc") -
     lines = []
     for label, idx in sens.items():
         if not idx:
-            lines.append(f"  scenario {label}: too few points or a constant verdict: no indices")
+            lines.append(f"  scenario {label}: fewer than {MIN_POINTS} points or a constant "
+                         "verdict: no indices (take samples >= 32)")
             continue
         top = ", ".join(f"{d['factor']} (delta {d['delta']:.2f} ± {d['delta_conf']:.2f}, "
                         f"S1 {d['S1']:.2f})" for d in idx[:3])
