@@ -23,6 +23,8 @@ EXPECTED_OUTPUT = {
                                       r"split 0\.667: plant - model"],
     "07_spider4_explorer.ipynb": [r"eq\. 52 off, noise 0 rad: internal torque RMS \d",
                                   r"eq\. 52 on, noise 0 rad: internal torque RMS"],
+    "08_own_controller.ipynb": [r"ff-st-smc +RMSE_T \d", r"my_ctl:PDGravity +RMSE_T \d",
+                                r"6 cases", r"Kp +1600 +Kd +8\.0 +ok"],
 }
 #: A cell that draws a figure (a ``plot_*``/``.plot`` call, a ``Figure``, an explorer's
 #: ``.show()``) or a replay.
