@@ -591,8 +591,10 @@ def _selected(bugs, only: list[str] | None):
 
 
 def review(scratch: Path, only: list[str] | None, files: list[str] | None, timeout: float,
-           json_out: Path | None) -> int:
-    """Plant each review bug alone, run its selection with -x, report caught / MISSED."""
+           json_out: Path | None, plus: list[str] | None = None) -> int:
+    """Plant each review bug alone, run its selection with -x, report caught / MISSED.
+    ``plus``: test files run first, before each bug's selection (the contract tests written
+    after the reviewer's first measurement: the "after" figure)."""
     env, _ = _env(scratch)
     results = []
     for feature, bug, rel, old, new in _selected(REVIEW_BUGS, only):
@@ -601,8 +603,8 @@ def review(scratch: Path, only: list[str] | None, files: list[str] | None, timeo
             print(f"STALE   [{feature}] {bug}: the text is {why}: update tools/planted_bugs.py")
             results.append({"feature": feature, "bug": bug, "file": rel, "result": "stale"})
             continue
-        tests = [t for t in (files or _by_file(REVIEW_TESTS, feature, rel))
-                 if t not in REVIEW_EXCLUDED]
+        tests = list(plus or []) + [t for t in (files or _by_file(REVIEW_TESTS, feature, rel))
+                                    if t not in REVIEW_EXCLUDED and t not in (plus or [])]
         text = path.read_text()
         path.write_text(text.replace(old, new))
         t0 = time.perf_counter()
@@ -695,6 +697,8 @@ def main(argv: list[str] | None = None) -> int:
                     "REVIEW_TESTS of the touched file)")
     ap.add_argument("--only", nargs="+", help="review bugs whose feature or text contains one "
                     "of these")
+    ap.add_argument("--plus", nargs="+", help="with --review: test files run first, before each "
+                    "bug's own selection")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per pytest run")
     ap.add_argument("--json", type=Path, help="with --review: write the results here")
     args = ap.parse_args(argv)
@@ -708,7 +712,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             if args.verify:
                 return verify(scratch, args.only, args.timeout)
-            return review(scratch, args.only, args.files, args.timeout, args.json)
+            return review(scratch, args.only, args.files, args.timeout, args.json, args.plus)
         finally:
             if args.keep is None:
                 shutil.rmtree(scratch, ignore_errors=True)
