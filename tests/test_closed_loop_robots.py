@@ -505,3 +505,33 @@ def test_check_json_to_stdout_is_json_only(capsys):
     assert main(["check", str(FIVEBAR_MJCF), "--swing", "0", "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["mobility"] == 2 and data["format"] == "mjcf"
+
+
+# -- the paper's controllers on robots nobody here wrote -----------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "duration", "bound"), [
+    # measured RMSE: 4.0e-6 rad (5-bar, 1 s) and 4.5e-5 rad (battobot, 12 motors, 0.5 s)
+    ("5bar_linkage_iso3d", 1.0, 2e-5), ("battobot_6d", 0.5, 2e-4)])
+def test_ff_st_smc_with_the_exact_model_tracks_a_joint_reference(name, duration, bound):
+    """FF-ST-SMC (eq. 20) with the exact model's feedforward on a collection robot, 1 kHz ZOH:
+    every motor follows q0 + 0.1 sin(2π t + φ_i) - 0.1 sin φ_i [rad] with the loops closed
+    (residual below 1 µm) and the RMS joint error below the bound (~5x the measured one)."""
+    from pkm_pin.control.gains import STSMCGains
+    from pkm_pin.control.laws import FFSTSMC
+    from pkm_pin.sim.generic_loop import track
+
+    r = load_closed_loop(GEPETTO / name / "robot.urdf")
+    q0 = _assembled(r)[r.mechanism.idx_q_act]
+    t = np.arange(0.0, duration, 1e-3)
+    w, A, ph = 2 * np.pi, 0.1, np.linspace(0.0, np.pi, r.n)
+    q_d = q0 + A * np.sin(w * t[:, None] + ph) - A * np.sin(ph)
+    qd_d = A * w * np.cos(w * t[:, None] + ph)
+    qdd_d = -A * w * w * np.sin(w * t[:, None] + ph)
+    m = np.diag(r.exact.M(q0))  # gains scaled by each motor's inertia (torque units)
+    ctl = FFSTSMC(None, STSMCGains(Lambda=np.full(r.n, 50.0), K1=100 * m, K2=20 * m, K3=200 * m))
+    run = track(r, ctl, t, q_d, qd_d, qdd_d)
+    assert run.error is None and run.controller == "ff-st-smc"
+    assert np.nanmax(run.residual) < 1e-6
+    assert run.rmse_rad < bound
+    # Every motor really moves (at least 0.05 rad over the run): the tracking is not trivial.
+    assert np.min(np.ptp(q_d, axis=0)) > 0.05
