@@ -197,14 +197,16 @@ def test_cli_reproduce_summarises_the_studies_it_ran(tmp_path, monkeypatch, caps
     monkeypatch.setattr(reproduce, "default_cases",
                         lambda *a, **k: default_cases(*a, **{**k, "cycles_override": 1}))
     out, fig = tmp_path / "out", tmp_path / "r.png"
+    # --markdown: the full robustness table (the default output is the 100-column summary)
     main(["reproduce", "delta", "--scenarios", "3", "--out", str(out), "--figure", str(fig),
-          "--workers", "0"])
+          "--workers", "0", "--markdown"])
     text = capsys.readouterr().out
     rows = read_table(out / "tiny.parquet")
     assert len(rows) == 4 and {r["controller"] for r in rows} == {"pidff", "ff-st-smc"}
     rmse = {(r["reading.delay"], r["controller"]): r["rmse_T_mm"] for r in rows}
     imp = {d: 100 * (rmse[d, "pidff"] - rmse[d, "ff-st-smc"]) / rmse[d, "pidff"] for d in (0, 1)}
-    line = next(x for x in text.split("Robustness over")[1].splitlines() if x.startswith("3 "))
+    line = next(x for x in text.split("Robustness over")[1].splitlines()
+                if x.lstrip("| ").startswith("3 "))  # the Markdown table's row of scenario 3
     assert f"{imp[0]:+.1f} %" in line and " 2 " in line
     wins = sum(v > 0 for v in imp.values())
     assert f"{wins}/2 ({100 * wins / 2:.0f} %)" in line
