@@ -496,7 +496,7 @@ def test_ctrl_c_on_a_local_cluster_study_is_one_line(tmp_path):
 def test_ctrl_c_in_a_command_s_imports_is_one_line(capsys, monkeypatch):
     import pkm_pin.studies.study
 
-    def interrupted(path):
+    def interrupted(path, **_):  # load_study(path, allow_imports=...)
         raise KeyboardInterrupt  # as if Ctrl-C came while the command imported its modules
 
     monkeypatch.setattr(pkm_pin.studies.study, "load_study", interrupted)
@@ -562,3 +562,16 @@ def test_the_local_cluster_opens_no_dashboard_and_no_http_port(tmp_path, monkeyp
     assert len(found["worker"]) == 1 and len(new_parent) == 2, found  # comm; scheduler + nanny
     assert all(ip == "127.0.0.1" for ip, _ in [*found["worker"], *new_parent]), found
     assert found["http"] == [], found
+
+
+def test_a_worker_that_cannot_import_the_users_controller_names_the_module():
+    """The worker check recomputes the key with the controller's source hash (as the client
+    does); a worker without the user's module returns a one-line, uncached row naming it."""
+    import dataclasses
+
+    spec = dataclasses.replace(_SPECS[0], controller="pkm_pin_no_such_module:Ctl")
+    _fake_ok.calls = 0
+    row = executor._checked_case(_fake_ok, spec, "0" * 24, False, {})
+    assert _fake_ok.calls == 0 and row.pop("_uncached") is True
+    assert row["status"] == "error" and "pkm_pin_no_such_module" in row["error"]
+    assert "\n" not in row["error"]

@@ -302,10 +302,16 @@ def _checked_case(fn: Callable[..., dict], spec: CaseSpec, key: str, keep_run: b
                   client_side: dict) -> dict:
     """On the worker: run the case only if the robot files, the package source and the version
     it would compute with hash to what the key says; else an error row that is not cached."""
+    ctl_hash = _controller_hash(spec.controller)  # a module:Class's source, as the client's
+    if ctl_hash is not None and ctl_hash.startswith("unimportable:"):
+        row = _row(spec, key)  # the worker cannot import the user's module: say which
+        row["error"] = " ".join(ctl_hash[len("unimportable:"):].split())
+        row["_uncached"] = True
+        return row
     here = {"robot files": robot_files_hash(spec.robot), "package source": source_hash(),
-            "package version": __version__}
+            "package version": __version__, "controller source": ctl_hash}
     differ = [k for k, v in here.items() if client_side.get(k) != v]
-    if differ or case_key(spec, here["robot files"]) != key:
+    if differ or case_key(spec, here["robot files"], ctl_hash) != key:
         row = _row(spec, key)
         what = ", ".join(differ) or "case key"
         row["error"] = (f"WorkerMismatch: the worker's {what} differ from the client's (worker "
@@ -400,11 +406,13 @@ def run_cases(cases: Sequence[CaseSpec], cache: CaseCache | None = None, workers
 
     client, cluster = _connect(scheduler, workers)
     hashes = {r: robot_files_hash(r) for r in sorted({cases[i[0]].robot for i in todo.values()})}
+    ctl_hashes = {c: _controller_hash(c) for c in {cases[i[0]].controller for i in todo.values()}}
     try:
         futures = {client.submit(_checked_case, fn, cases[idx[0]], key, keep_runs,
                                  {"robot files": hashes[cases[idx[0]].robot],
                                   "package source": source_hash(),
-                                  "package version": __version__},
+                                  "package version": __version__,
+                                  "controller source": ctl_hashes[cases[idx[0]].controller]},
                                  key=f"case-{key}", pure=False): key
                    for key, idx in todo.items()}
         for fut in as_completed(futures):
