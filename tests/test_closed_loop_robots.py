@@ -535,3 +535,18 @@ def test_ff_st_smc_with_the_exact_model_tracks_a_joint_reference(name, duration,
     assert run.rmse_rad < bound
     # Every motor really moves (at least 0.05 rad over the run): the tracking is not trivial.
     assert np.min(np.ptp(q_d, axis=0)) > 0.05
+
+
+@pytest.mark.parametrize("name", PARAMETERISED)
+def test_forward_dynamics_of_the_exact_inverse_dynamics_on_the_collection(name):
+    """FD(ID(q̈)) = q̈ to 1e-9 (issue 25) on every collection robot its motors parameterise: the
+    plant's constrained forward dynamics under the exact model's torque gives back q̈."""
+    r = load_closed_loop(GEPETTO / name / "robot.urdf")
+    qt = _assembled(r)
+    qa = qt[r.mechanism.idx_q_act]
+    rng = np.random.default_rng(7)
+    qd, qdd = rng.normal(0.0, 0.5, r.n), rng.normal(0.0, 5.0, r.n)
+    tau = r.exact.inverse_dynamics(qa, qd, qdd)
+    v = r.mechanism.complete_velocity(qt, qd)
+    a = r.plant.acceleration(qt, v, tau)
+    assert np.allclose(a[r.mechanism.idx_v_act], qdd, atol=1e-9 * np.max(np.abs(qdd)))
