@@ -13,13 +13,14 @@ matrices), validated and immutable.
 
 Gains on the motor side of a gearbox (ratio N: θ = N q, Γ = N Γ_m, e_θ = N e, s_θ = N s, the
 model's torque Γ_m = Γ/N and inertia M_m = M/N²) are the same law with joint-side gains N**p times
-theirs, ``MOTOR_TO_JOINT`` = p per gain:
+theirs, ``MOTOR_TO_JOINT`` = p per gain::
 
-* PIDFF: Γ = N Γ_m = N(Γ_ff/N + Kp_m N e + Kd_m N ė + Ki_m N ∫e): Kp, Kd, Ki x N²;
-* FF-ST-SMC: N(K1_m N s + K2_m √N |s|^½ sign s + w_m), with w = N w_m, ẇ = N K3_m sign s:
-  K1 x N², K2 x N^1.5, K3 x N (Λ in 1/s on both sides);
-* CT-ST-SMC (eq. 19, acceleration level): N M_m(N r̈ + K1_m N s + K2_m √N |s|^½ sign s + w_m)
-  = M(r̈ + K1_m s + K2_m N^-½ |s|^½ sign s + w_m/N), with w = w_m/N: K1 x 1, K2 / √N, K3 / N.
+    PIDFF:     Γ = N Γ_m = N(Γ_ff/N + Kp_m N e + Kd_m N ė + Ki_m N ∫e): Kp, Kd, Ki x N²
+    FF-ST-SMC: N(K1_m N s + K2_m √N |s|^½ sign s + w_m), with w = N w_m, ẇ = N K3_m sign s:
+               K1 x N², K2 x N^1.5, K3 x N (Λ in 1/s on both sides)
+    CT-ST-SMC (eq. 19, acceleration level): N M_m(N r̈ + K1_m N s + K2_m √N |s|^½ sign s + w_m)
+               = M(r̈ + K1_m s + K2_m N^-½ |s|^½ sign s + w_m/N), with w = w_m/N:
+               K1 x 1, K2 / √N, K3 / N
 
 The feedforward depends only on the desired trajectory: :meth:`Controller.reset` takes it from
 the context for the whole run (the paper's efficiency argument); the online cost per call is then a few
