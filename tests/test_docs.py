@@ -32,7 +32,9 @@ PAGES = ["index", "getting_started", "glossary", "development", "mutation", "gco
          "guide/trajectories", "guide/retiming", "guide/compliance", "guide/studies",
          "guide/replay", "results/index", "results/paper_tables", "results/robustness",
          "results/model_error", "results/table_x", "results/spider4", "results/fastest_motion",
-         "results/plant_accuracy", "api/index"]
+         "results/plant_accuracy", "api/index", "tutorials/08_own_controller", "robots",
+         "controllers", "input_checks", "security", "speed", "contracts-issue26",
+         "planted_review"]
 
 
 def _need(tool, what):
