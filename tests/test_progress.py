@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import sys
+import types
 
 import pytest
 
@@ -24,8 +25,8 @@ class _Terminal(io.StringIO):
 
 @pytest.fixture
 def no_kernel(monkeypatch):
-    """As a script: no Jupyter kernel loaded."""
-    monkeypatch.delitem(sys.modules, "ipykernel", raising=False)
+    """As a script: no Jupyter kernel running (IPython's shell, if any, is not a kernel's)."""
+    monkeypatch.delitem(sys.modules, "IPython", raising=False)
 
 
 def _row(spec, key, keep_run):
@@ -65,7 +66,11 @@ def test_auto_draws_a_bar_in_a_terminal_only(monkeypatch, no_kernel):
 
 
 def test_auto_draws_a_bar_in_a_kernel(monkeypatch):
-    monkeypatch.setitem(sys.modules, "ipykernel", sys.modules.get("ipykernel", object()))
+    class ZMQInteractiveShell:  # the class name of a Jupyter kernel's IPython shell
+        pass
+
+    shell = ZMQInteractiveShell()
+    monkeypatch.setitem(sys.modules, "IPython", types.SimpleNamespace(get_ipython=lambda: shell))
     monkeypatch.setattr(sys, "stderr", io.StringIO())  # a kernel's stderr is no terminal
     assert interactive()
 
@@ -94,3 +99,18 @@ def test_run_case_with_progress_true_draws_its_steps(capsys):
     run = run_case("delta", "pidff", 5.0, 1.59, payload=0.0, cycles=1, progress=True)
     err = capsys.readouterr().err
     assert "pidff, 5 G" in err and f"/{len(run.t)}" in err
+
+
+def test_a_bar_goes_to_stderr_when_ipykernel_is_merely_imported(capsys):
+    """A test suite that executes notebooks has ipykernel imported, but no kernel runs here:
+    the bar is tqdm's text bar on stderr, not a notebook widget (the suite's order once sent it
+    to a widget nobody saw)."""
+    import ipykernel  # noqa: F401
+
+    from pkm_pin.progress import in_jupyter_kernel, resolve_progress
+
+    assert not in_jupyter_kernel()
+    bar = resolve_progress(True, "probe", "step")
+    bar(1, 2)
+    bar(2, 2)
+    assert "probe" in capsys.readouterr().err

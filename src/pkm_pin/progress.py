@@ -26,10 +26,22 @@ ProgressCallback = Callable[..., None]
 ProgressOption = ProgressCallback | bool | str | None
 
 
+def in_jupyter_kernel() -> bool:
+    """Whether this code runs in a Jupyter kernel's shell (not merely with ipykernel imported,
+    as a test suite that executes notebooks has it): IPython's running shell is the kernel's.
+    Imports nothing."""
+    ipython = sys.modules.get("IPython")
+    try:
+        shell = ipython.get_ipython() if ipython is not None else None
+    except Exception:  # an IPython too old or half imported: not a kernel we can draw in
+        return False
+    return shell is not None and type(shell).__name__ == "ZMQInteractiveShell"
+
+
 def interactive() -> bool:
     """Whether a person is watching: stderr is a terminal, or the code runs in a Jupyter
     kernel."""
-    if "ipykernel" in sys.modules:
+    if in_jupyter_kernel():
         return True
     try:
         return bool(sys.stderr.isatty())

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import sys
 
-from ..progress import ProgressCallback
+from ..progress import ProgressCallback, in_jupyter_kernel
 
 
 def _bar_class():
-    if "ipykernel" in sys.modules:
+    if in_jupyter_kernel():
         try:
             import ipywidgets  # noqa: F401  (tqdm.notebook needs it)
             from tqdm.notebook import tqdm
