@@ -106,3 +106,23 @@ def test_spider4_explorer_eq52_removes_the_internal_force():
     assert m.internal_torque_rms < 1e-9 and m.internal_rod_force_rms < 1e-5
     assert "eq. 52 on" in e._outputs[0].value and "<iframe" in e._outputs[2].value
     assert e.runs == 2
+
+
+def test_spider4_explorer_prestress_loads_the_rods_and_moves_nothing():
+    """A chosen prestress λ adds N(q) λ to the controller's torque (N: the orthonormal
+    internal-force basis, r = 1): the recorded internal torque changes by |λ| at every sample,
+    the plate's motion does not (the closures absorb it; the KKT solve's 1e-8 regularisation
+    aside), and eq. 52 projects it away again."""
+    pytest.importorskip("ipywidgets")
+    e = ex.Spider4Explorer("pidff", scenario=2, seconds=0.05)
+    e.widget()
+    base = e.run
+    e.controls["prestress"].value = 10.0
+    loaded = e.run
+    d = np.abs(np.abs(loaded.tau_internal - base.tau_internal))
+    assert np.allclose(d, 10.0, rtol=1e-6)
+    assert abs(loaded.metrics().rmse_T_mm - base.metrics().rmse_T_mm) < 1e-6
+    assert loaded.metrics().internal_rod_force_rms > base.metrics().internal_rod_force_rms
+    assert "prestress 10 N m" in e._outputs[0].value
+    e.controls["eq52"].value = True
+    assert e.run.metrics().internal_torque_rms < 1e-9

@@ -15,9 +15,12 @@ import os
 import time
 from dataclasses import fields, replace
 
+import numpy as np
+
 from ..control.registry import make_controller, setup_gains
 from ..control.sensors import SensorModel
 from ..description.setup import Scenario
+from ..models.kinematics import MEASURED_FK_TOL
 from ..models.simplified import SimplifiedModel
 from ..robot import load_robot, robot_setup, setup_friction
 from ..sim.closed_loop import simulate
@@ -336,13 +339,40 @@ class ModelErrorExplorer:
         return self.figure
 
 
+class _Prestressed:
+    """A controller of the protocol with a chosen prestress added: its torque plus N(q) λ, N the
+    robot.s internal-force basis at the measured angles (n x r) and λ [N m] the chosen internal
+    torque. The added torque moves nothing (N spans the torques the closures absorb): it only
+    loads the rods, unless eq. 52 projects it away after ``torque``."""
+
+    def __init__(self, inner, robot, internal_Nm: float):
+        self.inner, self.robot, self.internal = inner, robot, float(internal_Nm)
+        self.name = getattr(inner, "name", type(inner).__name__)
+        self.gains = getattr(inner, "gains", None)
+
+    def __getattr__(self, attr):  # model, ff, ... as the wrapped controller's
+        return getattr(self.inner, attr)
+
+    def reset(self, ctx):
+        self.inner.reset(ctx)
+
+    def torque(self, k, q, qd):
+        tau = self.inner.torque(k, q, qd)
+        if self.internal == 0.0:
+            return tau
+        # At the measured angles, as the loop's eq. 52 (the measured pose, loosely closed).
+        N = self.robot.internal_basis(q, self.robot.kin.fk(q, tol=MEASURED_FK_TOL))
+        return tau + N @ np.full(N.shape[1], self.internal)
+
+
 class Spider4Explorer:
-    """The SPIDER4's internal forces: a segment of a scenario closed loop, with eq. 52 on or off
-    and encoder noise on or off; the internal torque, the rods' prestress and the replay, whose
-    rods are coloured by their prestress.
+    """The SPIDER4's internal forces: a segment of a scenario closed loop, with a chosen
+    prestress (an internal torque added to the controller's, [N m]), eq. 52 on or off and
+    encoder noise on or off; the internal torque, the rods' prestress and the replay, whose rods
+    are coloured by their prestress.
 
     Attributes:
-        settings: controller, scenario, seconds [s], eq52 (bool), noise [rad];
+        settings: controller, scenario, seconds [s], prestress [N m], eq52 (bool), noise [rad];
             run: the last run; figure: its internal torque and rod forces.
     """
 
@@ -352,7 +382,8 @@ class Spider4Explorer:
         self.robot = load_robot("spider4", friction=setup_friction(robot_setup("spider4")))
         self.setup = self.robot.setup
         self.settings = {"controller": controller, "scenario": scenario,
-                         "seconds": float(seconds), "eq52": False, "noise": 0.0}
+                         "seconds": float(seconds), "prestress": 0.0, "eq52": False,
+                         "noise": 0.0}
         self._plan = scenario_plan
         self._traj: dict = {}
         self.run: Run | None = None
@@ -380,8 +411,10 @@ class Spider4Explorer:
         self.settings.update(changes)
         s = self.settings
         sensors = SensorModel.from_setup(self.setup, noise_std=s["noise"], seed=1)
-        self.run = simulate(self.robot, controller_for(self.robot, s["controller"]),
-                            self._reference(), sensors=sensors, project_redundancy=s["eq52"])
+        ctl = _Prestressed(controller_for(self.robot, s["controller"]), self.robot,
+                           s["prestress"])
+        self.run = simulate(self.robot, ctl, self._reference(), sensors=sensors,
+                            project_redundancy=s["eq52"])
         self.runs += 1
         self.figure = self._plot()
         self._redraw()
@@ -390,7 +423,8 @@ class Spider4Explorer:
     def summary(self) -> str:
         m = self.run.metrics()
         s = self.settings
-        return (f"{s['controller']}, scenario {s['scenario']}, eq. 52 "
+        return (f"{s['controller']}, scenario {s['scenario']}, prestress "
+                f"{s['prestress']:g} N m, eq. 52 "
                 f"{'on' if s['eq52'] else 'off'}, noise {s['noise']:g} rad: internal torque RMS "
                 f"{m.internal_torque_rms:.3g} N m, prestress RMS {m.internal_rod_force_rms:.3g} N,"
                 f" RMSE_T {m.rmse_T_mm:.4f} mm")
@@ -429,6 +463,8 @@ class Spider4Explorer:
                                       value=s["controller"], description="controller"),
              "scenario": w.Dropdown(options=sorted(self.setup.scenarios), value=s["scenario"],
                                     description="scenario"),
+             "prestress": w.FloatSlider(value=s["prestress"], min=-20.0, max=20.0, step=1.0,
+                                        description="prestress [N m]", continuous_update=False),
              "eq52": w.Checkbox(value=s["eq52"], description="eq. 52 (projection)"),
              "noise": w.Dropdown(options=[("none", 0.0), ("2e-5 rad", 2e-5)], value=s["noise"],
                                  description="encoder noise")}
