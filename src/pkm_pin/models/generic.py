@@ -33,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..checks import real_array
 from ..dynamics.mechanism import Mechanism
 from ..exceptions import KinematicsError, ParameterError
 
@@ -40,13 +41,9 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def _vector(x, n: int, name: str, unit: str) -> np.ndarray:
-    try:
-        a = np.asarray(x, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ParameterError(name, x, f"needs {n} numbers [{unit}]") from None
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise ParameterError(name, x, f"needs {n} finite numbers [{unit}]")
-    return a
+    """``x`` as n finite real numbers, or a ParameterError naming ``name`` (the project's one
+    argument check, :func:`pkm_pin.checks.real_array`)."""
+    return real_array(x, name, (n,), what=f"numbers [{unit}]")
 
 
 class ClosedLoopKinematics:
@@ -232,15 +229,13 @@ class ExactModel:
     def _Tdot(self, qt: np.ndarray, v: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Ṫ = -(I - T Sᵀ) J_c⁺ J̇_c T at the tree state (qt, v)."""
         m, d = self.model, self.data
-        pin.computeJointJacobians(m, d, qt)
         pin.computeJointJacobiansTimeVariation(m, d, qt, v)
         pin.updateFramePlacements(m, d)
-        Jc, Jd = [], []
-        for (a, b), n in zip(self.mech.frame_pairs, self.mech.closure_rows, strict=True):
-            Jc.append((pin.getFrameJacobian(m, d, a, LWA) - pin.getFrameJacobian(m, d, b, LWA))[:n])
-            Jd.append((pin.getFrameJacobianTimeVariation(m, d, a, LWA)
-                       - pin.getFrameJacobianTimeVariation(m, d, b, LWA))[:n])
-        Jc, Jd = np.vstack(Jc), np.vstack(Jd)
+        Jd = np.vstack([(pin.getFrameJacobianTimeVariation(m, d, a, LWA)
+                         - pin.getFrameJacobianTimeVariation(m, d, b, LWA))[:n]
+                        for (a, b), n in zip(self.mech.frame_pairs, self.mech.closure_rows,
+                                             strict=True)])
+        Jc = self.mech.closure_jacobian(qt)
         P = np.eye(m.nv) - T @ self.mech.S.T
         return -P @ np.linalg.lstsq(Jc, Jd @ T, rcond=1e-12)[0]
 
