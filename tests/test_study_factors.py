@@ -116,3 +116,27 @@ def test_sensitivity_names_the_factor_the_verdict_depends_on():
     # estimator's bias at 256 points, ~0.1): a factor 3 between them leaves room for either.
     assert sens[0]["delta"] > 0.3 and sens[1]["delta"] < sens[0]["delta"] / 3
     assert 100 < sens[0]["wins"] < 156  # wins on the half of the range above 6 N m
+
+
+def test_a_scale_of_every_controllers_gains_multiplies_each_gain(tmp_path):
+    """``gains.*`` (issue 21's "the gains' scale" of the SPIDER4 study) is one factor on every
+    gain of every controller of the study, multiplying a controller's own ``gains.<c>.*``.
+    Expected values: the setup file's Table III gains times the factors, by hand (exact: one
+    multiplication of a float by 2.0 or by 2.0 * 0.5)."""
+    from pkm_pin.robot import robot_setup
+    from pkm_pin.studies.scenarios import _case_files
+
+    setup = robot_setup("delta")
+    for ctl in ("pidff", "ff-st-smc"):
+        base = setup.gain_table(ctl).values
+        _, _, g = _case_files("delta", ctl, None, {"gains.*": 2.0})
+        assert g == {k: ([2.0 * x for x in v] if isinstance(v, list) else 2.0 * v)
+                     for k, v in base.items()}
+    _, _, g = _case_files("delta", "pidff", None, {"gains.*": 2.0, "gains.pidff.*": 0.5})
+    assert g == dict(setup.gain_table("pidff").values)  # 2 x 0.5 = 1 exactly
+    st = load_study(_study(tmp_path, '"gains.*" = [2.0]', controllers='["pidff", "ff-st-smc"]'))
+    assert [c.overrides for c in st.cases] == [{}, {}, {"gains.*": 2.0}, {"gains.*": 2.0}]
+    keys = case_keys(st.cases)
+    assert len(set(keys)) == 4  # the scale is in the cache key
+    with pytest.raises(ParameterError, match=r"a scale of the gains must be > 0"):
+        load_study(_study(tmp_path, '"gains.*" = [-1.0]'))

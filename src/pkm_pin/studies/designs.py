@@ -322,7 +322,7 @@ def design_points(st: dict, data: dict, design: str, robot: str, controllers: li
         elif name not in Reading.__dataclass_fields__:
             raise ParameterError(key, spec, "unknown factor: allowed the reading's fields "
                                  f"{list(Reading.__dataclass_fields__)}, gains.<controller>."
-                                 "<gain>, gains.<controller>.*, setup.<key>, robot.<key>",
+                                 "<gain>, gains.<controller>.*, gains.*, setup.<key>, robot.<key>",
                                  source)
         if isinstance(spec, dict):
             factors.append(parse_range(name, spec, design, source))

@@ -6,6 +6,8 @@ A factor name is one of
 * ``gains.<controller>.<gain>``: one gain of one controller (e.g. ``gains.ff-st-smc.K1``,
   ``gains.my_ctl:PDGravity.Kp``), its value in the gain's unit;
 * ``gains.<controller>.*``: a factor on every gain of that controller (1: as given);
+* ``gains.*``: a factor on every gain of every controller of the study (the tuning level,
+  the same for all; combined with a controller's own ``gains.<controller>.*`` by product);
 * ``gains.side``: the side of the gearbox the setup's gains act on, ``"joint"`` or
   ``"motor"`` (``[gains] side`` of the setup file; converted by each law's exponents);
 * ``setup.<key>`` or ``robot.<key>``: a numeric value of the robot's setup file
@@ -36,6 +38,8 @@ from ..sim.reading import Reading
 
 #: The gearbox-side factor and its levels.
 SIDE_FACTOR = "gains.side"
+#: The factor on every controller's gains.
+ALL_SCALE = "gains.*"
 SIDES = ("joint", "motor")
 #: Prefixes of the override factors and the robot file each addresses.
 FILE_PREFIXES = {"setup": "setup", "robot": "toml"}
@@ -128,7 +132,9 @@ def split_gain_key(key: str) -> tuple[str, str]:
 def check_gain_factor(key: str, controllers: list[str], gain_names: dict[str, list[str]],
                       source: str | None = None) -> None:
     """Check ``gains.<controller>.<gain>``: the controller is one of the study's, the gain one
-    of its gains (``gain_names``: controller -> its gains)."""
+    of its gains (``gain_names``: controller -> its gains). ``gains.*`` is always valid."""
+    if key == ALL_SCALE:
+        return
     ctl, gain = split_gain_key(key)
     if ctl not in controllers:
         raise ParameterError(f"factors.{key}", ctl, f"not a controller of the study"
@@ -176,6 +182,9 @@ def facts(robot: str, overrides: dict[str, float] | None) -> CaseFacts:
             out.setup_data.setdefault("gains", {})["side"] = {
                 "value": value, "source": "a study's factor gains.side"}
             continue
+        if key == ALL_SCALE:
+            out.scales["*"] = float(value)
+            continue
         if prefix == "gains":
             ctl, gain = split_gain_key(key)
             if gain == "*":
@@ -195,6 +204,8 @@ def case_gains(controller: str, base: dict[str, Any] | None, f: CaseFacts) -> di
     """The gains to build ``controller`` with: ``base`` (the setup's for a registered
     controller, the study's for an import path) with the case's gain overrides, scaled."""
     ov, scale = f.gains.get(controller, {}), f.scales.get(controller)
+    if "*" in f.scales:
+        scale = f.scales["*"] * (1.0 if scale is None else scale)
     if not ov and scale is None:
         return None
     g = {**(base or {}), **ov}

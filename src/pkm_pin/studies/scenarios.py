@@ -210,7 +210,7 @@ def _case_files(robot_name: str, controller: str, gains: dict | None,
         n_legs = (params or load_params(robot_file(robot_name, "toml"))).n_legs
         setup = parse_setup(f.setup_data, n_legs, f"{robot_file(robot_name, 'setup')} with "
                                                   f"{sorted(k for k in overrides if k[:6] == 'setup.')}")
-    if f.gains.get(controller) or controller in f.scales:
+    if f.gains.get(controller) or controller in f.scales or "*" in f.scales:
         from ..control.imported import is_import_path
 
         base = gains if is_import_path(controller) else {
