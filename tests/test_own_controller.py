@@ -335,3 +335,45 @@ def test_simulate_reading_fields_are_checked_one_line(tmp_path, capsys):
         assert main(["simulate", "delta", "--reading", bad, "--out", str(out)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and __import__("re").search(msg, err[0]), err
+
+
+# -- what a new user met (issue 21's timing run, session 6) ----------------------------------------
+
+def test_a_controller_that_raises_is_one_line_naming_its_class(user_dir, capsys):
+    """A per-joint gain list of the wrong length (two gains on the 3-joint Delta) made numpy
+    raise inside the user's torque(): a traceback and exit 1 ("plant diverged"). Now: exit 2
+    (bad input) and one line naming the controller's module:Class, the call, the time of the
+    first sample and numpy's message."""
+    from pkm_pin.ui.cli import main
+
+    tmp, path = user_dir
+    assert main(["-q", "simulate", "delta", "--controller", path, "--gain", "Kp=800,800",
+                 "--gain", "Kd=4", "--cycles", "1", "--out", str(tmp / "x.npz")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "Traceback" not in err, err
+    assert f"({path})" in err and "torque(0, q, qd) at t = 0.000000 s raised ValueError" in err
+
+
+def test_a_file_path_controller_says_the_module_name_to_give(user_dir, capsys):
+    from pkm_pin.ui.cli import main
+
+    tmp, path = user_dir
+    mod, cls = path.split(":")
+    assert main(["-q", "simulate", "delta", "--controller", f"{mod}.py:{cls}", "--cycles", "1",
+                 "--out", str(tmp / "x.npz")]) == 2
+    err = capsys.readouterr().err
+    assert f"give {mod}:{cls}" in err and "Traceback" not in err, err
+
+
+def test_the_study_line_says_how_many_cases_came_from_the_cache(tmp_path, capsys):
+    """The second run of the same study computes nothing, and says so (a user needed --dry-run
+    to see that an edit recomputed)."""
+    from pkm_pin.ui.cli import main
+
+    f = tmp_path / "one.toml"
+    f.write_text('[study]\nname = "one"\nrobot = "delta"\nscenarios = [1]\n'
+                 'controllers = ["pidff"]\ndesign = "list"\ncycles = 1\n'
+                 '[[case]]\ndelay = 0\n', encoding="utf-8")
+    for expect in ("1 computed, 0 from the cache", "0 computed, 1 from the cache"):
+        assert main(["study", str(f), "--out", str(tmp_path / "o"), "--workers", "0"]) == 0
+        assert expect in capsys.readouterr().out

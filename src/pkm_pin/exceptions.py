@@ -82,6 +82,16 @@ class OutputPathError(PkmError, ValueError):
     outputs, or that cannot be written (names both paths)."""
 
 
+class ControllerError(PkmError, RuntimeError):
+    """A controller's ``reset`` or ``torque`` raised: one line naming the controller (its
+    ``module:Class`` when it is the user's), the call, the time and the exception."""
+
+    def __init__(self, who: str, call: str, exc: BaseException):
+        self.who, self.call, self.exc = who, call, exc
+        why = " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
+        super().__init__(f"controller {who}: {call} raised {why}")
+
+
 class ClosureFileError(PkmError, ValueError):
     """The loop-closure side file is malformed or names a frame the URDF does not have."""
 

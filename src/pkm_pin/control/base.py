@@ -197,6 +197,16 @@ def controller_name(controller: Any) -> str:
     return re.sub(r"[^A-Za-z0-9_.+-]", "-", name)[:64]
 
 
+def controller_label(controller: Any) -> str:
+    """The controller as an error names it: its run name, and ``module:Class`` when the class
+    is not one of pkm_pin's (a user's subclass inherits a shipped ``name``)."""
+    cls = type(controller)
+    name = controller_name(controller)
+    if cls.__module__.split(".", 1)[0] == "pkm_pin":
+        return name
+    return f"{name} ({cls.__module__}:{cls.__qualname__})"
+
+
 def gains_dict(controller: Any) -> dict:
     """The controller's gains as a JSON object (a Gains' lists, a dict's numbers and lists;
     anything else: {})."""

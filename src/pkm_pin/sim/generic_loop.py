@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.base import ControlContext, JointReference, controller_name
-from ..exceptions import DivergenceError, ParameterError
+from ..control.base import ControlContext, JointReference, controller_label, controller_name
+from ..exceptions import ControllerError, DivergenceError, ParameterError, PkmError
 
 
 @dataclass
@@ -69,7 +69,12 @@ def track(robot, controller, t: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray,
     ctx = ControlContext(robot, exact, ref, dt, torque_limit=float(torque_limit),
                          feedforward=lambda: exact.inverse_dynamics_many(q_d, qd_d, qdd_d))
     name = controller_name(controller)
-    controller.reset(ctx)
+    try:
+        controller.reset(ctx)
+    except PkmError:
+        raise
+    except Exception as exc:  # the user's code: one line naming it, never a traceback
+        raise ControllerError(controller_label(controller), "reset(ctx)", exc) from None
     plant = robot.plant
     qt = robot.kin.assemble(q_d[0])
     plant.reset(qt, robot.mechanism.complete_velocity(qt, qd_d[0]))
@@ -82,9 +87,16 @@ def track(robot, controller, t: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray,
     for k in range(N):
         q, qd = plant.q_act, plant.qd_act
         rec_q[k], rec_res[k] = q, robot.mechanism.residual_norm(plant.q)
-        tau = np.asarray(controller.torque(k, q, qd), dtype=float)
+        try:
+            tau = np.asarray(controller.torque(k, q, qd), dtype=float)
+        except PkmError:
+            raise
+        except Exception as exc:  # the user's code: one line naming it, never a traceback
+            raise ControllerError(controller_label(controller),
+                                  f"torque({k}, q, qd) at t = {t[k]:.6f} s", exc) from None
         if tau.shape != (n,):
-            raise ParameterError(f"controller {name}: torque({k}, q, qd)", tau.shape,
+            raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
+                                 tau.shape,
                                  f"must return an array of shape ({n},) [N m]")
         tau = np.minimum(np.maximum(tau, -lim), lim)
         rec_tau[k] = tau

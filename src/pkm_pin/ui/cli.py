@@ -712,6 +712,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if table.parent.resolve() != out.resolve():
         raise _UserError(f"study name {st.name!r}: the table would be written outside --out")
     out.mkdir(parents=True, exist_ok=True)
+    n_cached = sum(cache.get(k, c) is not None
+                   for c, k in zip(st.cases, case_keys(st.cases), strict=True))
     t0 = time.perf_counter()
     try:
         rows = _run_study_cases(args, st.cases, cache, st.name)
@@ -725,7 +727,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "incomplete", "error",
                                                                 "lost")}
     if not args.quiet:
-        print(f"{st.name}: {len(rows)} cases in {time.perf_counter() - t0:.1f} s: "
+        print(f"{st.name}: {len(rows)} cases ({len(rows) - n_cached} computed, {n_cached} from "
+              f"the cache) in {time.perf_counter() - t0:.1f} s: "
               + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
               + f"; wrote {', '.join(str(p) for p in paths)}")
         for r in rows:
