@@ -377,3 +377,21 @@ def test_the_study_line_says_how_many_cases_came_from_the_cache(tmp_path, capsys
     for expect in ("1 computed, 0 from the cache", "0 computed, 1 from the cache"):
         assert main(["study", str(f), "--out", str(tmp_path / "o"), "--workers", "0"]) == 0
         assert expect in capsys.readouterr().out
+
+
+def test_a_study_gain_the_class_does_not_take_is_refused_when_read(user_dir):
+    """[gains."my_ctl:PDGravity"] with a name its __init__ does not take (Ki on a PD), or
+    without a required one, was accepted by --dry-run and failed as cached error rows; it is
+    refused when the file is read, naming the gain and what the class takes."""
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.studies.study import load_study
+
+    tmp, path = user_dir
+    f = _study(tmp, path)
+    f.write_text(f.read_text().replace("Kd = 4.0\n", "Kd = 4.0\nKi = 1.0\n"))
+    with pytest.raises(ParameterError, match=r"gains\.\"[^\"]+\"\.Ki.*unknown gain: .* takes "
+                                             r"\['Kp', 'Kd'\]"):
+        load_study(f, allow_imports=True)
+    f.write_text(f.read_text().replace("Kd = 4.0\nKi = 1.0\n", ""))
+    with pytest.raises(ParameterError, match=r"misses \['Kd'\]"):
+        load_study(f, allow_imports=True)

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..exceptions import ParameterError, did_you_mean
 from ..sim.reading import Reading
 from .factors import check_level, is_override, reading_and_overrides
 
@@ -262,6 +262,33 @@ def _gain_names(controller: str, study_gains: dict) -> list[str]:
     return [f.name for f in fields(CONTROLLERS.get(controller).gains_type)]
 
 
+def _check_keywords(ctl: str, values: dict, source: str) -> None:
+    """An import path's gains against its class's keyword arguments, when the file is read (not
+    as error rows at run time): unknown names and missing required ones are refused. A class
+    taking ``**kwargs`` accepts any name. Its module was imported by ``check_import``."""
+    import inspect
+
+    from ..control.imported import load_controller_class
+
+    try:
+        sig = inspect.signature(load_controller_class(ctl).__init__)
+    except (TypeError, ValueError):  # no introspectable signature: the run will say
+        return
+    params = [p for p in list(sig.parameters.values())[1:]
+              if p.kind not in (p.VAR_POSITIONAL, p.POSITIONAL_ONLY)]
+    if any(p.kind == p.VAR_KEYWORD for p in params):
+        return
+    names = [p.name for p in params]
+    for k in values:
+        if k not in names:
+            raise ParameterError(f'gains."{ctl}".{k}', values[k], f"unknown gain: {ctl} takes "
+                                 f"{names}{did_you_mean(k, names)}", source)
+    missing = [p.name for p in params if p.default is p.empty and p.name not in values]
+    if missing:
+        raise ParameterError(f'gains."{ctl}"', values, f"misses {missing}: {ctl} takes "
+                             f"{names}", source)
+
+
 def study_gains(table: Any, controllers: list[str] | None, source: str) -> dict[str, dict]:
     """The study file's ``[gains."<controller>"]`` tables: an import path's keyword arguments,
     or replacements of a registered controller's setup gains."""
@@ -277,7 +304,9 @@ def study_gains(table: Any, controllers: list[str] | None, source: str) -> dict[
             raise ParameterError(f'gains."{ctl}"', g, f"names no controller of "
                                  f"study.controllers ({controllers})", source)
         values = check_gains(ctl, g, source)
-        if not is_import_path(ctl):
+        if is_import_path(ctl):
+            _check_keywords(ctl, values, source)
+        else:
             names = _gain_names(ctl, {})
             for k in values:
                 if k not in names:
