@@ -140,3 +140,27 @@ def test_a_scale_of_every_controllers_gains_multiplies_each_gain(tmp_path):
     assert len(set(keys)) == 4  # the scale is in the cache key
     with pytest.raises(ParameterError, match=r"a scale of the gains must be > 0"):
         load_study(_study(tmp_path, '"gains.*" = [-1.0]'))
+
+
+def test_a_gain_scale_under_motor_side_gains_scales_the_converted_gains():
+    """The SPIDER4 study's two factors together: ``gains.side = motor`` with ``gains.*``. The
+    scaled gains must be the scale times the motor-side file values converted to the joint side
+    by the issue's exponents (PIDFF Kp, Kd, Ki x 22^2; FF-ST-SMC K1 x 22^2, K2 x 22^1.5,
+    K3 x 22, Lambda as is; CT-ST-SMC K2 / sqrt(22), K3 / 22), written out here by hand. A first
+    version scaled the unconverted file values, so every motor-side case with a scale ran
+    joint-side gains (caught by the study's own rows: motor-side errors of mm, not um)."""
+    from pkm_pin.robot import robot_setup
+    from pkm_pin.studies.scenarios import _case_files
+
+    n = 22.0
+    by_hand = {"pidff": {"Kp": n ** 2, "Kd": n ** 2, "Ki": n ** 2},
+               "ff-st-smc": {"Lambda": 1.0, "K1": n ** 2, "K2": n ** 1.5, "K3": n},
+               "ct-st-smc": {"Lambda": 1.0, "K1": 1.0, "K2": n ** -0.5, "K3": 1.0 / n}}
+    setup = robot_setup("spider4")
+    for ctl, exps in by_hand.items():
+        file_values = setup.gain_table(ctl).values
+        _, _, g = _case_files("spider4", ctl, None, {"gains.side": "motor", "gains.*": 2.0})
+        assert sorted(g) == sorted(exps)
+        for k, f in exps.items():
+            np.testing.assert_allclose(g[k], 2.0 * np.asarray(file_values[k]) * f, rtol=1e-14,
+                                       err_msg=f"{ctl}.{k}")

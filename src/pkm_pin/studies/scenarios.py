@@ -213,8 +213,21 @@ def _case_files(robot_name: str, controller: str, gains: dict | None,
     if f.gains.get(controller) or controller in f.scales or "*" in f.scales:
         from ..control.imported import is_import_path
 
-        base = gains if is_import_path(controller) else {
-            **setup.gain_table(controller).values, **(gains or {})}
+        if is_import_path(controller):
+            base = gains
+        else:
+            # The file's gains as the law takes them, at the joint: converted first when the
+            # (possibly overridden) setup reads them at the motor. Overrides and scales act on
+            # these joint-side values, as setup_gains' overrides do (a scale commutes with the
+            # conversion; a replaced gain is a joint-side value).
+            base = dict(setup.gain_table(controller).values)
+            if setup.gains_side == "motor":
+                from ..control.gains import joint_side_gains
+                from ..control.registry import CONTROLLERS
+
+                base = joint_side_gains(CONTROLLERS.get(controller).MOTOR_TO_JOINT, base,
+                                        setup.gear_ratio)
+            base = {**base, **(gains or {})}
         gains = factors.case_gains(controller, base, f)
     return setup, params, gains
 
