@@ -70,7 +70,7 @@ def test_r_form_major_and_minor_arcs():
         ("G0 X0\nG1 X[1+2] F100\n", 2, 4, "X[1+2]", "unsupported: [...] expressions"),
         ("G0 X0\no<drill> call\n", 2, 1, "o<drill> call", "unsupported: O-word"),
         ("G0 X0\n#1 = 5\n", 2, 1, "#1", "unsupported: # parameters"),
-        ("G0 X0\nG41 D1\n", 2, 1, "G41", "unsupported: cutter radius compensation"),
+        ("G0 X0\nG41 D1\n", 2, 5, "D1", "G41 needs the radius of tool T1: pass a tool table"),
         ("G0 X0\nG85 X1 Z-1 R1\n", 2, 1, "G85", "unsupported: canned cycles"),  # G81: done
         ("G0 X0\nG16\n", 2, 1, "G16", "unsupported: polar coordinates"),
         ("G0 X0\nG1 X1 A90 F100\n", 2, 7, "A90", "unsupported: rotary axis A"),

@@ -240,7 +240,7 @@ def test_scan_lists_each_unsupported_feature_at_its_first_location():
     found = [(u["feature"].split(" ")[0], u["line"], u["column"])
              for u in scan_unsupported(text, "s.ngc")]
     assert found == [("canned", 2, 1), ("#", 3, 1), ("O-word", 4, 1), ("rotary", 6, 4),
-                     ("cutter", 7, 1), ("polar", 8, 1), ("[...]", 9, 4)]
+                     ("polar", 8, 1), ("[...]", 9, 4)]  # G41 (line 7) is supported
 
 
 # -- 4. G64 blending -----------------------------------------------------------------------------

@@ -2,15 +2,17 @@
 
 The supported subset is in ``docs/gcode.md``: in short, G0-G3 (IJK or R, helices, end-radius
 tolerance as LinuxCNC's: a mismatched arc is a spiral ending at the programmed point), G4,
-G17-G21, G28/G30 (stored positions as arguments), G40/G49 (off), G43 H (``tool_lengths``),
-G53, G54-G59.3 (``work_offsets``), G61/G61.1/G64 [P] [Q], G73/G81/G82/G83 canned cycles with
-G98/G99 and G80, G90/G91, G92/G92.1, G94, F, S, T, N, M0-M9, M30, M62-M68, M100-M199,
+G17-G21, G28/G30 (stored positions as arguments), G40/G49 (off), G43 H (``tool_lengths``
+or the tool table's Z), G41/G42/G41.1/G42.1 cutter radius compensation (``tool_table``,
+LinuxCNC's rules: see :mod:`.compensation`), G53, G54-G59.3 (``work_offsets``),
+G61/G61.1/G64 [P] [Q], G73/G81/G82/G83 canned cycles with G98/G99 and G80, G90/G91,
+G92/G92.1, G94, F, S, T, N, M0-M9, M30, M62-M68, M100-M199,
 comments, ``%`` lines; the words of a line execute in RS274NGC's order (units before the feed,
 ...), and a line repeats no word and no modal group, as LinuxCNC's reader. Spindle, tool,
 coolant, I/O, user commands, pause and dwell are events of the plan (``plan.events``, with
 line and time). ``machine="fresh"`` takes a fresh LinuxCNC configuration's data for what is
-not given (warnings in ``plan.warnings``). The NGC macro language (O-words, #, [...]), cutter
-compensation, the other canned cycles, polar coordinates and rotary axes are refused by name.
+not given (warnings in ``plan.warnings``). The NGC macro language (O-words, #, [...]), the other
+canned cycles, polar coordinates and rotary axes are refused by name.
 Anything else is an error that names the file, the line, the column and the offending text.
 
 One concern per module:
@@ -22,6 +24,8 @@ One concern per module:
 - :mod:`.interpreter`: the modal state and one block's execution in RS274NGC's order;
 - :mod:`.arcs`: G2/G3 geometry and LinuxCNC's end-radius tolerance;
 - :mod:`.cycles`: canned cycles G73, G81-G83 expanded into moves;
+- :mod:`.compensation`: cutter radius compensation G40-G42.1, LinuxCNC's algorithm;
+- :mod:`.tooltable`: LinuxCNC's tool-table format, read and checked;
 - :mod:`.naivecam`: G64 Q, LinuxCNC's merging of nearly collinear G1 points;
 - :mod:`.limits`, :mod:`.feed`: the machine's Cartesian limits and the feed planning;
 - :mod:`.blending`: G64 corners rounded by clothoid pairs;
@@ -59,6 +63,7 @@ from .loading import (
     shipped_programs,
 )
 from .program import Block
+from .tooltable import Tool, ToolTable, parse_tool_table, read_tool_table
 from .workspace import _reach_failures as _reach_failures
 from .workspace import check_workspace
 
@@ -71,16 +76,20 @@ __all__ = [
     "PROGRAMS_DIR",
     "Block",
     "MachineLimits",
+    "Tool",
+    "ToolTable",
     "Word",
     "check_workspace",
     "lex_line",
     "load_gcode",
     "parse_program",
+    "parse_tool_table",
     "peak_cartesian",
     "plan_chunk",
     "plan_program",
     "plan_text",
     "program_path",
+    "read_tool_table",
     "scan_unsupported",
     "shipped_programs",
 ]

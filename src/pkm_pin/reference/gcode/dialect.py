@@ -10,7 +10,8 @@ from .lexer import Word
 
 INCH = 25.4e-3
 #: G-codes accepted (x 10: G92.1 is 921).
-_SUPPORTED_G10 = {0, 10, 20, 30, 40, 170, 180, 190, 200, 210, 280, 300, 400, 430, 490, 530, 540,
+_SUPPORTED_G10 = {0, 10, 20, 30, 40, 170, 180, 190, 200, 210, 280, 300, 400, 410, 411, 420, 421,
+                  430, 490, 530, 540,
                   550, 560, 570, 580, 590, 591, 592, 593, 610, 611, 640, 730, 800, 810, 820, 830,
                   900, 910, 911, 920, 921, 940, 980, 990}
 _SUPPORTED_G_TEXT = ", ".join(f"G{c // 10}" if c % 10 == 0 else f"G{c / 10:g}"
@@ -25,8 +26,6 @@ _PLANES = {  # plane G-code -> (first axis, second axis, normal axis) indices, a
 
 #: G-codes refused with the feature they belong to (codes x 10: G38.2 is 382).
 _UNSUPPORTED_G = {
-    **{c: "cutter radius compensation G41/G42 (no tool radius here)" for c in (410, 411, 420,
-                                                                              421)},
     **{c: "canned cycles G74, G76, G84-G89 (G73, G81-G83 are supported)"
        for c in (740, 760, 840, 850, 860, 870, 880, 890)},
     150: "polar coordinates G15/G16", 160: "polar coordinates G15/G16",
@@ -85,6 +84,7 @@ def _unsupported(file, lineno, w: Word, feature: str) -> GCodeError:
 #: one group on a line are refused, except G80 beside another motion code (ignored).
 _G_GROUP = {0: 1, 10: 1, 20: 1, 30: 1, 800: 1, 40: 0, 280: 0, 300: 0, 530: 0, 920: 0, 921: 16,
             170: 2, 180: 2, 190: 2, 900: 3, 910: 3, 911: 4, 940: 5, 200: 6, 210: 6, 400: 7,
+            410: 7, 411: 7, 420: 7, 421: 7,
             430: 8, 490: 8, 610: 13, 611: 13, 640: 13, 730: 1, 810: 1, 820: 1, 830: 1,
             980: 10, 990: 10, **dict.fromkeys(_WORK_SYSTEMS, 12)}
 _G_GROUP_NAME = {0: "non-modal (G4, G28, G30, G53, G92)", 1: "motion", 2: "plane",

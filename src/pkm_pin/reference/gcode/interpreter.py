@@ -10,6 +10,7 @@ import numpy as np
 
 from ...exceptions import GCodeError, ParameterError
 from .arcs import _arc
+from .compensation import COMP_ON, Compensation
 from .cycles import CYCLES, run_cycle
 from .dialect import (
     _AXES,
@@ -65,6 +66,8 @@ class _State:
     cycle_z: float = 0.0
     cycle_p: float = 0.0
     cycle_q: float = 0.0
+    comp: Compensation | None = None  # G41/G42 (made at the first)
+    loaded: int | None = None  # the tool in the spindle (T.. M6)
 
     def update_offset(self) -> None:
         self.chain = None  # LinuxCNC flushes the chain when an offset changes
@@ -75,9 +78,9 @@ class _State:
 def _parse(text: str, file: str, start, origin, feed_override, work_offsets=None,
            g28_position=None, g30_position=None, tool_lengths=None,
            blend_tolerance=BLEND_TOLERANCE, arc_tolerance=ARC_TOLERANCE,
-           latin1: bool = False, machine: str | None = None) -> _Program:
+           latin1: bool = False, machine: str | None = None, tool_table=None) -> _Program:
     cfg = _settings(origin, work_offsets, g28_position, g30_position, tool_lengths,
-                    blend_tolerance, arc_tolerance, latin1, machine)
+                    blend_tolerance, arc_tolerance, latin1, machine, tool_table)
     start = _finite_vector("start", start)
     start = None if start is None else start.tolist()
     try:
@@ -213,6 +216,9 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
     codes = {c for c, _ in gmodes.values()}
     gword = {c: w for c, w in gmodes.values()}
     mg = gmodes.get(1)  # this line's motion code
+    cg = gmodes.get(7)  # G40-G42.1
+    if st.comp is not None:  # what LinuxCNC refuses with compensation on, before G40 runs
+        st.comp.check(st, codes, gword, mmodes.get(5) if mmodes else None, file, lineno, True)
     # 1. units before the feed (the F number is in the units of its line)
     for c in (200, 210):
         if c in codes:
@@ -259,16 +265,19 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         if ew is not None and (io is None or int(io.value) < 66):
             raise GCodeError(file, lineno, ew.column, ew.text, "'E' is only allowed with "
                              "M66-M68")
-        if lw is not None and (io is None or int(io.value) != 66) and cyc is None:
-            raise GCodeError(file, lineno, lw.column, lw.text, "'L' is only allowed with M66 "
-                             "or a canned cycle")
-        if dw is not None and cyc not in (73, 83):
+        comp_on = cg is not None and cg[0] in COMP_ON
+        if lw is not None and (io is None or int(io.value) != 66) and cyc is None and \
+                not (comp_on and cg[0] % 10):
+            raise GCodeError(file, lineno, lw.column, lw.text, "'L' is only allowed with M66, "
+                             "a canned cycle or G41.1/G42.1")
+        if dw is not None and cyc not in (73, 83) and not comp_on:
             raise GCodeError(file, lineno, dw.column, dw.text, "'D' is only allowed with G73 "
-                             "or G83 (the peck clearance)")
+                             "or G83 (the peck clearance) or G41/G42/G41.1/G42.1")
     if io is not None:
         _io_event(int(io.value), io, pw, ew, lw, qw, file, lineno, prog)
     if 6 in mset:
         prog.event("tool_change", lineno, tool=st.tool)
+        st.loaded = st.tool
     for c in (3, 4, 5, 7, 8, 9):  # spindle, then coolant
         if c in mset:
             prog.event(_M_EVENTS[c], lineno)
@@ -282,10 +291,20 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             raise GCodeError(file, lineno, w.column, w.text, "G4 needs P: the dwell [s] >= 0")
         prog.event("dwell", lineno, seconds=pw.value)
         prog.dwell[prog.n] = prog.dwell.get(prog.n, 0.0) + pw.value
-    # 3. plane, cutter compensation (off only), tool length
+    # 3. plane, cutter compensation, tool length
     for c in (170, 180, 190):
         if c in codes:
             st.plane = c // 10
+    if cg is not None:  # G40, G41, G42, G41.1, G42.1 (:mod:`.compensation`)
+        if cg[0] == 400:
+            if st.comp is not None:
+                st.comp.turn_off(st, cg[1], file, lineno, prog)
+        else:
+            if st.comp is None:
+                st.comp = Compensation()
+            st.comp.turn_on(st, cg[0], cg[1], dw, lw, cfg, prog, file, lineno)
+    if st.comp is not None:
+        st.comp.check(st, codes, gword, None, file, lineno, False)
     if 430 in codes:
         w = gword[430]
         if cfg.tools is None and not cfg.fresh:
@@ -413,6 +432,9 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
         else:
             _motion(st, axes, params, file, lineno, prog)
     # 8. stops and the end
+    if st.comp is not None and mset & {0, 1, 2, 30}:  # LinuxCNC's convert_stop flushes
+        st.comp.stop(st, bool(mset & {2, 30}), next(w for c, w in ms if c in (0, 1, 2, 30)),
+                     file, lineno, prog)
     for c in (0, 1):
         if c in mset:
             prog.event(_M_EVENTS[c], lineno)
@@ -426,6 +448,8 @@ def _cycle(st: _State, axes, params, words, prev_motion, file, lineno, prog: _Pr
         raise GCodeError(file, lineno, first.column, first.text, f"G{st.motion} needs an axis "
                          "word (X, Y or Z): a canned cycle with none is an error")
     col = next(iter(axes.values())).column
+    if st.comp is not None:
+        st.comp.refuse_cycle(first, file, lineno)
 
     def dwell(sec: float) -> None:
         prog.event("dwell", lineno, seconds=sec)
@@ -571,7 +595,8 @@ def _motion(st: _State, axes, params, file, lineno, prog: _Program,
                          "mode (G0/G1/G2/G3) programmed")
     # Python floats on the line path (numpy scalars cost ~10x more per block).
     origin = st.off
-    target = list(st.pos if st.pos is not None else origin)
+    pos = st.pos if st.comp is None else st.comp.base(st.pos)  # compensated: the programmed
+    target = list(pos if pos is not None else origin)
     for k, w in axes.items():
         val = w.value * st.units
         target[k] = origin[k] + val if st.absolute else target[k] + val
@@ -585,12 +610,15 @@ def _motion(st: _State, axes, params, file, lineno, prog: _Program,
     if motion in (1, 2, 3) and st.feed is None:
         raise GCodeError(file, lineno, first.column, first.text,
                          "motion with no feed: program F (units per minute) first")
+    if motion in (0, 1) and params:
+        w = next(iter(params.values()))
+        raise GCodeError(file, lineno, w.column, w.text, f"'{w.letter}' is not allowed "
+                         f"with G{motion}")
+    if st.comp is not None and st.comp.motion(st, motion, target, params, first, col, file,
+                                              lineno, prog):
+        return
     a, b = st.pos, target
     if motion in (0, 1):
-        if params:
-            w = next(iter(params.values()))
-            raise GCodeError(file, lineno, w.column, w.text, f"'{w.letter}' is not allowed "
-                             f"with G{motion}")
         _add_line(st, target, file, lineno, prog, first, col, motion)
         return
     with np.errstate(all="ignore"):  # overflows are reported as out-of-range errors

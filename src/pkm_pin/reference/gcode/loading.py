@@ -83,7 +83,7 @@ def load_gcode(path: str | Path, limits: MachineLimits, robot=None,
                g28_position=None, g30_position=None, tool_lengths: dict | None = None,
                blend_tolerance: float = BLEND_TOLERANCE,
                arc_tolerance: tuple[float, float] | None = ARC_TOLERANCE,
-               machine: str | None = None) -> Plan:
+               machine: str | None = None, tool_table=None) -> Plan:
     """Parse, check against the robot's workspace (if given) and plan a G-code file (UTF-8;
     else read as latin-1, non-ASCII bytes being allowed in comments only).
 
@@ -95,6 +95,8 @@ def load_gcode(path: str | Path, limits: MachineLimits, robot=None,
         work_offsets: {"G55": xyz, 59.1: xyz, ...} [m], base frame (G54: ``origin``).
         g28_position, g30_position: the stored G28/G30 positions [m], base frame.
         tool_lengths: {H: length [m]} for G43 (added along Z).
+        tool_table: a LinuxCNC tool table (:func:`~pkm_pin.reference.gcode.read_tool_table`):
+            the radii of G41/G42 (D / 2) and the lengths of G43 (Z); not with ``tool_lengths``.
         blend_tolerance: G64 path tolerance when no P is programmed [m].
         arc_tolerance: (absolute [m], relative) end-radius tolerance of G2/G3; None: LinuxCNC's
             (0.0028 in or 0.028 mm absolute by the program's units, 0.1 % relative).
@@ -114,7 +116,8 @@ def load_gcode(path: str | Path, limits: MachineLimits, robot=None,
     text, latin1 = _decode(data, path)
     del data
     prog = _parse(text, str(path), start, origin, feed_override, work_offsets, g28_position,
-                  g30_position, tool_lengths, blend_tolerance, arc_tolerance, latin1, machine)
+                  g30_position, tool_lengths, blend_tolerance, arc_tolerance, latin1, machine,
+                  tool_table)
     if robot is not None:
         _check(prog, robot)
     return _plan(prog, limits, {"name": path.name, "source": str(path),

@@ -67,6 +67,38 @@ class _Program:
         self._line[k] = line
         self._col[k] = col
 
+    def ab_of(self, k: int) -> tuple[list[float], list[float]]:
+        """Block k's start and end [m] (copies), before :meth:`freeze`."""
+        return list(self._ab[6 * k:6 * k + 3]), list(self._ab[6 * k + 3:6 * k + 6])
+
+    def line_of(self, k: int) -> int:
+        return self._line[k]
+
+    def replace_block(self, k: int, a, b, segment: Segment | None) -> None:
+        """Block k now goes from ``a`` to ``b`` (a cutter-compensation trim), along ``segment``
+        (None: a line)."""
+        self._ab[6 * k:6 * k + 6] = array("d", list(a) + list(b))
+        if segment is None:
+            self.special.pop(k, None)
+        else:
+            self.special[k] = segment
+
+    def drop_block(self, k: int) -> None:
+        """Remove block k (a compensated move trimmed to no length): the later blocks, events,
+        stops and dwells move down by one."""
+        del self._ab[6 * k:6 * k + 6]
+        for arr in (self._feed, self._line, self._col, self._tol):
+            del arr[k]
+        self.special = {(j - 1 if j > k else j): s for j, s in self.special.items() if j != k}
+        self.events = [(kind, line, b - 1 if b > k else b, d) for kind, line, b, d in self.events]
+        self.breaks = {b - 1 if b > k else b for b in self.breaks}
+        dwell: dict[int, float] = {}
+        for b, sec in self.dwell.items():
+            b = b - 1 if b > k else b
+            dwell[b] = dwell.get(b, 0.0) + sec
+        self.dwell = dwell
+        self.n -= 1
+
     def warn(self, key: str, line: int, message: str) -> None:
         if key not in self._warned:
             self._warned.add(key)

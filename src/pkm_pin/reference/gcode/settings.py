@@ -10,6 +10,7 @@ import numpy as np
 
 from ...exceptions import ParameterError
 from .dialect import _WORK_SYSTEMS
+from .tooltable import ToolTable
 
 
 def _finite_vector(name: str, value) -> np.ndarray | None:
@@ -51,6 +52,9 @@ class _Settings:
     #: ``machine="fresh"``: what is not given is a fresh LinuxCNC configuration's (work
     #: offsets 0, tool lengths 0, G28/G30 at machine zero), each use a warning.
     fresh: bool = False
+    #: The tool table (:class:`~pkm_pin.reference.gcode.tooltable.ToolTable`): G41/G42 radii
+    #: and G43 lengths; None: none given.
+    table: ToolTable | None = None
 
 
 #: ``machine`` values: None (strict: what the program uses must be given) or "fresh".
@@ -58,7 +62,8 @@ MACHINES = (None, "fresh")
 
 
 def _settings(origin, work_offsets, g28_position, g30_position, tool_lengths,
-              blend_tolerance, arc_tolerance, latin1=False, machine=None) -> _Settings:
+              blend_tolerance, arc_tolerance, latin1=False, machine=None,
+              tool_table=None) -> _Settings:
     if not (machine is None or (isinstance(machine, str) and machine in MACHINES)):
         raise ParameterError("machine", machine, "None (strict: every offset, tool length and "
                              "stored position the program uses must be given) or 'fresh' (a "
@@ -82,6 +87,14 @@ def _settings(origin, work_offsets, g28_position, g30_position, tool_lengths,
                 raise ParameterError("tool_lengths", {h: val}, "H number (int >= 0) -> length "
                                      "[m] (finite)")
             tools[int(h)] = float(val)
+    if tool_table is not None:
+        if not isinstance(tool_table, ToolTable):
+            raise ParameterError("tool_table", type(tool_table).__name__, "a ToolTable (from "
+                                 "read_tool_table or parse_tool_table), or None")
+        if tools is not None:
+            raise ParameterError("tool_lengths", tool_lengths, "give the tool lengths once: "
+                                 "tool_lengths or the tool table's Z (tool_table)")
+        tools = tool_table.lengths()
     try:
         blend_ok = bool(math.isfinite(blend_tolerance) and blend_tolerance > 0)
     except TypeError:
@@ -102,4 +115,4 @@ def _settings(origin, work_offsets, g28_position, g30_position, tool_lengths,
         arc_tol = (a_tol, r_tol)
     return _Settings(work, None if g28 is None else g28.tolist(),
                      None if g30 is None else g30.tolist(), tools, float(blend_tolerance),
-                     arc_tol, latin1, machine == "fresh")
+                     arc_tol, latin1, machine == "fresh", tool_table)
