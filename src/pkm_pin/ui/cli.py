@@ -35,6 +35,8 @@ EPILOG_TRAJ = """examples:
 spider4_fig7.ngc). Exit status: 0 feasible, 1 infeasible (the verdict says where and why),
 2 bad input.
 """
+_TOOL_TABLE_HELP = ("a LinuxCNC tool table ('T1 P1 D6 Z+20 ;remark', lengths in mm): the radii "
+                    "of G41/G42 and the lengths of G43")
 
 
 class _UserError(Exception):
@@ -179,6 +181,8 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
 
     if (args.cycle is None) == (args.gcode is None):
         raise _UserError("give exactly one of --cycle (pick-place, adept) or --gcode FILE")
+    if args.tool_table is not None and args.gcode is None:
+        raise _UserError("--tool-table goes with --gcode")
     program = None
     if args.gcode is not None:
         program = Path(args.gcode)
@@ -196,7 +200,8 @@ def _cmd_trajectory(args: argparse.Namespace) -> int:
         limits = MachineLimits(speed=speed, accel=accel,
                                jerk=lim.jerk if args.jerk is None else args.jerk)
         plan = load_gcode(path, limits, robot=robot, origin=origin,
-                          feed_override=args.feed_override, machine=args.machine)
+                          feed_override=args.feed_override, machine=args.machine,
+                          **_tool_table_arg(args))
         if not args.quiet:
             for w in plan.warnings:  # what --machine fresh assumed
                 print(f"warning: {path}:{w['line']}: {w['message']}")
@@ -424,8 +429,9 @@ def _simulate_run(args: argparse.Namespace, setup, progress):
             if getattr(args, opt) is not None and not (args.gcode and opt == "payload"):
                 raise _UserError(f"--{opt.replace('_', '-')} goes with --cycle")
     if args.gcode is None and (args.origin is not None or args.work_offset
-                               or args.feed_override != 1.0):
-        raise _UserError("--origin, --work-offset and --feed-override go with --gcode")
+                               or args.feed_override != 1.0 or args.tool_table is not None):
+        raise _UserError("--origin, --work-offset, --feed-override and --tool-table go with "
+                         "--gcode")
     kw = {"sensors": sensors, "progress": progress, "reading": reading, "gains": gains}
     if args.gcode is not None:
         path = Path(args.gcode)
@@ -435,7 +441,7 @@ def _simulate_run(args: argparse.Namespace, setup, progress):
         plan = load_gcode(path, MachineLimits.from_setup(setup), robot=robot,
                           origin=None if args.origin is None else np.array(args.origin) * 1e-3,
                           work_offsets=_parse_work_offsets(args.work_offset),
-                          feed_override=args.feed_override)
+                          feed_override=args.feed_override, **_tool_table_arg(args))
         traj = plan.discretize(setup.control_period, robot, n_cycles=args.cycles or 1)
         traj.check(robot, torque_limit=np.inf)
         what = {"gcode": str(path), "origin_mm": args.origin,
@@ -846,6 +852,16 @@ def _parse_work_offsets(items: list[str] | None) -> dict:
     return out
 
 
+def _tool_table_arg(args: argparse.Namespace) -> dict:
+    """``--tool-table FILE`` as the ``tool_table`` setting (LinuxCNC's format, lengths in mm);
+    {} without it. A bad line is a located error (file:line:column)."""
+    if getattr(args, "tool_table", None) is None:
+        return {}
+    from ..reference.gcode import read_tool_table
+
+    return {"tool_table": read_tool_table(args.tool_table)}
+
+
 def _cmd_gcode(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
@@ -882,6 +898,10 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
                                   (t.split("=", 1) for t in args.tool_length)}
         except ValueError:
             raise _UserError(f"--tool-length {args.tool_length}: expected H=MM") from None
+        if args.tool_table is not None:
+            raise _UserError("--tool-length and --tool-table: give the tool lengths once (the "
+                             "tool table's Z, or --tool-length)")
+    kw.update(_tool_table_arg(args))
     try:
         plan = load_gcode(path, limits, feed_override=args.feed_override,
                           machine=args.machine, **kw)
@@ -1058,6 +1078,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="G-code: a fresh LinuxCNC configuration's data for what is not given "
                    "(work offsets 0, tool lengths 0, G28/G30 at machine zero), each one a "
                    "warning; default: refuse a program that uses data not given")
+    p.add_argument("--tool-table", metavar="FILE", help=_TOOL_TABLE_HELP + " (G-code)")
     p.add_argument("--period", type=float, default=1e-3, help="sampling period [s]")
     p.add_argument("--cycles", type=int, default=1, help="number of cycles")
     p.add_argument("--json", metavar="PATH", help="write duration, peaks and verdict as JSON")
@@ -1093,6 +1114,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a work offset [mm], base frame (--gcode; repeatable)")
     p.add_argument("--feed-override", type=float, default=1.0,
                    help="factor on programmed feeds (--gcode)")
+    p.add_argument("--tool-table", metavar="FILE", help=_TOOL_TABLE_HELP + " (--gcode)")
     p.add_argument("--cycle", choices=["pick-place", "adept"],
                    help="run a cycle of the setup file instead (with --accel-g and --speed)")
     p.add_argument("--accel-g", type=float, help="peak acceleration [G] (--cycle)")
@@ -1190,6 +1212,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stored G30 position [mm]")
     p.add_argument("--tool-length", action="append", metavar="H=MM",
                    help="tool length of H [mm] for G43 (repeatable)")
+    p.add_argument("--tool-table", metavar="FILE", help=_TOOL_TABLE_HELP)
     p.add_argument("--machine", choices=["fresh"], default=None,
                    help="G-code: a fresh LinuxCNC configuration's data for what is not given "
                    "(work offsets 0, tool lengths 0, G28/G30 at machine zero), each one a "
