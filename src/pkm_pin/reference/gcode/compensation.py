@@ -56,13 +56,14 @@ COMP_ON = (410, 411, 420, 421)
 class _Pending:
     """A compensated move whose end the next move may still move (LinuxCNC's queue)."""
 
-    k: int  # block index in the program
+    k: int | None  # block index in the program; None: a line of no length (not added yet)
     arc: bool
     rapid: bool
     d: tuple[float, float] = (0.0, 0.0)  # a line's stored direction (LinuxCNC's dx, dy)
     center: tuple[float, float] = (0.0, 0.0)  # an arc's centre (plane coordinates)
     turn: int = 0  # an arc's direction: +1 counter-clockwise, -1 clockwise
     sweep: float = 0.0  # its sweep when queued (LinuxCNC's original_turns; 0: not checked)
+    at: list[float] | None = None  # a line of no length: where it is (start = end) [m]
 
 
 def _find_turn(x1, y1, cx, cy, turn, x2, y2) -> float:
@@ -346,9 +347,14 @@ class Compensation:
             return
         i1, i2, _ = self.idx
         drop = []
+        late = []  # lines of no length that the trim gives a length: added after
         for j, p in enumerate(self.pending):
-            a, b = prog.ab_of(p.k)
-            src = int(prog.line_of(p.k))
+            if p.k is None:
+                a, b = list(p.at), list(p.at)
+                src = ctx[4]
+            else:
+                a, b = prog.ab_of(p.k)
+                src = int(prog.line_of(p.k))
             if j > 0:  # a Z-only move after the first: it starts where the first now ends
                 a[i1], a[i2] = x, y
             new_b = list(b)
@@ -374,12 +380,17 @@ class Compensation:
                         kind = "straight traverse" if p.rapid else "straight feed"
                         raise self._err(ctx, f"{kind} (line {src}) in concave corner cannot be "
                                         "reached by the tool without gouging")
-                if math.dist(a, new_b) < 1e-12:
+                if p.k is None:
+                    if math.dist(a, new_b) >= 1e-12:
+                        late.append((a, new_b, p.rapid))
+                elif math.dist(a, new_b) < 1e-12:
                     drop.append(p.k)
                 else:
                     prog.replace_block(p.k, a, new_b, None)
         for k in reversed(drop):
             prog.drop_block(k)
+        for a, b, rapid in late:
+            self._add_line(ctx, a, b, rapid)
         self.pending = []
         self.endpoint = (x, y)
         pos = list(st.pos)
@@ -401,8 +412,8 @@ class Compensation:
                           target[self.idx[2]])
         self.endpoint = (cx, cy)
         k = self._add_line(ctx, st.pos, end, move == 0)
-        self.pending = [] if k is None else [_Pending(k, False, move == 0,
-                                                      (math.cos(alpha), math.sin(alpha)))]
+        self.pending = [_Pending(k, False, move == 0, (math.cos(alpha), math.sin(alpha)),
+                                 at=list(end))]
         self.first = False
         st.pos = end
 
@@ -419,8 +430,7 @@ class Compensation:
         if px == opx and py == opy:  # no motion in the plane: queued after the others
             end = self._point(cx, cy, pz)
             k = self._add_line(ctx, st.pos, end, move == 0)
-            if k is not None:
-                self.pending.append(_Pending(k, False, move == 0, (0.0, 0.0)))
+            self.pending.append(_Pending(k, False, move == 0, (0.0, 0.0), at=list(end)))
             st.pos = end
             return
         small = TOLERANCE_CONCAVE_CORNER
@@ -469,7 +479,7 @@ class Compensation:
             self.pending, self.endpoint = [], (cx, cy)
         end = self._point(ex, ey, pz)
         k = self._add_line(ctx, st.pos, end, move == 0)
-        self.pending = [] if k is None else [_Pending(k, False, move == 0, (px - opx, py - opy))]
+        self.pending = [_Pending(k, False, move == 0, (px - opx, py - opy), at=list(end))]
         st.pos = end
 
     def _arc_line_meet(self, ctx, prev: _Pending, opx, opy, px, py) -> tuple[float, float]:
