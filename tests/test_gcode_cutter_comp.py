@@ -335,7 +335,7 @@ def test_tool_table_good_lines():
     ("T1 P1\n\nT2 P1\n", 3, 4, "pocket P1 is already used (line 1)"),
     ("T1 P1 X0.5\n", 1, 7, "unsupported: a tool offset along X"),
     ("T1 P1 Q12\n", 1, 7, "tool orientation Q must be 0 to 9"),
-    ("T1 P1001\n", 1, 4, "pocket number must be 0 to 1000"),
+    ("T1 P-1\n", 1, 4, "pocket number must be 0 to 2147483647"),
     ("T1 P1 D1 D2\n", 1, 10, "multiple D words on one line (the first at column 7)"),
     ("T1 P1 D1e999\n", 1, 7, "number out of range"),
 ])
@@ -350,9 +350,11 @@ def test_tool_table_bad_lines_are_located(text, line, col, phrase):
 def test_tool_table_size_budget():
     with pytest.raises(PkmError, match="over the budget"):
         parse_tool_table(";" * (MAX_BYTES + 1))
-    many = "".join(f"T{t} P{t % 1001}\n" for t in range(1002))
-    with pytest.raises(GCodeError, match="pocket P0 is already used"):
+    many = "".join(f"T{t} P{t}\n" for t in range(1002))
+    with pytest.raises(GCodeError, match="more than 1001 tools"):
         parse_tool_table(many)
+    # LinuxCNC's sim.tbl has a pocket past 1000 (its non-random changer reads it)
+    assert parse_tool_table("T99999 P99999 Z0.1 ;big tool number").tools[99999].pocket == 99999
 
 
 # -- the command line ------------------------------------------------------------------------

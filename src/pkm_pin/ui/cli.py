@@ -35,8 +35,8 @@ EPILOG_TRAJ = """examples:
 spider4_fig7.ngc). Exit status: 0 feasible, 1 infeasible (the verdict says where and why),
 2 bad input.
 """
-_TOOL_TABLE_HELP = ("a LinuxCNC tool table ('T1 P1 D6 Z+20 ;remark', lengths in mm): the radii "
-                    "of G41/G42 and the lengths of G43")
+_TOOL_TABLE_HELP = ("a LinuxCNC tool table ('T1 P1 D6 Z+20 ;remark'): the radii of G41/G42 "
+                    "and the lengths of G43")
 
 
 class _UserError(Exception):
@@ -853,13 +853,15 @@ def _parse_work_offsets(items: list[str] | None) -> dict:
 
 
 def _tool_table_arg(args: argparse.Namespace) -> dict:
-    """``--tool-table FILE`` as the ``tool_table`` setting (LinuxCNC's format, lengths in mm);
-    {} without it. A bad line is a located error (file:line:column)."""
+    """``--tool-table FILE`` as the ``tool_table`` setting (LinuxCNC's format, lengths in
+    ``--tool-table-units``, mm by default); {} without it. A bad line is a located error
+    (file:line:column)."""
     if getattr(args, "tool_table", None) is None:
         return {}
-    from ..reference.gcode import read_tool_table
+    from ..reference.gcode import INCH, read_tool_table
 
-    return {"tool_table": read_tool_table(args.tool_table)}
+    units = INCH if getattr(args, "tool_table_units", "mm") == "inch" else 1e-3
+    return {"tool_table": read_tool_table(args.tool_table, units)}
 
 
 def _cmd_gcode(args: argparse.Namespace) -> int:
@@ -1213,6 +1215,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tool-length", action="append", metavar="H=MM",
                    help="tool length of H [mm] for G43 (repeatable)")
     p.add_argument("--tool-table", metavar="FILE", help=_TOOL_TABLE_HELP)
+    p.add_argument("--tool-table-units", choices=["mm", "inch"], default="mm",
+                   help="the tool table's length units (LinuxCNC's machine units; default mm)")
     p.add_argument("--machine", choices=["fresh"], default=None,
                    help="G-code: a fresh LinuxCNC configuration's data for what is not given "
                    "(work offsets 0, tool lengths 0, G28/G30 at machine zero), each one a "

@@ -3,8 +3,10 @@
 The format is LinuxCNC's (``docs/src/config`` and ``tooldata_read_entry`` in
 ``src/emc/tooldata/tooldata_common.cc``): words separated by blanks, a letter and a number each,
 in any order; ``;`` starts the remark (a line that begins with it is a comment); blank lines are
-skipped. T is the tool number (an integer >= 0) and P the pocket (an integer 0-1000), both
-required; D is the diameter; X..W the offsets along the axes; I, J the front and back angles
+skipped. T is the tool number (an integer >= 0) and P the pocket (an integer >= 0: LinuxCNC's
+default non-random tool changer stores the tools in reading order, so a pocket past 1000 is
+read, as ``T99999 P99999`` of its ``sim.tbl``), both required; D is the diameter; X..W the
+offsets along the axes; I, J the front and back angles
 and Q the orientation (0-9) of a lathe tool. Lengths are in the table's units (LinuxCNC's
 machine units; mm by default here) and kept in SI.
 
@@ -12,7 +14,7 @@ Stricter than LinuxCNC, which skips a line it cannot read with a message on the 
 line is a located error (``file:line:column``), a repeated tool or pocket too (the format asks
 both to be unique). Offsets along X, Y and the axes this robot has not (A, B, C, U, V, W) must
 be 0: G43 here applies the Z length only. The table is data: at most ``MAX_BYTES`` bytes and
-``MAX_TOOLS`` tools (LinuxCNC's pockets 0-1000), and it names no other file.
+``MAX_TOOLS`` tools (LinuxCNC's ``CANON_POCKETS_MAX``), and it names no other file.
 """
 
 from __future__ import annotations
@@ -28,8 +30,6 @@ from .lexer import INT_MAX
 #: Size budget of a tool table: bytes, and tools (LinuxCNC's CANON_POCKETS_MAX = 1001).
 MAX_BYTES = 1 << 20
 MAX_TOOLS = 1001
-#: Largest pocket number (LinuxCNC's ``CANON_POCKETS_MAX - 1``).
-MAX_POCKET = 1000
 _TOKEN = re.compile(r"[^ \t]+")
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
@@ -114,9 +114,9 @@ def parse_tool_table(text: str, file: str = "<tool table>", units: float = 1e-3)
         (t, tcol), (p, pcol) = words["T"], words["P"]
         if not 0 <= t <= INT_MAX:
             raise GCodeError(file, lineno, tcol, f"T{t}", f"tool number must be 0 to {INT_MAX}")
-        if not 0 <= p <= MAX_POCKET:
+        if not 0 <= p <= INT_MAX:
             raise GCodeError(file, lineno, pcol, f"P{p}", f"pocket number must be 0 to "
-                             f"{MAX_POCKET} (LinuxCNC's)")
+                             f"{INT_MAX}")
         if t in tools:
             raise GCodeError(file, lineno, tcol, f"T{t}", f"tool T{t} is already in the table "
                              f"(line {tools[t].line}): tool numbers must be unique")
@@ -134,7 +134,7 @@ def parse_tool_table(text: str, file: str = "<tool table>", units: float = 1e-3)
             raise GCodeError(file, lineno, q[1], f"Q{q[0]}", "tool orientation Q must be 0 to 9")
         if len(tools) == MAX_TOOLS:
             raise GCodeError(file, lineno, tcol, f"T{t}", f"more than {MAX_TOOLS} tools (the "
-                             "budget: LinuxCNC's pockets 0-1000)")
+                             "budget: LinuxCNC's CANON_POCKETS_MAX)")
         tools[t] = Tool(t, p, words.get("D", (0.0, 0))[0] * units,
                         words.get("Z", (0.0, 0))[0] * units, float(words.get("I", (0.0, 0))[0]),
                         float(words.get("J", (0.0, 0))[0]), int(q[0]), lineno, remark.strip())
