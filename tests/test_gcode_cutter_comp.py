@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,7 +32,7 @@ from pkm_pin.reference.gcode import (
     plan_text,
 )
 from pkm_pin.reference.gcode.tooltable import MAX_BYTES
-from pkm_pin.reference.paths import Arc, Line
+from pkm_pin.reference.paths import Arc, Line, Spiral
 from pkm_pin.ui.cli import main
 
 TOL = 1e-12  # [m], see the module docstring
@@ -210,8 +212,8 @@ def test_a_step_narrower_than_the_tool_is_gouging_refused_at_its_line():
     """Tool on the left (r = 1) along +x, then up 0.5, then back along -x: the offset of the
     0.5 mm step, trimmed at both ends, would run backwards (from y = 1 down to y = -0.5)."""
     _refused("G21 F600\nG0 X-5 Y0\nG41.1 D2 G1 X0 Y0\nX10\nY0.5\nX0\n", 6, 1,
-             "straight feed (line 5) in concave corner cannot be reached by the tool without "
-             "gouging")
+             "straight feed in concave corner cannot be reached by the tool without gouging "
+             "(the move of line 5); tool radius 1 mm")
 
 
 def test_a_step_wider_than_the_tool_is_trimmed_at_both_ends():
@@ -381,3 +383,94 @@ def test_cli_tool_table_gives_the_offset_path(tmp_path, capsys):
     assert "none.tbl: cannot be read" in capsys.readouterr().err
     assert main(["trajectory", "--cycle", "adept", "--tool-table", str(table)]) == 2
     assert "--tool-table goes with --gcode" in capsys.readouterr().err
+
+
+# -- against LinuxCNC's own output ---------------------------------------------------------------
+
+LINUXCNC = Path(__file__).resolve().parent / "data" / "linuxcnc" / "tests" / "interp"
+
+
+def _expand_calls(text: str, arg: str) -> str:
+    """The subroutine calls of LinuxCNC's tests inside-corners and crazy-paths written out by
+    hand (their only NGC: ``oN sub``/``endsub`` around plain G-code, ``oN call [v]`` or
+    ``#100=v`` before ``oN call``, and ``oM if [#1 NE 0]``/``endif`` around the G41.1 line):
+    each call becomes the sub's lines with ``D<arg>`` the value. The NGC language itself is the
+    other branch's; this is only the substitution of one number."""
+    subs: dict[str, list[str]] = {}
+    out: list[str] = []
+    cur, value = None, "0"
+    for line in text.splitlines():
+        if m := re.match(r"\s*[oO](\d+)\s+sub", line):
+            cur = m.group(1)
+            subs[cur] = []
+        elif re.match(r"\s*[oO]\d+\s+endsub", line):
+            cur = None
+        elif cur is not None:
+            subs[cur].append(line)
+        elif m := re.match(r"\s*#100\s*=\s*([-+.\d]+)", line):
+            value = m.group(1)
+        elif m := re.match(r"\s*[oO](\d+)\s+call\s*(?:\[([-+.\d]+)\])?", line):
+            v = m.group(2) or value
+            keep = [True]
+            for s in subs[m.group(1)]:
+                if re.match(r"\s*[oO]\d+\s+if\s*\[#1 NE 0\]", s):
+                    keep.append(float(v) != 0)
+                elif re.match(r"\s*[oO]\d+\s+endif", s):
+                    keep.pop()
+                elif all(keep):
+                    out.append(re.sub(r"D#(1|100)\b", f"D{v}", s))
+        else:
+            out.append(line)
+    assert not any("#" in x.split("(")[0] for x in out), "an NGC word left"
+    return "\n".join(out) + "\n"
+
+
+def _canon_moves(expected: str) -> list[tuple]:
+    """LinuxCNC's moves (``rs274 -g`` output): ("L", end xyz) or ("A", end xyz, centre in the
+    plane's (first, second) axes, turn sign); moves of no length dropped."""
+    moves, prev, plane = [], np.zeros(3), "XY"
+    for line in expected.splitlines():
+        if "SELECT_PLANE(CANON_PLANE_XZ)" in line:
+            plane = "XZ"
+        elif "SELECT_PLANE(CANON_PLANE_XY)" in line:
+            plane = "XY"
+        m = re.search(r"(STRAIGHT_FEED|STRAIGHT_TRAVERSE|ARC_FEED)\(([^)]*)\)", line)
+        if not m:
+            continue
+        v = [float(x) for x in m.group(2).split(",")]
+        if m.group(1) == "ARC_FEED":  # first end, second end, first centre, second, turn, axis
+            end = [v[0], v[1], v[5]] if plane == "XY" else [v[1], v[5], v[0]]
+            moves.append(("A", np.array(end), np.array(v[2:4]), int(np.sign(v[4])), plane))
+        else:
+            end = np.array(v[:3])
+            if np.max(np.abs(end - prev)) < 1e-9:
+                continue
+            moves.append(("L", end))
+        prev = moves[-1][1]
+    return moves
+
+
+@pytest.mark.parametrize(("test", "program", "unit", "calls"), [
+    ("inside-corners", "test.ngc", 25.4e-3, 6),  # G20; G17 and G18; D0, D-0.15, D0.15 each
+    ("crazy-paths", "test.ngc", 1e-3, 48),  # G21; 16 paths, radius 0, -0.5, 0.5 each
+])
+def test_the_offset_paths_are_linuxcncs_own(test, program, unit, calls):
+    """LinuxCNC's regression tests of cutter compensation (tests/interp/<test>: the program and
+    the canonical commands its interpreter gives, 4 decimals): the same program (its calls
+    written out) planned here gives every move of LinuxCNC's output, corner arcs and trims
+    included, in order, within the 5e-5 units of its 4-decimal rounding."""
+    folder = LINUXCNC / test
+    text = _expand_calls((folder / program).read_text(), "")
+    assert text.count("G40") + text.count("g40") >= calls // 2
+    ours = parse_program(text, test, start=np.zeros(3))
+    theirs = _canon_moves((folder / "expected").read_text())
+    assert len(ours) == len(theirs) > 250
+    for k, (blk, exp) in enumerate(zip(ours, theirs, strict=True)):
+        seg = blk.segment
+        np.testing.assert_allclose(seg.end() / unit, exp[1], atol=5.01e-5, err_msg=f"move {k}")
+        assert isinstance(seg, Arc | Spiral) == (exp[0] == "A"), k  # a spiral: 4-decimal ends
+        if exp[0] == "A":
+            c = seg.center / unit
+            c2 = c[[0, 1]] if exp[4] == "XY" else c[[2, 0]]
+            np.testing.assert_allclose(c2, exp[2], atol=5.01e-5, err_msg=f"centre {k}")
+            assert np.sign(seg.angle) == exp[3], k

@@ -278,8 +278,8 @@ class Compensation:
 
     def _err(self, ctx, message: str) -> GCodeError:
         _, w, _, file, lineno, _ = ctx
-        return GCodeError(file, lineno, w.column, w.text, f"{message} (tool radius "
-                          f"{self.radius * 1e3:.4g} mm)")
+        return GCodeError(file, lineno, w.column, w.text, f"{message}; tool radius "
+                          f"{self.radius * 1e3:.4g} mm")
 
     def _uv(self, p) -> tuple[float, float]:
         i1, i2, _ = self.idx
@@ -369,8 +369,8 @@ class Compensation:
                                     f"{r1 * 1e3:.4f} and {r2 * 1e3:.4f} mm)")
                 if p.sweep != 0.0 and self.endpoint is not None and \
                         abs(l2) > abs(p.sweep) + self.sweep_tol:
-                    raise self._err(ctx, f"arc move (line {src}) in concave corner cannot be "
-                                    "reached by the tool without gouging")
+                    raise self._err(ctx, "arc move in concave corner cannot be reached by the "
+                                    f"tool without gouging (the arc of line {src})")
                 seg = self._arc_segment(ctx, a, new_b, p.center, p.turn, l2)
                 prog.replace_block(p.k, a, new_b, seg)
             else:
@@ -378,8 +378,8 @@ class Compensation:
                     x2, y2 = x - self.endpoint[0], y - self.endpoint[1]
                     if p.d[0] * x2 + p.d[1] * y2 < 0:
                         kind = "straight traverse" if p.rapid else "straight feed"
-                        raise self._err(ctx, f"{kind} (line {src}) in concave corner cannot be "
-                                        "reached by the tool without gouging")
+                        raise self._err(ctx, f"{kind} in concave corner cannot be reached by the "
+                                        f"tool without gouging (the move of line {src})")
                 if p.k is None:
                     if math.dist(a, new_b) >= 1e-12:
                         late.append((a, new_b, p.rapid))

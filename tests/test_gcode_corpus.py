@@ -1,0 +1,76 @@
+"""The vendored LinuxCNC corpus (tests/data/linuxcnc, issue 27 item 7): every program is planned
+again and must give what tests/data/linuxcnc/EXPECTED.json records (it plans, with the same
+blocks, length and duration; or it is refused with the same first line and category), so a
+change of behaviour shows here. After an intended change: ``PYTHONPATH=src python
+tools/gcode_corpus.py --update`` rewrites the file (see docs/gcode_corpus.md)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+_spec = importlib.util.spec_from_file_location("gcode_corpus", ROOT / "tools" / "gcode_corpus.py")
+corpus = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(corpus)
+EXPECTED = json.loads(corpus.EXPECTED.read_text())
+#: The corpus' size budget [bytes] (docs/gcode_corpus.md: keep it small).
+BUDGET = 300_000
+
+
+def test_the_expectations_cover_exactly_the_vendored_programs():
+    assert sorted(EXPECTED["programs"]) == corpus.programs()
+    assert len(corpus.programs()) >= 30
+
+
+@pytest.mark.parametrize("rel", sorted(EXPECTED["programs"]))
+def test_each_program_plans_or_is_refused_as_recorded(rel):
+    got, want = corpus.run(rel), EXPECTED["programs"][rel]
+    assert got.keys() == want.keys(), (got, want)
+    for key, value in want.items():
+        if isinstance(value, float):  # rounded to 1e-6 when recorded: the last digit may move
+            assert got[key] == pytest.approx(value, rel=1e-9, abs=2e-6), (key, got, want)
+        else:
+            assert got[key] == value, (key, got, want)
+
+
+def test_the_counts_are_those_of_the_records():
+    records = EXPECTED["programs"].values()
+    counts = EXPECTED["counts"]
+    assert counts["programs"] == len(records)
+    assert counts["plan"] == sum(r["plans"] for r in records)
+    assert counts["refused"] == sum(not r["plans"] for r in records)
+    assert sum(counts["refused_by_category"].values()) == counts["refused"]
+
+
+def test_linuxcncs_bad_programs_are_refused_and_its_cutter_comp_ones_with_its_message():
+    bad = {rel: r for rel, r in EXPECTED["programs"].items() if "/bad/" in rel}
+    assert bad and all(not r["plans"] for r in bad.values())
+    for rel, r in bad.items():
+        if "ccomp" in rel:  # our message is LinuxCNC's, lower-cased, with the location
+            assert r["linuxcnc_refuses"].lower() in r["error"].lower(), (rel, r)
+
+
+def test_the_corpus_is_small_and_its_notice_lists_every_file():
+    folder = corpus.CORPUS
+    files = [p for p in folder.rglob("*") if p.is_file()]
+    assert sum(p.stat().st_size for p in files) < BUDGET
+    notice = (folder / "NOTICE.md").read_text()
+    assert corpus.SOURCE_COMMIT in notice and "GPL" in notice
+    for p in files:
+        rel = p.relative_to(folder).as_posix()
+        if rel not in ("NOTICE.md", "EXPECTED.json"):
+            assert f" {rel}\n" in notice, rel
+
+
+def test_the_tool_reports_a_change_and_exits_1(monkeypatch, capsys):
+    changed = json.loads(json.dumps(EXPECTED))
+    rel = next(iter(changed["programs"]))
+    changed["programs"][rel] = {"plans": "not what it gives"}
+    monkeypatch.setattr(corpus, "EXPECTED", type("P", (), {
+        "exists": lambda self: True, "read_text": lambda self: json.dumps(changed)})())
+    assert corpus.main([]) == 1
+    assert capsys.readouterr().out.startswith(f"{rel}: ")

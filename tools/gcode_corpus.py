@@ -1,0 +1,148 @@
+"""The vendored LinuxCNC corpus (tests/data/linuxcnc) through the planner: which programs plan,
+which are refused, and why (issue 27, item 7).
+
+    PYTHONPATH=src python tools/gcode_corpus.py            # check against EXPECTED.json
+    PYTHONPATH=src python tools/gcode_corpus.py --update   # rewrite EXPECTED.json
+
+Each program is planned as ``pkm-pin gcode FILE --machine fresh`` would, in the configuration
+LinuxCNC runs it in: the tool at machine zero, a fresh configuration's data for what is not
+given, and the tool table of its test (``tests/interp/<test>/test.tbl``, in mm: the standalone
+``rs274``'s units) or, for ``nc_files``, of the simulator configuration that runs them
+(``configs/sim/axis/sim.tbl``, in inches: ``axis.ini``'s LINEAR_UNITS). The limits are fixed
+(1 m/s, 20 m/s^2, 2000 m/s^3): the corpus tests the interpreter, not a robot.
+
+The expectation file records, per program, the plan's figures (blocks, length, duration, events)
+or the refusal's first line and its category; ``--update`` rewrites it in one command (after a
+change of behaviour, e.g. when the NGC language is merged). Without it the tool prints what
+changed and exits 1 on a change (the test tests/test_gcode_corpus.py does the same check).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CORPUS = ROOT / "tests" / "data" / "linuxcnc"
+EXPECTED = CORPUS / "EXPECTED.json"
+#: The LinuxCNC commit the files are from (see NOTICE.md).
+SOURCE_COMMIT = "5c41560ebbc3a40f84a5547bc6f7c5cd9278ba6b"
+
+#: Refusal categories: (pattern on the message, category), the first that matches.
+_CATEGORIES = [
+    (r"# parameters|\[\.\.\.\] expressions|O-word", "NGC language (parameters, expressions, "
+     "O-words: not on this branch)"),
+    (r"unsupported: ([^:(]+)", None),  # the feature refused by name
+    (r"cannot be reached by the tool without gouging|can't fit in without gouging|"
+     r"must be straight, not an arc|not greater than the tool radius|tool radius not less",
+     "cutter compensation refused as LinuxCNC refuses it"),
+    (r"motion with no feed|arc with no centre", "a fault LinuxCNC refuses too"),
+    (r"not a G-code word: '[@^]", "unsupported: polar coordinates @ ^ (LinuxCNC's words)"),
+    (r"the program has no motion", "no motion (refused here; LinuxCNC runs it)"),
+]
+
+
+def category(message: str) -> str:
+    """The reason a refusal belongs to (the features named in the message)."""
+    for pattern, name in _CATEGORIES:
+        m = re.search(pattern, message)
+        if m:
+            return name if name is not None else "unsupported: " + m.group(1).strip()
+    return "other"
+
+
+def programs() -> list[str]:
+    """The vendored programs (paths relative to the corpus), sorted."""
+    return sorted(p.relative_to(CORPUS).as_posix() for p in CORPUS.rglob("*.ngc"))
+
+
+def _tool_table(rel: str):
+    from pkm_pin.reference.gcode import INCH, read_tool_table
+
+    test_tbl = CORPUS / Path(rel).parent / "test.tbl"
+    if rel.startswith("tests/interp/") and test_tbl.exists():
+        return read_tool_table(test_tbl, 1e-3)
+    if rel.startswith("nc_files/"):
+        return read_tool_table(CORPUS / "configs/sim/axis/sim.tbl", INCH)
+    return None
+
+
+def run(rel: str) -> dict:
+    """One program's record: its plan's figures, or its refusal and why."""
+    import numpy as np
+
+    from pkm_pin.exceptions import PkmError
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+
+    data = (CORPUS / rel).read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")
+    record: dict = {}
+    if rel.startswith("tests/interp/bad/"):  # LinuxCNC's refusal, its first line
+        record["linuxcnc_refuses"] = text.splitlines()[0].lstrip(";(").rstrip(")").strip()
+    try:
+        plan = plan_text(text, MachineLimits(speed=1.0, accel=20.0, jerk=2000.0), file=rel,
+                         start=np.zeros(3), machine="fresh", tool_table=_tool_table(rel))
+    except PkmError as exc:
+        message = str(exc).splitlines()[0]
+        record.update(plans=False, error=message, category=category(message))
+        return record
+    stats = plan.program_stats()
+    record.update(plans=True, blocks=int(stats["blocks"]),
+                  length_mm=round(float(stats["path_length_m"]) * 1e3, 6),
+                  duration_s=round(float(stats["duration_s"]), 6), events=len(plan.events),
+                  warnings=len(plan.warnings))
+    return record
+
+
+def collect() -> dict:
+    records = {rel: run(rel) for rel in programs()}
+    refused: dict[str, int] = {}
+    for r in records.values():
+        if not r["plans"]:
+            refused[r["category"]] = refused.get(r["category"], 0) + 1
+    return {"source": f"LinuxCNC {SOURCE_COMMIT} (GPL-2.0-or-later; see NOTICE.md)",
+            "counts": {"programs": len(records),
+                       "plan": sum(r["plans"] for r in records.values()),
+                       "refused": sum(not r["plans"] for r in records.values()),
+                       "refused_by_category": dict(sorted(refused.items()))},
+            "programs": records}
+
+
+def differences(old: dict, new: dict) -> list[str]:
+    """What changed between two expectation files, one line each."""
+    out = []
+    a, b = old.get("programs", {}), new["programs"]
+    for rel in sorted(set(a) | set(b)):
+        if a.get(rel) != b.get(rel):
+            out.append(f"{rel}: {a.get(rel)} -> {b.get(rel)}")
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--update", action="store_true", help="rewrite EXPECTED.json")
+    args = ap.parse_args(argv)
+    new = collect()
+    text = json.dumps(new, indent=1, sort_keys=True, ensure_ascii=False) + "\n"
+    if args.update:
+        from pkm_pin.io import atomic_write_text
+
+        atomic_write_text(EXPECTED, text)
+        print(f"wrote {EXPECTED.relative_to(ROOT)}: {json.dumps(new['counts'])}")
+        return 0
+    old = json.loads(EXPECTED.read_text()) if EXPECTED.exists() else {}
+    diff = differences(old, new)
+    for line in diff:
+        print(line)
+    print(json.dumps(new["counts"], indent=1))
+    return 1 if diff else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
