@@ -16,6 +16,7 @@ whose mistakes it must catch.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import re
@@ -23,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from pkm_pin.exceptions import GCodeError, ParameterError, PkmError
 from pkm_pin.reference.gcode import (
@@ -474,3 +477,51 @@ def test_the_offset_paths_are_linuxcncs_own(test, program, unit, calls):
             c2 = c[[0, 1]] if exp[4] == "XY" else c[[2, 0]]
             np.testing.assert_allclose(c2, exp[2], atol=5.01e-5, err_msg=f"centre {k}")
             assert np.sign(seg.angle) == exp[3], k
+
+
+# -- hostile programs: no traceback, a continuous path ------------------------------------------
+
+@st.composite
+def comp_programs(draw):
+    """Moves on a 1 mm grid (collinear runs, reversals, repeated points, arcs through them)
+    with compensation switched on and off at random sides and radii."""
+    coord = st.integers(-20, 20)
+    lines = ["G21 G90 G64 F3000", "G0 X0 Y0 Z0"]
+    for _ in range(draw(st.integers(1, 16))):
+        kind = draw(st.sampled_from(["on", "off", "G1", "G1", "G0", "G2", "G3", "Z", "other"]))
+        if kind == "on":
+            code = draw(st.sampled_from(["G41.1", "G42.1"]))
+            lines.append(f"G40\n{code} D{draw(st.sampled_from([0.5, 2, 5, 12, -3]))}")
+        elif kind == "off":
+            lines.append("G40")
+        elif kind in ("G0", "G1"):
+            lines.append(f"{kind} X{draw(coord)} Y{draw(coord)}")
+        elif kind in ("G2", "G3"):
+            r = draw(st.sampled_from([1, 3, 10, 25, -10]))
+            lines.append(f"{kind} X{draw(coord)} Y{draw(coord)} R{r}")
+        elif kind == "Z":
+            lines.append(f"G1 Z{draw(st.integers(-3, 3))}")
+        else:
+            lines.append(draw(st.sampled_from(["M0", "G4 P0.1", "M8", "G91 G1 X1", "G90"])))
+    return "\n".join(lines) + "\n"
+
+
+@settings(derandomize=True, deadline=None, max_examples=400,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(text=comp_programs())
+def test_compensated_programs_plan_or_fail_located(text):
+    """Random moves with compensation on and off: a located GCodeError (one line, in the
+    program) or a plan whose blocks join end to start (1e-12 m: round-off) and are finite."""
+    tt = parse_tool_table(TABLE)
+    try:
+        blocks = parse_program(text, "f.ngc", tool_table=tt, start=np.zeros(3))
+        plan = plan_text(text, MachineLimits(1.0, 20.0, 2000.0), "f.ngc", tool_table=tt,
+                         start=np.zeros(3))
+    except GCodeError as exc:
+        assert str(exc).startswith(f"f.ngc:{exc.line}:{exc.column}: ") and "\n" not in str(exc)
+        assert 1 <= exc.line <= text.count("\n")
+        return
+    for a, b in itertools.pairwise(blocks):
+        np.testing.assert_allclose(b.segment.start(), a.segment.end(), atol=1e-12)
+    assert all(b.segment.length > 0 and np.isfinite(b.segment.length) for b in blocks)
+    assert np.isfinite(plan.duration) and np.isfinite(plan.length)
