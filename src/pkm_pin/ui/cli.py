@@ -1081,6 +1081,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "(work offsets 0, tool lengths 0, G28/G30 at machine zero), each one a "
                    "warning; default: refuse a program that uses data not given")
     p.add_argument("--tool-table", metavar="FILE", help=_TOOL_TABLE_HELP + " (G-code)")
+    p.add_argument("--tool-table-units", choices=["mm", "inch"], default="mm",
+                   help="the tool table's length units (default mm)")
     p.add_argument("--period", type=float, default=1e-3, help="sampling period [s]")
     p.add_argument("--cycles", type=int, default=1, help="number of cycles")
     p.add_argument("--json", metavar="PATH", help="write duration, peaks and verdict as JSON")
@@ -1117,6 +1119,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--feed-override", type=float, default=1.0,
                    help="factor on programmed feeds (--gcode)")
     p.add_argument("--tool-table", metavar="FILE", help=_TOOL_TABLE_HELP + " (--gcode)")
+    p.add_argument("--tool-table-units", choices=["mm", "inch"], default="mm",
+                   help="the tool table's length units (default mm)")
     p.add_argument("--cycle", choices=["pick-place", "adept"],
                    help="run a cycle of the setup file instead (with --accel-g and --speed)")
     p.add_argument("--accel-g", type=float, help="peak acceleration [G] (--cycle)")
