@@ -379,7 +379,7 @@ def test_cli_tool_table_gives_the_offset_path(tmp_path, capsys):
     # in inches, T1's D2 is a 25.4 mm radius: longer than the 7.07 mm entry move
     assert main(["gcode", str(prog), "--tool-table", str(table), "--tool-table-units",
                  "inch"]) == 2
-    assert "sq.ngc:4:5: length of cutter compensation entry move (7.071 mm in the plane) is " \
+    assert "sq.ngc:4:8: length of cutter compensation entry move (7.071 mm in the plane) is " \
         "not greater than the tool radius; tool radius 25.4 mm" in capsys.readouterr().err
     assert main(["gcode", str(prog)]) == 2  # no table: G42 T1 has no radius
     assert "sq.ngc:4:1: G42 needs the radius of tool T1" in capsys.readouterr().err
