@@ -458,6 +458,20 @@ def _canon_moves(expected: str) -> list[tuple]:
     return moves
 
 
+def _compare_with_canon(blocks, expected: str, unit: float) -> None:
+    theirs = _canon_moves(expected)
+    assert len(blocks) == len(theirs) > 250
+    for k, (blk, exp) in enumerate(zip(blocks, theirs, strict=True)):
+        seg = blk.segment
+        np.testing.assert_allclose(seg.end() / unit, exp[1], atol=5.01e-5, err_msg=f"move {k}")
+        assert isinstance(seg, Arc | Spiral) == (exp[0] == "A"), k  # a spiral: 4-decimal ends
+        if exp[0] == "A":
+            c = seg.center / unit
+            c2 = c[[0, 1]] if exp[4] == "XY" else c[[2, 0]]
+            np.testing.assert_allclose(c2, exp[2], atol=5.01e-5, err_msg=f"centre {k}")
+            assert np.sign(seg.angle) == exp[3], k
+
+
 @pytest.mark.parametrize(("test", "program", "unit", "calls"), [
     ("inside-corners", "test.ngc", 25.4e-3, 6),  # G20; G17 and G18; D0, D-0.15, D0.15 each
     ("crazy-paths", "test.ngc", 1e-3, 48),  # G21; 16 paths, radius 0, -0.5, 0.5 each
@@ -470,18 +484,29 @@ def test_the_offset_paths_are_linuxcncs_own(test, program, unit, calls):
     folder = LINUXCNC / test
     text = _expand_calls((folder / program).read_text(), "")
     assert text.count("G40") + text.count("g40") >= calls // 2
-    ours = parse_program(text, test, start=np.zeros(3))
-    theirs = _canon_moves((folder / "expected").read_text())
-    assert len(ours) == len(theirs) > 250
-    for k, (blk, exp) in enumerate(zip(ours, theirs, strict=True)):
-        seg = blk.segment
-        np.testing.assert_allclose(seg.end() / unit, exp[1], atol=5.01e-5, err_msg=f"move {k}")
-        assert isinstance(seg, Arc | Spiral) == (exp[0] == "A"), k  # a spiral: 4-decimal ends
-        if exp[0] == "A":
-            c = seg.center / unit
-            c2 = c[[0, 1]] if exp[4] == "XY" else c[[2, 0]]
-            np.testing.assert_allclose(c2, exp[2], atol=5.01e-5, err_msg=f"centre {k}")
-            assert np.sign(seg.angle) == exp[3], k
+    _compare_with_canon(parse_program(text, test, start=np.zeros(3)),
+                        (folder / "expected").read_text(), unit)
+
+
+@pytest.mark.parametrize(("test", "program", "unit", "table"), [
+    ("inside-corners", "test.ngc", 25.4e-3, None),
+    ("crazy-paths", "test.ngc", 1e-3, None),
+    ("cam-nisley", "cam.ngc", 1e-3, "test.tbl"),  # G42 D#1113: the tool table's diameter
+])
+def test_linuxcncs_compensation_tests_as_written(test, program, unit, table):
+    """The same tests as LinuxCNC runs them (``rs274 [-t test.tbl] -g``), O-words and
+    parameters included: they need the NGC language (another branch), so until it is merged
+    this is skipped at its first NGC word; then the plan must be LinuxCNC's output."""
+    folder = LINUXCNC / test
+    tt = None if table is None else parse_tool_table((folder / table).read_text(), table)
+    try:
+        blocks = parse_program((folder / program).read_text(), test, start=np.zeros(3),
+                               tool_table=tt)
+    except GCodeError as exc:
+        if "unsupported" in str(exc):  # e.g. the NGC macro language, not on this branch
+            pytest.skip(f"refused here: {exc}")
+        raise
+    _compare_with_canon(blocks, (folder / "expected").read_text(), unit)
 
 
 # -- hostile programs: no traceback, a continuous path ------------------------------------------
