@@ -343,6 +343,7 @@ def test_tool_table_good_lines():
     ("T1 P-1\n", 1, 4, "pocket number must be 0 to 2147483647"),
     ("T1 P1 D1 D2\n", 1, 10, "multiple D words on one line (the first at column 7)"),
     ("T1 P1 D1e999\n", 1, 7, "number out of range"),
+    ("T1 P1 D\u0661\n", 1, 7, "D needs a number"),  # an Arabic-Indic digit: not ASCII
 ])
 def test_tool_table_bad_lines_are_located(text, line, col, phrase):
     with pytest.raises(GCodeError) as err:
@@ -555,3 +556,20 @@ def test_compensated_programs_plan_or_fail_located(text):
         np.testing.assert_allclose(b.segment.start(), a.segment.end(), atol=1e-12)
     assert all(b.segment.length > 0 and np.isfinite(b.segment.length) for b in blocks)
     assert np.isfinite(plan.duration) and np.isfinite(plan.length)
+
+
+@settings(derandomize=True, deadline=None, max_examples=300)
+@given(text=st.lists(st.one_of(
+    st.text(alphabet="TPDZXQIJ;0123456789.+-eE \t", max_size=30),
+    st.text(max_size=20)), max_size=8).map("\n".join))
+def test_a_hostile_tool_table_is_read_or_refused_at_a_line(text):
+    """Random tables (table words and any characters): read, or one located error whose line
+    is in the table (never a traceback)."""
+    try:
+        table = parse_tool_table(text, "h.tbl")
+    except GCodeError as exc:
+        assert str(exc).startswith(f"h.tbl:{exc.line}:{exc.column}: ") and "\n" not in str(exc)
+        assert 1 <= exc.line <= text.count("\n") + text.count("\r") + 1
+        return
+    for t, tool in table.tools.items():
+        assert t == tool.number >= 0 and math.isfinite(tool.diameter) and math.isfinite(tool.z)

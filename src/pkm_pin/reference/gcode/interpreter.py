@@ -535,7 +535,8 @@ def parse_program(text: str, file: str = "<gcode>", start: np.ndarray | None = N
         origin: position of the program's zero in the robot base frame [m] (the G54 offset).
         feed_override: factor on every programmed feed (a CNC's feed override; 1 = 100 %).
         settings: ``work_offsets``, ``g28_position``, ``g30_position``, ``tool_lengths``,
-            ``blend_tolerance``, ``arc_tolerance``, ``machine`` (see :func:`load_gcode`).
+            ``blend_tolerance``, ``arc_tolerance``, ``machine``, ``tool_table`` (see
+            :func:`load_gcode`).
 
     Raises:
         GCodeError: unknown or unsupported word, number out of range, arc with no centre, arc

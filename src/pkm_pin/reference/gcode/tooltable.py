@@ -31,8 +31,9 @@ from .lexer import INT_MAX
 MAX_BYTES = 1 << 20
 MAX_TOOLS = 1001
 _TOKEN = re.compile(r"[^ \t]+")
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
-_INTEGER = re.compile(r"[+-]?\d+")
+#: Numbers in ASCII digits only (``\\d`` and ``float`` take every Unicode digit).
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_INTEGER = re.compile(r"[+-]?[0-9]+")
 _LETTERS = "TPDXYZABCUVWIJQ"
 
 
