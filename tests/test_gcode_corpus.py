@@ -74,3 +74,32 @@ def test_the_tool_reports_a_change_and_exits_1(monkeypatch, capsys):
         "exists": lambda self: True, "read_text": lambda self: json.dumps(changed)})())
     assert corpus.main([]) == 1
     assert capsys.readouterr().out.startswith(f"{rel}: ")
+
+
+def test_the_programs_with_linuxcncs_output_give_its_moves():
+    """The tests that have LinuxCNC's ``rs274`` output (``expected``) and plan here give its
+    moves (end points and arc centres within its 4 decimals): today the G81 tests (G98 and
+    G99); with the NGC language, also the cutter-compensation tests."""
+    compared = {rel: r["linuxcnc_output"] for rel, r in EXPECTED["programs"].items()
+                if "linuxcnc_output" in r}
+    assert {"tests/interp/g81/g17/g98/g17-g98-g81.ngc",
+            "tests/interp/g81/g17/g99/g17-g99-g81.ngc"} <= set(compared)
+    assert all(v.startswith("same ") for v in compared.values()), compared
+
+
+def test_the_comparison_with_linuxcncs_output_can_fail():
+    import numpy as np
+
+    from pkm_pin.reference.gcode import parse_program
+
+    folder = corpus.CORPUS / "tests/interp/g81/g17"
+    blocks = parse_program((folder / "g98/g17-g98-g81.ngc").read_text(), "g98",
+                           start=np.zeros(3))
+    assert corpus.compare_with_linuxcnc(blocks, (folder / "g98/expected").read_text()) == \
+        "same 38 moves"
+    # G99 retracts to R, not to the start: one move fewer, and the heights differ
+    assert corpus.compare_with_linuxcnc(blocks, (folder / "g99/expected").read_text()) \
+        .startswith("differs: 38 moves, LinuxCNC 37")
+    assert corpus.compare_with_linuxcnc(blocks[:-1] + blocks[-2:-1],
+                                        (folder / "g98/expected").read_text()) \
+        .startswith("differs at move 38: end")

@@ -11,7 +11,8 @@ given, and the tool table of its test (``tests/interp/<test>/test.tbl``, in mm: 
 (``configs/sim/axis/sim.tbl``, in inches: ``axis.ini``'s LINEAR_UNITS). The limits are fixed
 (1 m/s, 20 m/s^2, 2000 m/s^3): the corpus tests the interpreter, not a robot.
 
-The expectation file records, per program, the plan's figures (blocks, length, duration, events)
+The expectation file records, per program, the plan's figures (blocks, length, duration, events;
+and, for a test that has LinuxCNC's output ``expected``, whether the plan's moves are its moves)
 or the refusal's first line and its category; ``--update`` rewrites it in one command (after a
 change of behaviour, e.g. when the NGC language is merged). Without it the tool prints what
 changed and exits 1 on a change (the test tests/test_gcode_corpus.py does the same check).
@@ -54,6 +55,58 @@ def category(message: str) -> str:
     return "other"
 
 
+def canon_moves(expected: str) -> list[tuple]:
+    """The moves of LinuxCNC's ``rs274 -g`` output (an ``expected`` file), in metres: ("L", end)
+    or ("A", end, centre in the plane's (first, second) axes, turn sign, plane); moves of no
+    length dropped. Lengths are in the units of the last USE_LENGTH_UNITS."""
+    import numpy as np
+
+    moves, prev, plane, unit = [], np.zeros(3), "XY", 1e-3
+    for line in expected.splitlines():
+        if "USE_LENGTH_UNITS(" in line:
+            unit = 25.4e-3 if "INCHES" in line else 1e-3
+        elif "SELECT_PLANE(CANON_PLANE_" in line:
+            plane = line.split("CANON_PLANE_")[1][:2]
+        m = re.search(r"(STRAIGHT_FEED|STRAIGHT_TRAVERSE|ARC_FEED)\(([^)]*)\)", line)
+        if not m:
+            continue
+        v = [float(x) * unit for x in m.group(2).split(",")]
+        if m.group(1) == "ARC_FEED":  # first end, second end, first centre, second, turn, axis
+            end = [v[0], v[1], v[5]] if plane == "XY" else [v[1], v[5], v[0]]
+            moves.append(("A", np.array(end), np.array(v[2:4]), int(np.sign(v[4])), plane,
+                          unit))
+        else:
+            end = np.array(v[:3])
+            if np.max(np.abs(end - prev)) < 1e-12:
+                continue
+            moves.append(("L", end, unit))
+        prev = moves[-1][1]
+    return moves
+
+
+def compare_with_linuxcnc(blocks, expected: str) -> str:
+    """Whether the blocks are the moves of LinuxCNC's output, each end point and arc centre
+    within 5e-5 of its units (its 4 decimals): "same N moves", or where they first differ."""
+    import numpy as np
+
+    from pkm_pin.reference.paths import Line
+
+    theirs = canon_moves(expected)
+    if len(blocks) != len(theirs):
+        return f"differs: {len(blocks)} moves, LinuxCNC {len(theirs)}"
+    for k, (blk, exp) in enumerate(zip(blocks, theirs, strict=True)):
+        seg, tol = blk.segment, 5.01e-5 * exp[-1]
+        if isinstance(seg, Line) != (exp[0] == "L"):
+            return f"differs at move {k + 1}: a {type(seg).__name__}, LinuxCNC an {exp[0]}"
+        if np.max(np.abs(seg.end() - exp[1])) > tol:
+            return f"differs at move {k + 1}: end {(seg.end() * 1e3).round(4).tolist()} mm"
+        if exp[0] == "A":
+            c = seg.center[[0, 1]] if exp[4] == "XY" else seg.center[[2, 0]]
+            if np.max(np.abs(c - exp[2])) > tol or np.sign(seg.angle) != exp[3]:
+                return f"differs at move {k + 1}: the arc's centre or direction"
+    return f"same {len(theirs)} moves"
+
+
 def programs() -> list[str]:
     """The vendored programs (paths relative to the corpus), sorted."""
     return sorted(p.relative_to(CORPUS).as_posix() for p in CORPUS.rglob("*.ngc"))
@@ -85,9 +138,10 @@ def run(rel: str) -> dict:
     record: dict = {}
     if rel.startswith("tests/interp/bad/"):  # LinuxCNC's refusal, its first line
         record["linuxcnc_refuses"] = text.splitlines()[0].lstrip(";(").rstrip(")").strip()
+    settings = {"start": np.zeros(3), "machine": "fresh", "tool_table": _tool_table(rel)}
     try:
         plan = plan_text(text, MachineLimits(speed=1.0, accel=20.0, jerk=2000.0), file=rel,
-                         start=np.zeros(3), machine="fresh", tool_table=_tool_table(rel))
+                         **settings)
     except PkmError as exc:
         message = str(exc).splitlines()[0]
         record.update(plans=False, error=message, category=category(message))
@@ -97,6 +151,12 @@ def run(rel: str) -> dict:
                   length_mm=round(float(stats["path_length_m"]) * 1e3, 6),
                   duration_s=round(float(stats["duration_s"]), 6), events=len(plan.events),
                   warnings=len(plan.warnings))
+    expected = CORPUS / Path(rel).parent / "expected"
+    if rel.startswith("tests/interp/") and expected.exists():  # LinuxCNC's own output
+        from pkm_pin.reference.gcode import parse_program
+
+        record["linuxcnc_output"] = compare_with_linuxcnc(parse_program(text, rel, **settings),
+                                                          expected.read_text())
     return record
 
 
