@@ -42,8 +42,9 @@ def _points(rows: list[dict], names: list[str]) -> list[dict]:
     for r in rows:
         if r.get("status") != "ok":
             continue
-        key = tuple(r.get(n) for n in names)
-        p = by.setdefault(key, {n: r.get(n) for n in names})
+        # A reading field is the table's column reading.<field>; an override its own name.
+        vals = {n: r.get(n if "." in n else f"reading.{n}") for n in names}
+        p = by.setdefault(tuple(vals.values()), vals)
         p[r["controller"]] = float(r["rmse_T_mm"])
     return list(by.values())
 
