@@ -63,10 +63,11 @@ def _conditions(points: list[dict]) -> list[tuple[str, callable]]:
     """Candidate conditions: each categorical level, and thresholds at the continuous
     factors' sample quantiles (both sides)."""
     out = []
-    for n in CATEGORICAL:
+    names = set(points[0]) if points else set()
+    for n in (n for n in CATEGORICAL if n in names):
         for lev in sorted({p[n] for p in points}):
             out.append((f"{n} = {lev}", lambda p, n=n, lev=lev: p[n] == lev))
-    for n in CONTINUOUS:
+    for n in (n for n in CONTINUOUS if n in names):
         vals = np.array([p[n] for p in points], dtype=float)
         for q in np.quantile(vals, np.linspace(0.1, 0.9, 9)):
             t = float(f"{q:.3g}")
@@ -79,8 +80,12 @@ def _best_rules(points: list[dict], held: list[bool], depth: int = 2) -> list[di
     """Greedy: the condition c1 whose 'holds iff c1' is most accurate on the sample, then the
     c2 that best refines 'holds iff c1 and c2'. Ties go to the first candidate (levels, then
     lower thresholds), so the output is deterministic."""
+    y = np.array(held, dtype=bool)
+    if y.all() or not y.any():  # nothing to separate: the rule is "everywhere" or "nowhere"
+        return [{"rule": "everywhere sampled" if y.all() else "nowhere sampled",
+                 "accuracy": 1.0, "points_inside": int(y.sum()), "holds_inside": int(y.sum()),
+                 "holds_outside": 0}]
     conds = _conditions(points)
-    y = np.array(held)
     rules, chosen = [], []
     mask = np.ones(len(points), dtype=bool)
     for _ in range(depth):
@@ -112,7 +117,9 @@ def analyse(out_dir: Path) -> dict:
             report[table] = {"missing": str(path)}
             continue
         rows = read_table(path)
-        names = list(CONTINUOUS + CATEGORICAL)
+        # The factors (ranges, levels) as the shipped study file states them.
+        factors = load_study(STUDY_DIR / f"{name}.toml").design_factors
+        names = [f.name for f in factors]
         pts = _points(rows, names)
         verdict = [(p, _holds(table, p)) for p in pts]
         pts = [p for p, h in verdict if h is not None]
@@ -120,11 +127,11 @@ def analyse(out_dir: Path) -> dict:
         r: dict = {"cases": len(rows), "failed": sum(x.get("status") != "ok" for x in rows),
                    "points": len(pts), "holds": int(sum(held))}
         by = {}
-        for n in CATEGORICAL:
+        for n in (n for n in CATEGORICAL if n in names):
             by[n] = {str(lev): [int(sum(h for p, h in zip(pts, held, strict=True) if p[n] == lev)),
                                 int(sum(1 for p in pts if p[n] == lev))]
                      for lev in sorted({p[n] for p in pts})}
-        for n in CONTINUOUS:
+        for n in (n for n in CONTINUOUS if n in names):
             vals = np.array([p[n] for p in pts], dtype=float)
             lo, hi = float(vals.min()), float(vals.max())
             edges = np.linspace(lo, hi, 4)
@@ -143,8 +150,6 @@ def analyse(out_dir: Path) -> dict:
         r["rmse_T_mm"] = {c: {"median_holds": _median([p[c] for p, h in ph if h]),
                               "median_fails": _median([p[c] for p, h in ph if not h])}
                           for c in ctls}
-        # The factors (ranges, levels) as the shipped study file states them.
-        factors = load_study(STUDY_DIR / f"{name}.toml").design_factors
         sens = {}
         others = ["pidff"] + (["ct-st-smc"] if table == "IV" else [])
         for other in others:
@@ -170,7 +175,7 @@ def text(report: dict) -> str:
         for n, levels in r["by_factor"].items():
             lines.append(f"  {n}: " + ", ".join(f"{k} {h}/{t}" for k, (h, t) in levels.items()))
         for rule in r["region"]:
-            lines.append(f"  region: holds iff {rule['rule']}: {100 * rule['accuracy']:.0f} % of "
+            lines.append(f"  region: holds {'iff ' if ' ' not in rule['rule'][-8:] or '=' in rule['rule'] or '<' in rule['rule'] else ''}{rule['rule']}: {100 * rule['accuracy']:.0f} % of "
                          f"the points classified right ({rule['holds_inside']} of "
                          f"{rule['points_inside']} inside hold, {rule['holds_outside']} outside)")
         for c, m in r["rmse_T_mm"].items():
