@@ -65,11 +65,12 @@ def test_r_form_major_and_minor_arcs():
         ("G0 X0\nG5.1 X1\n", 2, 1, "G5.1", "unsupported: splines"),
         ("G0 X0\nG12 X1\n", 2, 1, "G12", "unsupported G-code"),
         ("G0 X0\nM200\n", 2, 1, "M200", "unsupported M-code"),  # M100-M199: user events
-        ("G0 X0\no100 sub\n", 2, 1, "o100 sub",
-         "unsupported: O-word subroutines (NGC macro language)"),
-        ("G0 X0\nG1 X[1+2] F100\n", 2, 4, "X[1+2]", "unsupported: [...] expressions"),
-        ("G0 X0\no<drill> call\n", 2, 1, "o<drill> call", "unsupported: O-word"),
-        ("G0 X0\n#1 = 5\n", 2, 1, "#1", "unsupported: # parameters"),
+        # The NGC language (issue 27): its errors are located too.
+        ("G0 X0\no100 sub\n", 2, 1, "o100 sub", "subroutine o100 has no 'o100 endsub'"),
+        ("G0 X0\nG1 X[1/0] F100\n", 2, 7, "/0] F100", "attempt to divide by zero"),
+        ("G0 X0\no<drill> call\n", 2, 1, "o<drill> call", "subroutine o<drill> is not "
+         "defined"),
+        ("G0 X0\n#0 = 5\n", 2, 1, "#0 = 5", "parameter number out of range: #0"),
         ("G0 X0\nG41 D1\n", 2, 1, "G41", "unsupported: cutter radius compensation"),
         ("G0 X0\nG85 X1 Z-1 R1\n", 2, 1, "G85", "unsupported: canned cycles"),  # G81: done
         ("G0 X0\nG16\n", 2, 1, "G16", "unsupported: polar coordinates"),
@@ -85,7 +86,7 @@ def test_r_form_major_and_minor_arcs():
         ("G0 X0\nG1 X1 F-5\n", 2, 7, "F-5", "feed must be > 0"),
         ("G0 X0\nG1 X1\n", 2, 4, "X1", "motion with no feed"),
         ("G0 X0\nG1 X1 (oops F100\n", 2, 7, "(oops F100", "unclosed comment"),
-        ("G0 X0\nG1 X1 #5\n", 2, 7, "#5", "unsupported: # parameters"),
+        ("G0 X0\nG1 X1 #5\n", 2, 7, "#5", "a parameter setting needs '='"),
         ("G0 X0 Y0\nG3 X0 Y0 R5 F100\n", 2, 10, "R5", "cannot make a full circle"),
     ],
 )

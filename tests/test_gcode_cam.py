@@ -239,8 +239,9 @@ def test_scan_lists_each_unsupported_feature_at_its_first_location():
             "G1 X[1+#1]\n")
     found = [(u["feature"].split(" ")[0], u["line"], u["column"])
              for u in scan_unsupported(text, "s.ngc")]
-    assert found == [("canned", 2, 1), ("#", 3, 1), ("O-word", 4, 1), ("rotary", 6, 4),
-                     ("cutter", 7, 1), ("polar", 8, 1), ("[...]", 9, 4)]
+    # The NGC language's lines (#1 = 2, o100 sub, X[1+#1]) are supported since issue 27: the
+    # scan leaves them to the interpreter.
+    assert found == [("canned", 2, 1), ("rotary", 6, 4), ("cutter", 7, 1), ("polar", 8, 1)]
 
 
 # -- 4. G64 blending -----------------------------------------------------------------------------

@@ -228,14 +228,11 @@ def test_scan_reports_m_codes_o_words_and_rotary_axes_once_each_and_skips_percen
              for u in scan_unsupported(text, "s.ngc")]
     assert found == [
         ("subprogram calls M98/M99", 4, 1, "M98", "s.ngc:4:1"),
-        ("O-word subroutines (NGC macro language)", 5, 1, "O200 call", "s.ngc:5:1"),
-        ("rotary axis A (axes: X, Y, Z only)", 8, 4, "A3", "s.ngc:8:4")]
+        ("rotary axis A (axes: X, Y, Z only)", 8, 4, "A3", "s.ngc:8:4")]  # O200: NGC (issue 27)
     # The byte-order mark is not a column: M98 right after it is at column 1.
     assert scan_unsupported("\ufeffM98 P1\n", "b.ngc")[0]["where"] == "b.ngc:1:1"
-    # A line the lexer refuses as unsupported is reported with the lexer's column and text.
-    found = scan_unsupported("G0 X0\nG1 X[1+2]\n", "e.ngc")
-    assert [(u["feature"], u["line"], u["column"], u["text"]) for u in found] == [
-        ("[...] expressions (NGC macro language)", 2, 4, "X[1+2]")]
+    # An NGC expression, parameter or O-word is supported (issue 27): not reported.
+    assert scan_unsupported("G0 X0\nG1 X[1+2]\n#1=2\no1 if [1]\n", "e.ngc") == []
 
 
 @pytest.mark.parametrize("text, message", [

@@ -10,6 +10,7 @@ import numpy as np
 
 from ...exceptions import GCodeError, ParameterError
 from .arcs import _arc
+from .control import NGC_HINT, NgcRunner
 from .cycles import CYCLES, run_cycle
 from .dialect import (
     _AXES,
@@ -35,7 +36,7 @@ from .dialect import (
     _repeated,
     _unsupported,
 )
-from .lexer import _PLAIN_LINE, _WORD, INT_MAX, Word, _iter_lines, _lex, _word, word_integer
+from .lexer import _LINE_END, _PLAIN_LINE, _WORD, INT_MAX, Word, _lex, _word, word_integer
 from .naivecam import linkable
 from .program import Block, _Program
 from .settings import _finite_vector, _Settings, _settings
@@ -92,22 +93,58 @@ def _parse(text: str, file: str, start, origin, feed_override, work_offsets=None
     prog.arc_tol = cfg.arc_tol
     if text.startswith("\ufeff"):  # a UTF-8 byte-order mark: a blank
         text = " " + text[1:]
-    for lineno, raw in enumerate(_iter_lines(text), start=1):
-        if not raw:
-            continue
-        head = raw.lstrip(" \t")
-        if head.startswith("%"):  # tape delimiter, with or without text after it
-            continue
-        if _PLAIN_LINE.fullmatch(raw):
-            words = [_word(m, file, lineno) for m in _WORD.finditer(raw)]
-        else:
-            words = _lex(raw, file, lineno, cfg.latin1)
-        if not words:
-            continue
-        if _block(st, words, raw, file, lineno, prog, cfg, feed_override):
-            prog.event("end", lineno, stop=False)
+    ngc = None  # the NGC language's state (control.py), made at the first line that needs it
+    box = [0, 0]  # the position of the line read and of the next one
+    pos, lineno, ended = 0, 0, False
+    while not ended:  # one pass per stretch of lines between two jumps of the control flow
+        for raw in _lines_at(text, pos, box):
+            lineno += 1
+            if ngc is not None and ngc.skipping is not None:
+                ngc.skip_line(raw, lineno, box[0], box[1])
+                if ngc.jump is not None:
+                    break
+                continue
+            if not raw:
+                continue
+            head = raw.lstrip(" \t")
+            if head.startswith("%"):  # tape delimiter, with or without text after it
+                continue
+            if _PLAIN_LINE.fullmatch(raw):
+                words = [_word(m, file, lineno) for m in _WORD.finditer(raw)]
+            elif NGC_HINT.search(raw):
+                if ngc is None:
+                    ngc = NgcRunner(st, cfg, prog, file)
+                words = ngc.line(raw, lineno, box[0], box[1])
+                if ngc.jump is not None:
+                    break
+            else:
+                words = _lex(raw, file, lineno, cfg.latin1)
+            if not words:
+                continue
+            if _block(st, words, raw, file, lineno, prog, cfg, feed_override):
+                prog.event("end", lineno, stop=False)
+                ended = True
+                break
+        else:  # the end of the text
+            if ngc is not None:
+                ngc.finish()
             break
+        if not ended:
+            pos, lineno = ngc.jump
+            lineno -= 1
     return prog.freeze()
+
+
+def _lines_at(text: str, pos: int, box: list[int]):
+    """The lines of ``text`` from position ``pos`` (:func:`.lexer._iter_lines`); ``box`` holds
+    the position of the line yielded and of the next one (where the control flow jumps)."""
+    for m in _LINE_END.finditer(text, pos):
+        box[0] = pos
+        pos = box[1] = m.end()
+        yield text[box[0]:m.start()]
+    box[0] = pos
+    box[1] = len(text) + 1
+    yield text[pos:]
 
 
 def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog: _Program,

@@ -65,6 +65,7 @@ def _word(m: re.Match, file: str, lineno: int) -> Word:
     return Word(m.group(1).upper(), value, m.start() + 1, m.group(0))
 
 
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)")
 #: Largest integer word (T, H): LinuxCNC reads them into a C int (``read_integer_value``).
 INT_MAX = 2**31 - 1
 
@@ -74,6 +75,13 @@ def word_integer(w: Word) -> int | None:
     float (``T99999999999999999999999`` stays that number); None if it is not an integer.
     More than 18 digits read as 10**18 (out of every range here) without converting them."""
     num = w.text[1:].strip()
+    if not _NUMBER.fullmatch(num):  # an NGC value (T#1, H[2*3]): LinuxCNC's read_integer_value
+        n = math.floor(w.value)
+        if w.value - n > 0.9999:
+            n += 1
+        elif w.value - n > 0.0001:
+            return None
+        return int(n) if abs(n) <= 10**18 else int(math.copysign(10**18, n))
     sign = -1 if num.startswith("-") else 1
     whole, _, frac = num.lstrip("+-").partition(".")
     if frac.strip("0"):

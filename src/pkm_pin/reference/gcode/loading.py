@@ -12,7 +12,7 @@ from ..trajectory import Plan
 from .dialect import _ROTARY, _UNSUPPORTED_G, _UNSUPPORTED_M, ARC_TOLERANCE, BLEND_TOLERANCE
 from .feed import _plan
 from .interpreter import _parse
-from .lexer import _MACRO, _iter_lines, lex_line
+from .lexer import _iter_lines, lex_line
 from .limits import MachineLimits
 from .workspace import _check
 
@@ -41,8 +41,9 @@ def plan_text(text: str, limits: MachineLimits, file: str = "<gcode>", robot=Non
 
 def scan_unsupported(text: str, file: str = "<gcode>") -> list[dict]:
     """Each unsupported feature of a program with its first location (a checker's report: the
-    interpreter stops at the first). Context-free features only (macro language, G/M-codes,
-    rotary axes); a missing work offset or tool table is the interpreter's error."""
+    interpreter stops at the first). Context-free features only (G/M-codes, rotary axes); a
+    missing work offset or tool table is the interpreter's error, and the lines of the NGC
+    language (parameters, expressions, O-words: supported) are the interpreter's to read."""
     found: dict[str, dict] = {}
 
     def note(feature, lineno, col, txt):
@@ -50,30 +51,24 @@ def scan_unsupported(text: str, file: str = "<gcode>") -> list[dict]:
             found[feature] = {"feature": feature, "line": lineno, "column": col, "text": txt,
                               "where": f"{file}:{lineno}:{col}"}
 
-    # Blank lines lex to no words; '%' tape marks are not words (a lexer error that is not an
-    # unsupported feature, skipped below): neither needs a case of its own.
+    # Blank lines lex to no words; '%' tape marks are not words (a lexer error, skipped below):
+    # neither needs a case of its own.
     for lineno, raw in enumerate(_iter_lines(text.lstrip("\ufeff")), start=1):
         try:
             words = lex_line(raw, file, lineno)
-        except GCodeError as exc:
-            msg = str(exc)[len(f"{file}:{lineno}:{exc.column}: "):]
-            if msg.startswith("unsupported: "):
-                note(msg[len("unsupported: "):].rsplit(": '", 1)[0], lineno, exc.column,
-                     exc.text)
+        except GCodeError:  # an NGC line (the interpreter's to read) or a lexer error
             continue
         for w in words:
             if w.letter == "G":
                 feature = _UNSUPPORTED_G.get(round(w.value * 10))
             elif w.letter == "M":
                 feature = _UNSUPPORTED_M.get(int(w.value)) if w.value == int(w.value) else None
-            elif w.letter == "O":
-                feature = _MACRO["O"]
             elif w.letter in _ROTARY:
                 feature = f"rotary axis {w.letter} (axes: X, Y, Z only)"
             else:
                 feature = None
             if feature is not None:
-                note(feature, lineno, w.column, raw.strip() if w.letter == "O" else w.text)
+                note(feature, lineno, w.column, w.text)
     return sorted(found.values(), key=lambda d: (d["line"], d["column"]))
 
 
