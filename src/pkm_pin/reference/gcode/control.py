@@ -39,7 +39,7 @@ from .parameters import SUB_PARAMS, Parameters
 MAX_CALL_LEVELS = 10
 #: Lines read after a loop's or a call's jump, in all (the first pass through the file is not
 #: counted): a real program's loops read far fewer; an endless loop stops here in seconds.
-MAX_JUMPED_LINES = 2_000_000
+MAX_JUMPED_LINES = 1_000_000
 #: Lines whose reading is kept (by their text) so that a loop reads each once.
 _CACHE_SIZE = 50_000
 
@@ -78,7 +78,11 @@ class NgcRunner:
     def _read(self, raw: str, lineno: int) -> NgcLine:
         line = self._cache.get(raw)
         if line is None:
-            line = parse_line(raw, self.file, lineno)
+            text, _cols, comments = squeeze(raw, self.file, lineno)
+            if any(c in _strip_comments(text) for c in "#[o"):
+                line = parse_line(raw, self.file, lineno)
+            else:
+                line = NgcLine("plain", comment=comments[-1] if comments else None)
             if len(self._cache) >= _CACHE_SIZE:
                 self._cache.clear()
             self._cache[raw] = line
@@ -96,14 +100,12 @@ class NgcRunner:
         """A line that may hold NGC, not skipped: its words for the block's execution (None
         for an O-word line or a line of settings only)."""
         self.jump = None
-        text, _cols, comments = squeeze(raw, self.file, lineno)
-        plain = _strip_comments(text)
-        if not any(c in plain for c in "#[o"):
-            words = _lex(raw, self.file, lineno, self.latin1)  # plain words, comments
-            if comments:
-                self._comment(comments[-1], raw, lineno)
-            return words
         line = self._read(raw, lineno)
+        if line.kind == "plain":  # no NGC outside its comments: the plain lexer's words
+            words = _lex(raw, self.file, lineno, self.latin1)
+            if line.comment is not None:
+                self._comment(line.comment, raw, lineno)
+            return words
         ev = self._eval(raw, lineno)
         if line.kind == "o":
             self._oword(line, ev, lineno, pos, next_pos)
@@ -134,10 +136,9 @@ class NgcRunner:
         self.jump = None
         if not _O_LINE.match(raw):
             return
-        text, _cols, _comments = squeeze(raw, self.file, lineno)
-        if not _O_LINE.match(text):
-            return
         line = self._read(raw, lineno)
+        if line.kind != "o":
+            return
         self._oword(line, self._eval(raw, lineno), lineno, pos, next_pos)
 
     def finish(self) -> None:
@@ -161,9 +162,12 @@ class NgcRunner:
 
     # -- O-words --------------------------------------------------------------------------------
     def _oname(self, line: NgcLine, ev: Evaluator) -> str:
-        if isinstance(line.oname, str):
-            return line.oname
-        return str(ev.integer(line.oname, line.column, "an O-word number"))
+        t = line.oname
+        if isinstance(t, str):
+            return t
+        if t[0] == "n" and t[1] == int(t[1]):  # o100: no evaluation
+            return str(int(t[1]))
+        return str(ev.integer(t, line.column, "an O-word number"))
 
     def _scope(self) -> str:
         if self.frames:
@@ -210,9 +214,14 @@ class NgcRunner:
         name = self._oname(line, ev)
         glob = kind in ("sub", "endsub", "call", "return")
         key = name if glob else f"{self._scope()}#{name}"
-        if kind == "sub" and self.defining is not None:
-            raise self._error(line, lineno, f"nested subroutine definition: 'o{_show(name)} sub' "
-                              f"inside the definition of o{_show(self.defining)}")
+        if self.defining is not None:  # in a definition only its end matters (read_o)
+            if kind == "sub":
+                raise self._error(line, lineno, f"nested subroutine definition: "
+                                  f"'o{_show(name)} sub' inside the definition of "
+                                  f"o{_show(self.defining)}")
+            if kind == "endsub" and name == self.defining:
+                self.defining = self.skipping = None
+            return
         if self.skipping is not None and self.skipping != key:
             return
         if (kind in _ONE_ARG and nargs != 1) or ((kind == "endsub" or kind == "return") and \
@@ -236,10 +245,6 @@ class NgcRunner:
             self.defining = name
             self._start_skip(name, lineno, line, f"subroutine o{_show(name)} has no 'o{_show(name)} endsub'")
         elif kind in ("endsub", "return"):
-            if self.defining == name:
-                if kind == "endsub":
-                    self.defining = self.skipping = None
-                return
             if not self.frames:
                 raise self._error(line, lineno, f"not in a subroutine: 'o{_show(name)} {kind}'")
             if nargs:

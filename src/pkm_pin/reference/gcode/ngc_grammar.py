@@ -78,6 +78,8 @@ SEMI: /;.*/
 """
 
 _parser = None
+_KEYWORDS = frozenset("endsub endwhile endrepeat endif elseif else sub call do while repeat if "
+                      "break continue return".split())
 
 
 def _lark():
@@ -318,6 +320,9 @@ def _unexpected(ch: str, text: str, pos: int) -> str:
         j = pos
         while j < len(text) and text[j].isalpha():
             j += 1
+        if text[pos:j] in _KEYWORDS:
+            return f"'{text[pos:j]}' of an O-word: an O-word must begin its line (after an " \
+                   "optional N number)"
         return f"unknown word or operation '{text[pos:j]}'"
     if ch == "":
         return "the line ends inside an expression"
