@@ -127,8 +127,10 @@ def test_standard_parameters_read_the_interpreters_state():
     assert pts[1] == pytest.approx((210.0 + 10.0, 20.0 + 20.0, 30.0 + 30.0), rel=1e-12)
     assert pts[2] == pytest.approx((110.0, 220.0, 330.0), rel=1e-12)
     # The current position in program units (inches under G20): 25.4 mm is 1 in.
-    pts = ends("G21 G0 X25.4 Y0 Z0\nG0 X50.8\nG20\nG1 Y[#5420 + #<_x>] F10\n")
-    assert pts[-1] == pytest.approx((50.8, 4.0 * 25.4, 0.0), rel=1e-12)
+    # With a 1 mm G54 offset, program X50.8 mm is 2 in whatever the offset.
+    pts = ends("G21 G0 X25.4 Y0 Z0\nG0 X50.8\nG20\nG1 Y[#5420 + #<_x>] F10\n",
+               origin=[0.001, 0.0, 0.0])
+    assert pts[-1] == pytest.approx((51.8, 4.0 * 25.4, 0.0), rel=1e-12)
     # G92: the position reads as X0, so the offset is the 2 mm the tool is at.
     assert ends(START + "G1 X2\nG92 X0\nG1 Y#5211\n")[-1] == pytest.approx((2.0, 2.0, 0.0))
 
