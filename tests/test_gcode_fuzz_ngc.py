@@ -43,7 +43,7 @@ def _run(text: str) -> None:
 
 
 _ATOMS = st.sampled_from(["1", "2.5", "-3", "0", ".5", "#1", "#<a>", "#<_g>", "##2", "#31",
-                          "#5420", "#<_x>", "#<_value>", "1e3", "7."])
+                          "#5420", "#<_x>", "#<_value>", "1e3", "7.", "9" * 400])
 _BIN = st.sampled_from(["+", "-", "*", "/", "**", "MOD", "EQ", "NE", "GT", "GE", "LT", "LE",
                         "AND", "OR", "XOR", "^"])
 _FN = st.sampled_from(["ABS", "ACOS", "ASIN", "COS", "EXP", "FIX", "FUP", "LN", "ROUND",
@@ -73,7 +73,8 @@ _LINES = st.one_of(
                      "o2 break", "o2 continue", "o3 repeat [1000000000]", "o3 endrepeat",
                      "o4 do", "o4 while [1]", "o<s> sub", "o<s> endsub", "o<s> call [#1]",
                      "o<s> return [#1]", "o[#2] call", "M2", "G91", "G90", "o5 sub",
-                     "o5 call", "o5 endsub", "T#2", "G4 P[#2]", "o<s> call [1] [2] [3]"]),
+                     "o5 call", "o5 endsub", "T#2", "G4 P[#2]", "o<s> call [1] [2] [3]",
+                     "o" + "9" * 400 + " call"]),
 )
 
 

@@ -9,8 +9,10 @@ comments, ``%`` lines; the words of a line execute in RS274NGC's order (units be
 ...), and a line repeats no word and no modal group, as LinuxCNC's reader. Spindle, tool,
 coolant, I/O, user commands, pause and dwell are events of the plan (``plan.events``, with
 line and time). ``machine="fresh"`` takes a fresh LinuxCNC configuration's data for what is
-not given (warnings in ``plan.warnings``). The NGC macro language (O-words, #, [...]), cutter
-compensation, the other canned cycles, polar coordinates and rotary axes are refused by name.
+not given (warnings in ``plan.warnings``). The NGC language runs as LinuxCNC's interpreter runs
+it: numbered and named parameters, expressions, O-word subroutines and control flow, (DEBUG,)
+and (PRINT,) events. Cutter compensation, the other canned cycles, polar coordinates and
+rotary axes are refused by name.
 Anything else is an error that names the file, the line, the column and the offending text.
 
 One concern per module:
@@ -20,6 +22,10 @@ One concern per module:
 - :mod:`.settings`: the machine's data (work offsets, G28/G30, tool lengths), checked;
 - :mod:`.program`: the interpreted blocks in compact arrays, events, located errors;
 - :mod:`.interpreter`: the modal state and one block's execution in RS274NGC's order;
+- :mod:`.ngc_grammar`: the NGC line's Lark grammar (parameters, expressions, O-words);
+- :mod:`.expressions`: LinuxCNC's operators and functions on the grammar's trees;
+- :mod:`.parameters`: numbered and named parameters, the state's standard entries;
+- :mod:`.control`: the NGC lines run, the O-words' control flow, its caps;
 - :mod:`.arcs`: G2/G3 geometry and LinuxCNC's end-radius tolerance;
 - :mod:`.cycles`: canned cycles G73, G81-G83 expanded into moves;
 - :mod:`.naivecam`: G64 Q, LinuxCNC's merging of nearly collinear G1 points;

@@ -27,6 +27,7 @@ loop is refused within seconds).
 
 from __future__ import annotations
 
+import math
 import re
 
 from ...exceptions import GCodeError
@@ -165,7 +166,7 @@ class NgcRunner:
         t = line.oname
         if isinstance(t, str):
             return t
-        if t[0] == "n" and t[1] == int(t[1]):  # o100: no evaluation
+        if t[0] == "n" and math.isfinite(t[1]) and t[1] == int(t[1]):  # o100: no evaluation
             return str(int(t[1]))
         return str(ev.integer(t, line.column, "an O-word number"))
 
