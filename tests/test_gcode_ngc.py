@@ -432,3 +432,18 @@ def test_plain_lines_never_reach_the_grammar(monkeypatch):
     text = "(Roughing operation: tool 1)\nN10 G21 G90 G0 X0 Y0 Z0\nG1 X1 F100 (go on)\n"
     blocks = parse_program(text, "p.ngc")
     assert len(blocks) == 1 and math.isclose(blocks[0].segment.end()[0], 1e-3)
+
+
+def test_a_parametric_polygon_through_a_subroutine_and_a_loop():
+    """A hand-written LinuxCNC program: a 12-gon of radius 10 mm from a while loop calling a
+    subroutine with COS/SIN in degrees. Its length is the 10 mm approach plus 12 chords of
+    2 r sin(15 deg); the last point is back at (10, 0) (#<_x>, #<_y> in the PRINT)."""
+    text = ("G21 G90\nG0 X0 Y0 Z0\nF600\n#<r> = 10\no100 sub\n  G1 X[#1*COS[#2]] Y[#1*SIN[#2]]\n"
+            "o100 endsub\n#2 = 0\no1 while [#2 LE 360]\n  o100 call [#<r>] [#2]\n"
+            "  #2 = [#2 + 30]\no1 endwhile\n(print, done at #<_x> #<_y>)\nM2\n")
+    blocks = parse_program(text, "c.ngc")
+    length = sum(b.segment.length for b in blocks)
+    assert len(blocks) == 13
+    assert length == pytest.approx((10.0 + 12 * 2 * 10.0 * math.sin(math.radians(15))) * 1e-3,
+                                   rel=1e-12)
+    assert messages(text) == [" done at 10.000000 0.000000"]
