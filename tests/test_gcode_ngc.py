@@ -359,7 +359,7 @@ def test_endless_loop_stops_at_the_cap_naming_it(monkeypatch):
     ("o1 sub\no2 sub\no2 endsub\no1 endsub\n", 2, "nested subroutine definition"),
     ("o1 endsub\n", 1, "not in a subroutine"),
     ("o1 call\n", 1, "subroutine o1 is not defined"),
-    ("o2 call\no2 sub\no2 endsub\n", 1, "subroutine o2 is not defined"),  # defined after
+    ("o2 call\no3 sub\no3 endsub\n", 1, "subroutine o2 is not defined (not found after"),
     ("o1 if [0]\nG1 X1\n", 1, "'o1 if' has no 'o1 endif'"),
     ("o1 endif\n", 1, "no matching 'if'"),
     ("o1 endwhile\n", 1, "no matching 'while'"),
@@ -447,3 +447,14 @@ def test_a_parametric_polygon_through_a_subroutine_and_a_loop():
     assert length == pytest.approx((10.0 + 12 * 2 * 10.0 * math.sin(math.radians(15))) * 1e-3,
                                    rel=1e-12)
     assert messages(text) == [" done at 10.000000 0.000000"]
+
+
+def test_a_call_reads_ahead_to_a_subroutine_defined_after_it():
+    """LinuxCNC's control_back_to: a subroutine not in its offset table (and no file) is read
+    ahead to in the program; the other definitions on the way are skipped; the program goes on
+    after the call, and the definition, met again, is skipped."""
+    text = (START + "o<late> call [4]\nG1 Y1\nM2\no<other> sub\nG1 Z9\no<other> endsub\n"
+            "o<late> sub\nG1 X#1\no<late> endsub\n")
+    assert ends(text) == [(4.0, 0.0, 0.0), (4.0, 1.0, 0.0)]
+    text = START + "o<late> call\no<late> call\nM2\no<late> sub\nG91 G1 X1\no<late> endsub\n"
+    assert ends(text) == [(-998.0, 0.0, 0.0), (-997.0, 0.0, 0.0)]

@@ -7,9 +7,9 @@ seeks in its file: a false ``if``, a subroutine's definition, a ``break`` skip t
 the O-word of the same label (only O-words are read while skipping; the others are not
 evaluated); ``endwhile``/``endrepeat``/``do ... while`` and ``call``/``endsub``/``return`` jump to
 a line already read. Control-flow labels are local to the subroutine that holds them
-(LinuxCNC's ``sub#label``), subroutine names are global. Subroutines are called after their
-definition (as LinuxCNC requires); there is no search for subroutine files: a program is data
-and never opens another file.
+(LinuxCNC's ``sub#label``), subroutine names are global. A call of a subroutine not yet defined
+reads ahead to its definition (``control_back_to``); there is no search for subroutine files:
+a program is data and never opens another file.
 
 Order on a line (LinuxCNC's ``read`` then ``execute``): every value of the line is evaluated
 with the parameters as they were before the line; then the parameter settings take effect, in
@@ -65,6 +65,7 @@ class NgcRunner:
         self.skipping: str | None = None  # the label skipped to
         self._skip_from: tuple | None = None  # (line, column, text, what) for the EOF error
         self.defining: str | None = None  # the subroutine being defined (skipped)
+        self.to_sub: str | None = None  # a call's subroutine read ahead to
         self.subs: dict[str, tuple[int, int]] = {}  # name -> (position, line) of its 'sub'
         self.labels: dict[str, tuple[str, int, int]] = {}  # key -> (kind, position, line)
         self.frames: list[tuple[str, int, int]] = []  # (sub, return position, return line)
@@ -223,6 +224,12 @@ class NgcRunner:
             if kind == "endsub" and name == self.defining:
                 self.defining = self.skipping = None
             return
+        if self.to_sub is not None:  # a call reading ahead to its subroutine (control_back_to)
+            if kind != "sub" or key != self.to_sub:
+                return
+            self.subs[name] = (pos, lineno)
+            self.to_sub = self.skipping = None
+            return  # the call arrived at its subroutine
         if self.skipping is not None and self.skipping != key:
             return
         if (kind in _ONE_ARG and nargs != 1) or ((kind == "endsub" or kind == "return") and \
@@ -262,10 +269,6 @@ class NgcRunner:
                                   f"most {SUB_PARAMS})")
             args = [ev.value(a, line.column) for a in line.args]
             target = self.subs.get(name)
-            if target is None:
-                raise self._error(line, lineno, f"subroutine o{_show(name)} is not defined (define "
-                                  "it before its call, as LinuxCNC requires; subroutine files "
-                                  "are not looked up: a program never opens another file)")
             if len(self.frames) + 1 >= MAX_CALL_LEVELS:
                 raise self._error(line, lineno, f"too many subroutine levels: the call would "
                                   f"be level {len(self.frames) + 1} (LinuxCNC's limit: "
@@ -274,7 +277,13 @@ class NgcRunner:
             self.frames.append((name, next_pos, lineno + 1))
             p.enter(args)
             self.repeats.append({})
-            self._jump_to(target[0], target[1], lineno, line)
+            if target is not None:
+                self._jump_to(target[0], target[1], lineno, line)
+            else:  # not defined yet: read ahead to its definition, as LinuxCNC's control_back_to
+                self.to_sub = name
+                self._start_skip(name, lineno, line, f"subroutine o{_show(name)} is not defined "
+                                 "(not found after its call either; subroutine files are not "
+                                 "looked up: a program never opens another file)")
         elif kind == "do":
             self._label(key, "do", line, lineno, pos)
             self.skipping = None
