@@ -29,11 +29,10 @@ _LINE_END = re.compile(r"\r\n|\r|\n")
 _BLANKS = frozenset(" \t\r\n\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029\ufeff")  # + BOM
 
 
-#: The NGC macro language, refused with its name.
-_MACRO = {"o": "O-word subroutines (NGC macro language)",
-          "O": "O-word subroutines (NGC macro language)",
-          "#": "# parameters (NGC macro language)",
-          "[": "[...] expressions (NGC macro language)"}
+#: The NGC language is not plain words: :func:`lex_line` names it (the interpreter reads those
+#: lines with the grammar of :mod:`.ngc_grammar`).
+_MACRO = {"o": "O-words (NGC language)", "O": "O-words (NGC language)",
+          "#": "# parameters (NGC language)", "[": "[...] expressions (NGC language)"}
 
 
 class Word(NamedTuple):
@@ -112,14 +111,16 @@ def lex_line(raw: str, file: str, lineno: int) -> list[Word]:
         else:
             m = _WORD.match(raw, i)
             if ch in "oO":
-                raise GCodeError(file, lineno, i + 1, raw.strip(), f"unsupported: {_MACRO[ch]}")
+                raise GCodeError(file, lineno, i + 1, raw.strip(), f"not plain words: {_MACRO[ch]}, "
+                                 "read by the interpreter's NGC grammar")
             nxt = raw[i + 1:].lstrip(" \t")[:1]
             if not m and (ch in "#[" or (ch.isalpha() and nxt and nxt in "#[")):
                 end = i + 1
                 while end < n and raw[end] not in " \t;(":
                     end += 1
-                raise GCodeError(file, lineno, i + 1, raw[i:end],
-                                 f"unsupported: {_MACRO[ch if ch in '#[' else nxt]}")
+                raise GCodeError(file, lineno, i + 1, raw[i:end], "not plain words: "
+                                 f"{_MACRO[ch if ch in '#[' else nxt]}, read by the "
+                                 "interpreter's NGC grammar")
             if not m:
                 end = i + 1
                 while end < n and raw[end] not in " \t;(":
