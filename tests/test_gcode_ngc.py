@@ -370,6 +370,7 @@ def test_endless_loop_stops_at_the_cap_naming_it(monkeypatch):
     ("o1 call " + "[1] " * 31 + "\n", 1, "too many subroutine arguments: 31"),
     ("o1 foo\n", 1, "unknown word or operation"),
     ("#1 = \n", 1, "the line ends inside"),
+    ("O1000 (Fanuc program)\n", 1, "unsupported: Fanuc-style numbered programs"),
 ])
 def test_o_word_errors_are_located(text, line, message):
     e = error(text)

@@ -22,6 +22,7 @@ EXISTS. Columns are 1-based in the line as written.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 from ...exceptions import GCodeError
@@ -143,6 +144,14 @@ def squeeze(raw: str, file: str, lineno: int) -> tuple[str, list[int], list[tupl
     return "".join(out), cols, comments
 
 
+_FANUC = re.compile(r"o[0-9]+")
+
+
+def _plain(text: str) -> str:
+    """The squeezed text without its comments."""
+    return re.sub(r"\([^)]*\)|;.*", "", text)
+
+
 def _excerpt(raw: str, col: int) -> str:
     text = raw[col - 1:].strip() or raw.strip()
     return text if len(text) <= 40 else text[:37] + "..."
@@ -239,6 +248,10 @@ def parse_line(raw: str, file: str, lineno: int) -> NgcLine:
         while k < len(body) and (body[k].isdigit() or body[k] == "."):
             k += 1
     is_o = body[k:k + 1] == "o"
+    if is_o and _FANUC.fullmatch(_plain(body[k:])):
+        raise rd.error(rd.col(k + 1), "unsupported: Fanuc-style numbered programs (a bare "
+                       "O-number with M98/M99; use 'o100 sub' ... 'o100 endsub')",
+                       raw.strip())
     try:
         tree = _lark().parse(text, start="oline" if is_o else "block")
     except UnexpectedCharacters as exc:
