@@ -175,7 +175,8 @@ def text(report: dict) -> str:
         for n, levels in r["by_factor"].items():
             lines.append(f"  {n}: " + ", ".join(f"{k} {h}/{t}" for k, (h, t) in levels.items()))
         for rule in r["region"]:
-            lines.append(f"  region: holds {'iff ' if ' ' not in rule['rule'][-8:] or '=' in rule['rule'] or '<' in rule['rule'] else ''}{rule['rule']}: {100 * rule['accuracy']:.0f} % of "
+            where = rule["rule"] if rule["rule"].endswith("sampled") else f"iff {rule['rule']}"
+            lines.append(f"  region: holds {where}: {100 * rule['accuracy']:.0f} % of "
                          f"the points classified right ({rule['holds_inside']} of "
                          f"{rule['points_inside']} inside hold, {rule['holds_outside']} outside)")
         for c, m in r["rmse_T_mm"].items():

@@ -29,11 +29,10 @@ _LINE_END = re.compile(r"\r\n|\r|\n")
 _BLANKS = frozenset(" \t\r\n\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029\ufeff")  # + BOM
 
 
-#: The NGC macro language, refused with its name.
-_MACRO = {"o": "O-word subroutines (NGC macro language)",
-          "O": "O-word subroutines (NGC macro language)",
-          "#": "# parameters (NGC macro language)",
-          "[": "[...] expressions (NGC macro language)"}
+#: The NGC language is not plain words: :func:`lex_line` names it (the interpreter reads those
+#: lines with the grammar of :mod:`.ngc_grammar`).
+_MACRO = {"o": "O-words (NGC language)", "O": "O-words (NGC language)",
+          "#": "# parameters (NGC language)", "[": "[...] expressions (NGC language)"}
 
 
 class Word(NamedTuple):
@@ -65,6 +64,7 @@ def _word(m: re.Match, file: str, lineno: int) -> Word:
     return Word(m.group(1).upper(), value, m.start() + 1, m.group(0))
 
 
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)")
 #: Largest integer word (T, H): LinuxCNC reads them into a C int (``read_integer_value``).
 INT_MAX = 2**31 - 1
 
@@ -74,6 +74,13 @@ def word_integer(w: Word) -> int | None:
     float (``T99999999999999999999999`` stays that number); None if it is not an integer.
     More than 18 digits read as 10**18 (out of every range here) without converting them."""
     num = w.text[1:].strip()
+    if not _NUMBER.fullmatch(num):  # an NGC value (T#1, H[2*3]): LinuxCNC's read_integer_value
+        n = math.floor(w.value)
+        if w.value - n > 0.9999:
+            n += 1
+        elif w.value - n > 0.0001:
+            return None
+        return int(n) if abs(n) <= 10**18 else int(math.copysign(10**18, n))
     sign = -1 if num.startswith("-") else 1
     whole, _, frac = num.lstrip("+-").partition(".")
     if frac.strip("0"):
@@ -104,14 +111,16 @@ def lex_line(raw: str, file: str, lineno: int) -> list[Word]:
         else:
             m = _WORD.match(raw, i)
             if ch in "oO":
-                raise GCodeError(file, lineno, i + 1, raw.strip(), f"unsupported: {_MACRO[ch]}")
+                raise GCodeError(file, lineno, i + 1, raw.strip(), f"not plain words: {_MACRO[ch]}, "
+                                 "read by the interpreter's NGC grammar")
             nxt = raw[i + 1:].lstrip(" \t")[:1]
             if not m and (ch in "#[" or (ch.isalpha() and nxt and nxt in "#[")):
                 end = i + 1
                 while end < n and raw[end] not in " \t;(":
                     end += 1
-                raise GCodeError(file, lineno, i + 1, raw[i:end],
-                                 f"unsupported: {_MACRO[ch if ch in '#[' else nxt]}")
+                raise GCodeError(file, lineno, i + 1, raw[i:end], "not plain words: "
+                                 f"{_MACRO[ch if ch in '#[' else nxt]}, read by the "
+                                 "interpreter's NGC grammar")
             if not m:
                 end = i + 1
                 while end < n and raw[end] not in " \t;(":
