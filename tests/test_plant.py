@@ -294,3 +294,23 @@ def test_step_reuses_the_closure_force_solve_only_at_the_very_same_state(delta):
     a.step(tau, 1e-3)
     b.step(tau, 1e-3)
     assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
+
+
+@pytest.mark.parametrize("friction", [None, Friction(viscous=[0.02, 0.03, 0.01],
+                                                     coulomb=[0.05], smoothing=0.05)])
+def test_step_stage_function_is_the_stage_acceleration_to_the_bit(delta, friction):
+    """The step's stages make the held torque's scatter and the friction coefficients once per
+    step (Plant._stage_function); each stage must still be Plant._stage_acceleration (torque
+    through joint_torque, friction on the stage's own velocity) to the bit, at several stage
+    velocities: the same numbers, the same operations."""
+    plant, tau = _moving_state(delta, steps=3)
+    plant.friction = friction
+    stage = plant._stage_function(tau)
+    for scale in (1.0, -0.7, 3.0):  # the stage velocities differ from the state's
+        v = plant.v * scale
+        ref = plant._stage_acceleration(plant.q, v, tau)
+        assert np.array_equal(stage(plant.q, v, tau), ref)
+    # and the friction really acts on these stages (the test would not see it missing otherwise)
+    if friction is not None:
+        plant.friction = None
+        assert not np.array_equal(plant._stage_acceleration(plant.q, v, tau), ref)

@@ -38,7 +38,12 @@ from .mechanism import Mechanism
 def _key(a: np.ndarray) -> bytes:
     """The exact value of a float array, as a dictionary key (bitwise: the memo below is only
     used for the very same numbers)."""
+    if type(a) is np.ndarray and a.dtype is _F64:  # the plant's own arrays: ~0.2 us
+        return a.tobytes()
     return np.ascontiguousarray(a, dtype=float).tobytes()
+
+
+_F64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -415,6 +420,41 @@ class Plant:
                                       self.joint_torque(v, tau_act, q),
                                       self.cmodels, self.cdatas, self._prox_stage)
 
+    def _stage_function(self, tau_act: np.ndarray) -> Callable:
+        """:meth:`_stage_acceleration` for one step's held torque τ_act, with what does not
+        change over the step's stages made once: the torque's scatter into the tree and the
+        friction coefficients on Python floats. Each stage then costs its friction on the
+        actuated velocities, one write and the ``constraintDynamics`` call (the same numbers as
+        :meth:`joint_torque`, in the same operations: bit-identical)."""
+        cd, m, d = pin.constraintDynamics, self.model, self.data
+        cms, cds, prox = self.cmodels, self.cdatas, self._prox_stage
+        if self.springs is not None:  # the compliant plant: the general torque (q-dependent)
+            jt = self.joint_torque
+
+            def acc(q, v, tau):
+                return cd(m, d, q, v, jt(v, tau, q), cms, cds, prox)
+            return acc
+        iv = self._iv
+        buf = np.zeros(self._nv)  # constraintDynamics copies its arguments: reused per stage
+        fr = self.friction
+        if fr is None:
+            buf[iv] = tau_act
+
+            def acc(q, v, tau):
+                return cd(m, d, q, v, buf, cms, cds, prox)
+            return acc
+        n = len(iv)
+        visc, coul = fr.viscous.tolist(), fr.coulomb.tolist()
+        visc, coul = visc * n if len(visc) == 1 else visc, coul * n if len(coul) == 1 else coul
+        s, th = fr.smoothing, math.tanh
+        held = list(zip(np.asarray(tau_act, dtype=float).tolist(), visc, coul, strict=True))
+
+        def acc(q, v, tau):
+            buf[iv] = [t - (b * x + c * th(x / s)) for (t, b, c), x in
+                       zip(held, v[iv].tolist(), strict=True)]
+            return cd(m, d, q, v, buf, cms, cds, prox)
+        return acc
+
     def closure_forces(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
         """The loop-closure forces (the constraint multipliers) at (q, v) under τ_act, (k, 3) [N]:
         for each closure, the force on its frame1 side, in frame1's axes."""
@@ -459,31 +499,36 @@ class Plant:
         if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating) or \
                 not (np.isfinite(dt) and dt > 0):
             raise ParameterError("dt", dt, "must be a finite number > 0 [s]")
-        n_sub = max(1, int(np.ceil(dt / self.max_step - 1e-9)))
+        n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))
         if n_sub > self.max_substeps:
             raise ParameterError("dt", dt, f"needs {n_sub:.3g} substeps of at most {self.max_step} s "
                                  f"but the cap is max_substeps = {self.max_substeps}: step in "
                                  "shorter calls")
         h = dt / n_sub
         q, v = self.q, self.v
-        acc = self._stage_acceleration
+        acc = stage = self._stage_function(tau)
         memos = self._memo
         self._memo = []
-        key = (_key(q), _key(v), _key(tau))
-        memo = next((m for m in memos if m[:3] == key), None)
-        if memo is not None:
-            a0, q0, v0 = memo[3], q, v
+        if memos:
+            key = (_key(q), _key(v), _key(tau))
+            memo = next((m for m in memos if m[:3] == key), None)
+            if memo is not None:
+                a0, q0, v0 = memo[3], q, v
 
-            def acc_first(qq, vv, tt):  # the first stage at the state: the solve just made
-                if qq is q0 and vv is v0:
-                    return a0
-                return self._stage_acceleration(qq, vv, tt)
-            acc = acc_first
+                def acc_first(qq, vv, tt):  # the first stage at the state: the solve just made
+                    if qq is q0 and vv is v0:
+                        return a0
+                    return stage(qq, vv, tt)
+                acc = acc_first
+        integ = np.add if self._euclidean else self._integrate
         for k in range(n_sub):
             # q + dq is np.add: handed to the integrator as it is (one Python call less each).
-            qn, vn = self._step(acc, np.add if self._euclidean else self._integrate, q, v, tau, h)
-            acc = self._stage_acceleration
-            if not (np.isfinite(qn).all() and np.isfinite(vn).all()):
+            qn, vn = self._step(acc, integ, q, v, tau, h)
+            acc = stage
+            # One sum each is finite exactly when every element is, unless finite elements
+            # overflow it: then the element test decides.
+            if not math.isfinite(qn.sum() + vn.sum()) and not (
+                    np.isfinite(qn).all() and np.isfinite(vn).all()):
                 t_ok = self.t + k * h
                 raise DivergenceError(t_ok, q, v, self.mech.residual_norm(q),
                                       f"non-finite state in the substep after it (tau = "
