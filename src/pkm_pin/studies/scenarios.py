@@ -11,7 +11,11 @@ estimator of ``[sensors]``, the motor torque saturation. Controller period and g
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import json
+import pickle
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -159,6 +163,61 @@ def hold_feedforward(model: SimplifiedModel, traj: Trajectory, robot, timing: st
     return ff
 
 
+#: The in-process cache of :func:`_cached_reference` (a study's worker plans each distinct
+#: reference once): key -> (trajectory, its bytes), least recently used first, and its budget.
+_REFERENCES: OrderedDict[bytes, tuple[Trajectory, int]] = OrderedDict()
+#: Largest total size of the cached references' arrays [bytes] (0: no cache). A Delta study
+#: reference is ~1 MB, the SPIDER4's 43.5 s scenario 1 ~25 MB.
+REFERENCE_CACHE_BYTES = 256 * 2**20
+
+_TRAJ_ARRAYS = ("t", "X", "Xd", "Xdd", "Xddd", "q", "qd", "qdd")
+
+
+def _traj_copy(tr: Trajectory) -> Trajectory:
+    """A copy whose arrays and spec are its own (the cached one stays as planned, whatever a
+    run does with its reference); the plan, never changed, is shared."""
+    return replace(tr, spec=copy.deepcopy(tr.spec), **{
+        k: getattr(tr, k).copy() for k in _TRAJ_ARRAYS if getattr(tr, k) is not None})
+
+
+def _reference_key(robot_name: str, robot, setup: RobotSetup, sc: Scenario,
+                   cycles: int | None, cycle: str) -> bytes:
+    """What the reference is a function of, by content: the robot's parameters (its files or
+    the case's overrides) and files, the setup (with any override), the scenario (payload
+    included), the cycles and the reading's cycle; for a G-code scenario, its program's bytes."""
+    from .study import robot_files_hash
+
+    h = hashlib.sha256()
+    for part in (robot_name, robot.params, robot.payload, setup, sc, cycles, cycle):
+        h.update(pickle.dumps(part, protocol=5))  # one at a time: no sharing between the parts
+    h.update(robot_files_hash(robot_name).encode())
+    if sc.kind == "gcode":
+        h.update(program_path(sc.program).read_bytes())
+    return h.digest()
+
+
+def _cached_reference(robot_name: str, robot, setup: RobotSetup, sc: Scenario,
+                      cycles: int | None, cycle: str) -> Trajectory:
+    """:func:`scenario_reference`, planned once per distinct input in this process (the cases
+    of a study share their references across controllers and most readings: the Delta's 798
+    reproduction cases have 51). A copy is returned; a reference that fails its checks is not
+    cached (it raises again). Bounded by :data:`REFERENCE_CACHE_BYTES`."""
+    if REFERENCE_CACHE_BYTES <= 0:
+        return scenario_reference(robot, setup, sc, cycles, cycle)
+    key = _reference_key(robot_name, robot, setup, sc, cycles, cycle)
+    hit = _REFERENCES.get(key)
+    if hit is not None:
+        _REFERENCES.move_to_end(key)
+        return _traj_copy(hit[0])
+    traj = scenario_reference(robot, setup, sc, cycles, cycle)
+    size = sum(getattr(traj, k).nbytes for k in _TRAJ_ARRAYS if getattr(traj, k) is not None)
+    if size <= REFERENCE_CACHE_BYTES:
+        _REFERENCES[key] = (_traj_copy(traj), size)
+        while sum(n for _, n in _REFERENCES.values()) > REFERENCE_CACHE_BYTES:
+            _REFERENCES.popitem(last=False)
+    return traj
+
+
 def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
          sensors: SensorModel | None, progress: Progress | None, record: bool,
          reading: Reading | None = None, gains: dict | None = None,
@@ -172,7 +231,7 @@ def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
                             payload=sc.payload if reading.payload_known else setup.model_payload)
     ctl = controller_for(robot, controller, model, anti_windup=reading.anti_windup, gains=gains)
     if traj is None:
-        traj = scenario_reference(robot, setup, sc, cycles, reading.cycle)
+        traj = _cached_reference(robot_name, robot, setup, sc, cycles, reading.cycle)
     if sensors is None:
         counts = setup.counts_per_rev
         if reading.encoder_noise > 0 and counts is None:
