@@ -314,3 +314,26 @@ def test_step_stage_function_is_the_stage_acceleration_to_the_bit(delta, frictio
     if friction is not None:
         plant.friction = None
         assert not np.array_equal(plant._stage_acceleration(plant.q, v, tau), ref)
+
+
+def test_redundant_closure_forces_differ_from_the_full_solve_only_along_the_hyperstatic_direction(
+        delta4_params):
+    """closure_forces solves as the stages do (3 proximal iterations on redundant rows). The
+    forces then differ from a 30-iteration solve only along the left null vector n of the
+    constraint Jacobian (J^T n = 0: a component no motion sees, set by the solver's iterations
+    from round-off); off n they agree to 1e-9 relative (measured ~1e-15; one iteration is ~1e-6
+    off, so the bound tells a capped-too-early solve apart)."""
+    robot = pkm_pin.load_robot(params=delta4_params)
+    plant, tau = _moving_state(robot)
+    lam3 = plant.closure_forces(plant.q, plant.v, tau).reshape(-1)
+    J = pin.getConstraintsJacobian(plant.model, plant.data, plant.cmodels, plant.cdatas)
+    plant.prox = pin.ProximalSettings(1e-14, 1e-8, 30)
+    pin.constraintDynamics(plant.model, plant.data, plant.q, plant.v,
+                           plant.joint_torque(plant.v, tau, plant.q), plant.cmodels,
+                           plant.cdatas, plant.prox)
+    lam30 = np.array(plant.data.lambda_c, dtype=float)
+    U, sv, _ = np.linalg.svd(J)
+    assert sv[-1] < 1e-10 * sv[0] and sv[-2] > 1e-6 * sv[0]  # one redundant row exactly
+    n = U[:, -1]
+    d = lam3 - lam30
+    assert np.abs(d - (n @ d) * n).max() <= 1e-9 * np.abs(lam30).max()

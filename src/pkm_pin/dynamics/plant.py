@@ -457,8 +457,13 @@ class Plant:
 
     def closure_forces(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
         """The loop-closure forces (the constraint multipliers) at (q, v) under τ_act, (k, 3) [N]:
-        for each closure, the force on its frame1 side, in frame1's axes."""
-        a = self.acceleration(q, v, tau_act)
+        for each closure, the force on its frame1 side, in frame1's axes.
+
+        Solved as the integrator's stages solve (``_prox_stage``): with redundant closure rows
+        (the SPIDER4) 3 proximal iterations instead of 10, the same forces but for their
+        hyperstatic component along the left null vector n of the closure Jacobian, which is
+        iterations x (n·γ)/mu of round-off n·γ either way (docs/speed.md)."""
+        a = self._stage_acceleration(q, v, tau_act)
         # Kept for the next step's first stage, which solves the same problem when (q, v) is the
         # plant's state and τ the torque it is stepped with (a closed loop records its rod forces
         # there, then steps).
