@@ -117,8 +117,8 @@ class Robot:
     def plate_pose(self, q_tree: np.ndarray) -> pin.SE3:
         """Placement of the plate frame in the base frame for a tree configuration."""
         m, d = self.mechanism.model, self.mechanism.data
-        pin.framesForwardKinematics(m, d, q_tree)
-        return d.oMf[self.mechanism.ee_frame].copy()
+        pin.forwardKinematics(m, d, q_tree)  # then the plate's frame only (once a period)
+        return pin.updateFramePlacement(m, d, self.mechanism.ee_frame).copy()
 
 
 def arm_tube(params: RobotParams) -> TubeArm | None:

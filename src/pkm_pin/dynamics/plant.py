@@ -502,7 +502,7 @@ class Plant:
         if tau.shape != (n_act,):
             raise ParameterError("tau_act", tau.tolist(), f"needs {n_act} torques [N m]")
         if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating) or \
-                not (np.isfinite(dt) and dt > 0):
+                not (math.isfinite(dt) and dt > 0):
             raise ParameterError("dt", dt, "must be a finite number > 0 [s]")
         n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))
         if n_sub > self.max_substeps:
