@@ -19,6 +19,7 @@ Usage: python tools/bench_spider4.py [--seconds 2] [--repeat 3]
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 import time
 
@@ -70,6 +71,9 @@ def main(argv=None):
     cd_full_us = floor_us(robot, X0, qd0, stage=False)  # as closure_forces does (rod forces)
     # The code before issue 23 re-solves the rod forces' problem in the first stage.
     reuse = 1 if hasattr(robot.plant, "_memo") else 0
+    # Since session 6 the rod forces are solved with the stages' settings (3 iterations).
+    rod_us = cd_us if "_stage_acceleration" in inspect.getsource(
+        type(robot.plant).closure_forces) else cd_full_us
     _, q_ref, _ = run(0.1e-3, taus, q0, qd0, dt)
     known = INTEGRATORS.names()  # the same script times the code before issue 23 (no ralston3)
     plant_rows = [(i, h) for i, h in (("rk4", 0.4e-3), ("rk4", 0.2e-3), ("ralston3", 0.4e-3),
@@ -97,14 +101,15 @@ def main(argv=None):
     for integrator in loop_rows:
         wall = min(walls[integrator])
         _, r = closed_loop(setup, tr, integrator)
-        floor = n * 1e-6 * (2 * cd_full_us + (STAGES[integrator] - reuse) * cd_us)
+        floor = n * 1e-6 * (2 * rod_us + (STAGES[integrator] - reuse) * cd_us)
         print(f"closed loop (PIDFF, eq. 52, rod forces), {integrator} 0.4 ms: "
               f"{1e6 * wall / n:.0f} us per 0.4 ms step, {n * dt / wall:.2f} x real time, "
               f"{wall / floor:.2f} x floor; residual <= "
               f"{np.nanmax(r.residual):.1e} m, joints {np.abs(r.q - run_ref.q).max():.1e} rad "
               "from the plant at h = 0.1 ms")
     print(f"floor: pin.constraintDynamics on 24 rows {cd_us:.1f} us per call as the stages "
-          f"solve it, {cd_full_us:.1f} as the rod forces are (all iterations); x floor: over "
+          f"solve it, {cd_full_us:.1f} with all iterations; the rod forces at {rod_us:.1f}; "
+          "x floor: over "
           f"the calls alone (plant: RK4 4 per step, RK3 3, RK2 2; closed loop: 2 for the rod "
           f"forces, the stages less the first one{' (reused)' if reuse else ' (not reused)'})")
     return 0
