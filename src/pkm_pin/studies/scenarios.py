@@ -24,7 +24,7 @@ import numpy as np
 from ..control.registry import controller_for
 from ..control.sensors import SensorModel
 from ..description.setup import RobotSetup, Scenario
-from ..exceptions import ParameterError, TrajectoryError
+from ..exceptions import ParameterError, PkmError, TrajectoryError
 from ..io import atomic_write_text
 from ..models.simplified import SimplifiedModel
 from ..progress import ProgressOption, resolve_progress
@@ -204,7 +204,12 @@ def _cached_reference(robot_name: str, robot, setup: RobotSetup, sc: Scenario,
     cached (it raises again). Bounded by :data:`REFERENCE_CACHE_BYTES`."""
     if REFERENCE_CACHE_BYTES <= 0:
         return scenario_reference(robot, setup, sc, cycles, cycle)
-    key = _reference_key(robot_name, robot, setup, sc, cycles, cycle)
+    try:
+        key = _reference_key(robot_name, robot, setup, sc, cycles, cycle)
+    except (OSError, PkmError, pickle.PicklingError, TypeError, AttributeError):
+        # inputs without a content key (files that cannot be read, an object that does not
+        # pickle): planned as without the cache
+        return scenario_reference(robot, setup, sc, cycles, cycle)
     hit = _REFERENCES.get(key)
     if hit is not None:
         _REFERENCES.move_to_end(key)
