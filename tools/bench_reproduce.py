@@ -105,14 +105,14 @@ def main(argv=None):
     orig_ff = sc_mod.hold_feedforward
 
     def head_ff(model, traj, robot, timing):  # the whole run's, cut to the truncated run
-        out = orig_ff(model, traj, robot, timing)
+        out = orig_ff(model, acc["full"], robot, timing)
         return None if out is None else out[:len(traj.t)]
 
     sc_mod.simulate, sc_mod.hold_feedforward = timed, head_ff
     for spec, key, n in sample:
         if refs[key] is None:
             continue
-        tr = refs[key]
+        tr = acc["full"] = refs[key]
         m = n if args.seconds <= 0 else min(n, max(2, int(args.seconds / (tr.t[1] - tr.t[0]))))
         tr = tr.head(m)
         tr.q, tr.qd, tr.qdd = tr.q.copy(), tr.qd.copy(), tr.qdd.copy()
