@@ -532,6 +532,944 @@ PROBE_OF: dict = {
 }
 
 
+#: Issue 26, item 3, for the features of issues 21, 22, 24 and 27 (the second wave): realistic
+#: one-line bugs written by a reviewer who read only the code and the docs (src/pkm_pin, tools/,
+#: docs/, ``--help``), never the tests. Same tuples as :data:`REVIEW_BUGS`; measured with
+#: ``--wave 2`` (docs/planted_wave2.md).
+WAVE2_BUGS = [
+    # -- issue 21: the controller protocol and ControlContext ----------------------------------
+    ("protocol", "ControlContext accepts a period of 0 s (>= instead of >)",
+     "control/base.py",
+     "if not (isinstance(period, int | float) and period > 0):",
+     "if not (isinstance(period, int | float) and period >= 0):"),
+    ("protocol", "ControlContext lets a torque limit of 0 or NaN through (only < 0 refused)",
+     "control/base.py",
+     "if not torque_limit > 0:",
+     "if torque_limit < 0:"),
+    ("protocol", "a given feedforward is checked for its shape only (NaN accepted)",
+     "control/base.py",
+     "if ff.shape != np.shape(self.reference.q) or not np.all(np.isfinite(ff)):",
+     "if ff.shape != np.shape(self.reference.q):"),
+    ("protocol", "a run records the class name, ignoring the controller's own name",
+     "control/base.py",
+     "name = name if isinstance(name, str) and name else type(controller).__name__",
+     "name = type(controller).__name__"),
+    # -- issue 21: controllers by import path and the source hash in the cache key -------------
+    ("imported controllers", "an import path may hold a '/' (a file path passes the check)",
+     "control/imported.py",
+     r'IMPORT_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")',
+     r'IMPORT_PATH = re.compile(r"^[A-Za-z_][\w/]*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")'),
+    ("imported controllers", "a class without reset(ctx) is accepted as a controller",
+     "control/imported.py",
+     'missing = [m for m in ("reset", "torque") if not callable(getattr(cls, m, None))]',
+     'missing = [m for m in ("torque",) if not callable(getattr(cls, m, None))]'),
+    ("imported controllers", "an imported controller's gains accept booleans (True as 1.0)",
+     "control/imported.py",
+     "if not vals or not all(isinstance(x, int | float) and not isinstance(x, bool)",
+     "if not vals or not all(isinstance(x, int | float)"),
+    ("imported controllers", "the cache key leaves out the controller's source hash",
+     "studies/executor.py",
+     "return [case_key(c, hashes[c.robot], ctl[c.controller]) for c in cases]",
+     "return [case_key(c, hashes[c.robot]) for c in cases]"),
+    ("imported controllers", "an edited controller module is never re-imported (hash not kept)",
+     "control/imported.py",
+     "if _IMPORTED.setdefault(module_name, digest) != digest:",
+     "if _IMPORTED.get(module_name, digest) != digest:"),
+    # -- issue 21: simulate --gcode / --cycle / --reading --------------------------------------
+    ("simulate", "--reading noise_seed=3 read as the float 3.0",
+     "ui/cli.py",
+     'given[key] = int(text) if key == "noise_seed" else float(text)',
+     "given[key] = float(text)"),
+    ("simulate", "simulate --gcode --origin taken in metres (the mm -> m conversion dropped)",
+     "ui/cli.py",
+     "origin=None if args.origin is None else np.array(args.origin) * 1e-3,",
+     "origin=None if args.origin is None else np.array(args.origin),"),
+    ("simulate", "simulate --gcode ignores --feed-override",
+     "ui/cli.py",
+     "feed_override=args.feed_override)",
+     "feed_override=1.0)"),
+    ("simulate", "simulate --cycle pick-place passes --speed as the acceleration and back",
+     "ui/cli.py",
+     "run = run_case(args.robot, args.controller, args.accel_g, args.speed, payload,",
+     "run = run_case(args.robot, args.controller, args.speed, args.accel_g, payload,"),
+    ("simulate", "two of --scenario/--gcode/--cycle accepted (only three refused)",
+     "ui/cli.py",
+     "if len(kinds) > 1:",
+     "if len(kinds) > 2:"),
+    # -- issue 21: study factors over robot facts, gains and gain scales -----------------------
+    ("factors", "the setup's gains override the case's gain factor (merge order)",
+     "studies/factors.py",
+     "g = {**(base or {}), **ov}",
+     "g = {**ov, **(base or {})}"),
+    ("factors", "a robot-fact factor on a per-joint list sets a scalar, not every joint",
+     "studies/factors.py",
+     "holder[k] = [value] * len(old) if isinstance(old, list) else value",
+     "holder[k] = value"),
+    ("factors", "a gain scale of 0 accepted (>= 0 instead of > 0)",
+     "studies/factors.py",
+     'if key.endswith(".*") and not value > 0:',
+     'if key.endswith(".*") and not value >= 0:'),
+    ("factors", "gains.<controller>.<gain> split at the first dot (pkg.mod:PD.Kp breaks)",
+     "studies/factors.py",
+     'ctl, sep, gain = body.rpartition(".")',
+     'ctl, sep, gain = body.partition(".")'),
+    ("factors", "a gain scale alone (gains.<ctl>.*) is not applied to the case",
+     "studies/scenarios.py",
+     "if f.gains.get(controller) or controller in f.scales:",
+     "if f.gains.get(controller):"),
+    ("factors", "a robot-fact factor on a text value (a source, a name) is accepted",
+     "studies/factors.py",
+     "if not _is_number_or_numbers(keys[key]):",
+     "if keys[key] is None:"),
+    # -- issue 21: sampled designs, SALib sensitivity and the verdict --------------------------
+    ("designs", "a factor's level from u rounded, not floored (end levels half as likely)",
+     "studies/designs.py",
+     "return self.levels[min(int(u * len(self.levels)), len(self.levels) - 1)]",
+     "return self.levels[min(round(u * len(self.levels)), len(self.levels) - 1)]"),
+    ("designs", "latin-hypercube ignores the study's seed (not reproducible)",
+     "studies/designs.py",
+     "u = qmc.LatinHypercube(d, seed=seed).random(samples)",
+     "u = qmc.LatinHypercube(d).random(samples)"),
+    ("designs", "samples has no upper bound (a study file allocates past MAX_SAMPLES)",
+     "studies/designs.py",
+     "not 1 <= samples <= MAX_SAMPLES:",
+     "not 1 <= samples:"),
+    ("designs", "the verdict counts incomplete runs (status != error instead of == ok)",
+     "studies/designs.py",
+     'if r.get("status") == "ok":',
+     'if r.get("status") != "error":'),
+    ("designs", "the verdict's improvement has its sign flipped",
+     "studies/designs.py",
+     "out.setdefault(label, []).append((dict(point), 100.0 * (a - b) / a))",
+     "out.setdefault(label, []).append((dict(point), 100.0 * (b - a) / a))"),
+    ("designs", "sensitivity sorted least influential first",
+     "studies/designs.py",
+     'out[label] = sorted(idx, key=lambda d: -d["delta"])',
+     'out[label] = sorted(idx, key=lambda d: d["delta"])'),
+    # -- issue 21: the gearbox-side gain conversion --------------------------------------------
+    ("gearbox", "PIDFF's motor-side Kd converted with N, not N²",
+     "control/laws.py",
+     'MOTOR_TO_JOINT: ClassVar[dict[str, float]] = {"Kp": 2.0, "Kd": 2.0, "Ki": 2.0}',
+     'MOTOR_TO_JOINT: ClassVar[dict[str, float]] = {"Kp": 2.0, "Kd": 1.0, "Ki": 2.0}'),
+    ("gearbox", "FF-ST-SMC's K2 converted with N^0.5, not N^1.5",
+     "control/laws.py",
+     '{"Lambda": 0.0, "K1": 2.0, "K2": 1.5, "K3": 1.0}',
+     '{"Lambda": 0.0, "K1": 2.0, "K2": 0.5, "K3": 1.0}'),
+    ("gearbox", "CT-ST-SMC's K2 multiplied by √N instead of divided",
+     "control/laws.py",
+     '"K2": -0.5, "K3": -1.0}',
+     '"K2": 0.5, "K3": -1.0}'),
+    ("gearbox", "each gain times N·p instead of N**p",
+     "control/gains.py",
+     "f = float(ratio) ** motor_to_joint[k]",
+     "f = float(ratio) * motor_to_joint[k]"),
+    # -- issue 21: the small bugs' fixes -------------------------------------------------------
+    ("small fixes", "the ik units hint suggests X x 1000 instead of X / 1000",
+     "models/kinematics.py",
+     "mm = [round(float(x) * 1e-3, 9) for x in err.X]",
+     "mm = [round(float(x) * 1e3, 9) for x in err.X]"),
+    ("small fixes", "the ik units hint only beyond 1000 x the robot's size (X in mm missed)",
+     "models/kinematics.py",
+     "if not (dist > 100.0 * size and dist * 1e-3 <= 2.0 * size):",
+     "if not (dist > 1000.0 * size and dist * 1e-3 <= 2.0 * size):"),
+    ("small fixes", "Run.plot refuses x.PNG (suffix compared case-sensitively)",
+     "ui/plots.py",
+     'if p.suffix.lower() == ".png":',
+     'if p.suffix == ".png":'),
+    ("small fixes", "load_robot accepts a negative payload (the low bound dropped)",
+     "robot.py",
+     'payload = real_number(payload, "payload", unit="kg", low=0.0, high=MAGNITUDE["mass"])',
+     'payload = real_number(payload, "payload", unit="kg", high=MAGNITUDE["mass"])'),
+    # -- issue 22: study-name checks -----------------------------------------------------------
+    ("study names", "a study name may start with '.' or '-'",
+     "studies/study.py",
+     'NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}", re.ASCII)',
+     'NAME_PATTERN = re.compile(r"[A-Za-z0-9._-][A-Za-z0-9._-]{0,99}", re.ASCII)'),
+    ("study names", "the name checked with match, not fullmatch ('a/../b' passes)",
+     "studies/study.py",
+     "if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):",
+     "if not isinstance(name, str) or not NAME_PATTERN.match(name):"),
+    ("study names", "the default name is the file's name with its suffix (s.toml)",
+     "studies/study.py",
+     'name = st.get("name", Path(source).stem)',
+     'name = st.get("name", Path(source).name)'),
+    # -- issue 22: the worker check _checked_case ----------------------------------------------
+    ("worker check", "the worker does not compare the case key, only the hashes",
+     "studies/executor.py",
+     'if differ or case_key(spec, here["robot files"], ctl_hash) != key:',
+     "if differ:"),
+    ("worker check", "a worker's 'cannot import the controller' row is cached",
+     "studies/executor.py",
+     'row["error"] = " ".join(ctl_hash[len("unimportable:"):].split())\n'
+     '        row["_uncached"] = True\n',
+     'row["error"] = " ".join(ctl_hash[len("unimportable:"):].split())\n'),
+    ("worker check", "a WorkerMismatch row is cached",
+     "studies/executor.py",
+     'not computed, not cached")\n        row["_uncached"] = True\n',
+     'not computed, not cached")\n'),
+    # -- issue 22: G-code word checks ----------------------------------------------------------
+    ("gcode words", "a repeated F word on a line is accepted (the last wins)",
+     "reference/gcode/interpreter.py",
+     "            if fw is not None:\n                raise _repeated(file, lineno, w, fw)\n",
+     ""),
+    ("gcode words", "two G-codes of one modal group refused only when they are the same code",
+     "reference/gcode/interpreter.py",
+     "if prev[0] != 800:",
+     "if prev[0] == code10:"),
+    ("gcode words", "numbers matched with \\d (Unicode digits read as numbers)",
+     "reference/gcode/lexer.py",
+     r'_WORD = re.compile(r"([A-Za-z])\s*([+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+))")',
+     r'_WORD = re.compile(r"([A-Za-z])\s*([+-]?(?:\d+(?:\.\d*)?|\.\d+))")'),
+    ("gcode words", "T = INT_MAX refused (>= instead of >)",
+     "reference/gcode/interpreter.py",
+     "if tool > INT_MAX:",
+     "if tool >= INT_MAX:"),
+    ("gcode words", "the minimum feed compared in m/min (the /60 dropped)",
+     "reference/gcode/interpreter.py",
+     "if fw.value * st.units / 60.0 < MIN_FEED:",
+     "if fw.value * st.units < MIN_FEED:"),
+    ("gcode words", "five M-codes on a line accepted (> instead of ==)",
+     "reference/gcode/interpreter.py",
+     "if len(ms) == MAX_M_CODES:",
+     "if len(ms) > MAX_M_CODES:"),
+    # -- issue 22: io.check_outputs ------------------------------------------------------------
+    ("check_outputs", "an output is compared with the outputs before the previous one only",
+     "io.py",
+     "for other_label, other in outs[:k]:",
+     "for other_label, other in outs[:k - 1]:"),
+    ("check_outputs", "an output under a file (not a directory) passes",
+     "io.py",
+     "if not parent.is_dir():",
+     "if not parent.exists():"),
+    ("check_outputs", "an output is compared with the inputs by path text, not as files",
+     "io.py",
+     "if same_file(out, inp):",
+     "if out == inp:"),
+    # -- issue 22: MAX_CASES counting ----------------------------------------------------------
+    ("MAX_CASES", "a full factorial counted as the sum of the levels, not their product",
+     "studies/study.py",
+     "return math.prod(len(v) for v in factors.values())",
+     "return sum(len(v) for v in factors.values())"),
+    ("MAX_CASES", "the bound compares the readings, not readings x runs each",
+     "studies/study.py",
+     "if n_read * per_reading > MAX_CASES:",
+     "if n_read > MAX_CASES:"),
+    ("MAX_CASES", "the sweep counted with the setup's payloads, not the study's",
+     "studies/study.py",
+     "per_reading += (len(sw.payloads if sw_pay is None else sw_pay)",
+     "per_reading += (len(sw.payloads)"),
+    # -- issue 22: row_problem -----------------------------------------------------------------
+    ("row_problem", "the case's fields compared by value only (True == 1, 1.0 == 1)",
+     "studies/study.py",
+     "if type(got) is not type(v) or got != v:",
+     "if got != v:"),
+    ("row_problem", "a stored row may have status 'lost'",
+     "studies/study.py",
+     "if got not in STORED_STATUS or type(got) is not str:",
+     "if got not in STATUS or type(got) is not str:"),
+    ("row_problem", "a multi-line error passes",
+     "studies/study.py",
+     'if type(got) is not str or "\\n" in got or len(got) > MAX_ERROR_CHARS:',
+     "if type(got) is not str or len(got) > MAX_ERROR_CHARS:"),
+    ("row_problem", "a metric may be a bool or an integer past 2**53",
+     "studies/study.py",
+     "or (type(got) is int and abs(got) <= 2**53)):",
+     "or isinstance(got, int)):"),
+    # -- issue 22: the scheduler probe ---------------------------------------------------------
+    ("scheduler", "port 0 accepted in a scheduler address",
+     "studies/executor.py",
+     "if m is None or not 1 <= int(m.group(2)) <= 65535:",
+     "if m is None or not 0 <= int(m.group(2)) <= 65535:"),
+    ("scheduler", "the probe thread is joined without the deadline",
+     "studies/executor.py",
+     "t.join(max(deadline - time.monotonic(), 0.0))",
+     "t.join()"),
+    ("scheduler", "any msgpack map passes as a Dask handshake",
+     "studies/executor.py",
+     'if not isinstance(hello, dict) or "compression" not in hello:',
+     "if not isinstance(hello, dict):"),
+    # -- issue 24: the explorers ---------------------------------------------------------------
+    ("explorers", "the model-error explorer's acceleration in G not converted to m/s²",
+     "ui/explorer.py",
+     'Xdd[axis] = (1.0 if s["direction"][0] == "+" else -1.0) * s["accel_g"] * G0',
+     'Xdd[axis] = (1.0 if s["direction"][0] == "+" else -1.0) * s["accel_g"]'),
+    ("explorers", "the Delta explorer's payload_known inverted",
+     "ui/explorer.py",
+     'payload=s["payload_kg"] if rd.payload_known',
+     'payload=s["payload_kg"] if not rd.payload_known'),
+    ("explorers", "the Delta explorer's encoder noise without 2π (counts -> rad)",
+     "ui/explorer.py",
+     "noise = 0.0 if counts is None else rd.encoder_noise * 2 * 3.141592653589793 / counts",
+     "noise = 0.0 if counts is None else rd.encoder_noise / counts"),
+    ("explorers", "the SPIDER4 explorer's segment length in samples is seconds x period",
+     "ui/explorer.py",
+     'k = max(2, round(s["seconds"] / self.setup.control_period))',
+     'k = max(2, round(s["seconds"] * self.setup.control_period))'),
+    ("explorers", "changing the controller replaces gains given in the same update",
+     "ui/explorer.py",
+     'if "controller" in changes and "gains" not in changes:',
+     'if "controller" in changes:'),
+    # -- issue 24: progress --------------------------------------------------------------------
+    ("progress", "progress=True draws no bar off a terminal",
+     "progress.py",
+     "return progress_bar(desc, unit) if progress is True or interactive() else None",
+     "return progress_bar(desc, unit) if interactive() else None"),
+    ("progress", "any IPython shell taken for a Jupyter kernel",
+     "progress.py",
+     'return shell is not None and type(shell).__name__ == "ZMQInteractiveShell"',
+     "return shell is not None"),
+    ("progress", "the bar moved by done, not by done - n (it overshoots)",
+     "ui/progress.py",
+     "bar.update(done - bar.n)",
+     "bar.update(done)"),
+    ("progress", "the bar is never closed (done > total)",
+     "ui/progress.py",
+     "if done >= total:",
+     "if done > total:"),
+    ("progress", "any string is taken for 'auto'",
+     "progress.py",
+     'if progress is True or (isinstance(progress, str) and progress == "auto"):',
+     "if progress is True or isinstance(progress, str):"),
+    # -- issue 24: the reproduce summary -------------------------------------------------------
+    ("summary", "our improvement in the claims table with its arguments swapped",
+     "studies/summary.py",
+     "ours = improvement(r.rmse_T_mm, mine.rmse_T_mm) if done else math.nan",
+     "ours = improvement(mine.rmse_T_mm, r.rmse_T_mm) if done else math.nan"),
+    ("summary", "a claim counts as run when only the proposed controller's run completed",
+     "studies/summary.py",
+     "done = r.complete and mine.complete",
+     "done = mine.complete"),
+    ("summary", "the studies' 'holds in' (vs PIDFF) shown for every other controller",
+     "studies/summary.py",
+     "s = by_point.get(str(sc)) if name == other else None",
+     "s = by_point.get(str(sc))"),
+    ("summary", "a failed case listed once per row, not once per case",
+     "studies/summary.py",
+     'if r["status"] == "ok" or r.get("key") in seen:',
+     'if r["status"] == "ok":'),
+    ("summary", "a cut line is WIDTH + 1 columns",
+     "studies/summary.py",
+     'return text if len(text) <= width else text[: width - 1] + "…"',
+     'return text if len(text) <= width else text[:width] + "…"'),
+    # -- issue 27: canned cycles ---------------------------------------------------------------
+    ("canned cycles", "G98 and G99 swapped (the retract level)",
+     "reference/gcode/cycles.py",
+     "clear = r if st.retract_r_plane else old_c",
+     "clear = old_c if st.retract_r_plane else r"),
+    ("canned cycles", "G91: the bottom Z is an increment from the initial level, not from R",
+     "reference/gcode/cycles.py",
+     "bottom = r + z_raw",
+     "bottom = old_c + z_raw"),
+    ("canned cycles", "G73 retracts to R after each peck and G83 does not (swapped)",
+     "reference/gcode/cycles.py",
+     "if motion == 83:",
+     "if motion == 73:"),
+    ("canned cycles", "the default peck clearance in G20 is 0.05 mm, not 0.05 in",
+     "reference/gcode/cycles.py",
+     "(0.05 * INCH if u == INCH else 1e-3)",
+     "(0.05e-3 if u == INCH else 1e-3)"),
+    ("canned cycles", "L repeats one hole too few",
+     "reference/gcode/cycles.py",
+     "for rep in range(repeats):",
+     "for rep in range(1, repeats):"),
+    # -- issue 27: G64 P Q naive CAM -----------------------------------------------------------
+    ("naive CAM", "a chain stops at 100 merged points, not 101",
+     "reference/gcode/naivecam.py",
+     "if len(chain) - 1 >= MAX_CHAIN:",
+     "if len(chain) >= MAX_CHAIN:"),
+    ("naive CAM", "distance to the line, not the segment (the projection not clamped)",
+     "reference/gcode/naivecam.py",
+     "        t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t\n",
+     ""),
+    ("naive CAM", "the squared distance compared with Q, not Q²",
+     "reference/gcode/naivecam.py",
+     "if dx * dx + dy * dy + dz * dz > q2:",
+     "if dx * dx + dy * dy + dz * dz > q:"),
+    ("naive CAM", "plain G64 merges with the default blend tolerance (Q = P's default)",
+     "reference/gcode/interpreter.py",
+     "st.naive = st.blend if pw is not None else 0.0",
+     "st.naive = st.blend"),
+    ("naive CAM", "G64 Q read in mm under G20",
+     "reference/gcode/interpreter.py",
+     "st.naive = qw.value * st.units",
+     "st.naive = qw.value * 1e-3"),
+    # -- issue 27: M62-M68 and M100-M199 events ------------------------------------------------
+    ("M events", "M64 does not stop the tool (> 64 instead of >= 64)",
+     "reference/gcode/interpreter.py",
+     "prog.event(\"digital_output\", lineno, stop=code >= 64,",
+     "prog.event(\"digital_output\", lineno, stop=code > 64,"),
+    ("M events", "M63 switches the output on and M64 off",
+     "reference/gcode/interpreter.py",
+     "on=code in (62, 64), synchronized=code <= 63)",
+     "on=code in (62, 63), synchronized=code <= 63)"),
+    ("M events", "M66 L1-L4 accepts a timeout Q0",
+     "reference/gcode/interpreter.py",
+     "if mode != 0 and not timeout > 0:",
+     "if mode != 0 and not timeout >= 0:"),
+    ("M events", "M66 P refused ('P' allowed with M62-M65 only)",
+     "reference/gcode/interpreter.py",
+     "io_p = (io is not None and int(io.value) <= 66) or user is not None or cyc == 82",
+     "io_p = (io is not None and int(io.value) <= 65) or user is not None or cyc == 82"),
+    ("M events", "M100-M199's Q recorded as its P (copy-paste)",
+     "reference/gcode/interpreter.py",
+     "p=None if pw is None else pw.value, q=None if qw is None else qw.value)",
+     "p=None if pw is None else pw.value, q=None if qw is None else pw.value)"),
+    # -- issue 27: --machine fresh -------------------------------------------------------------
+    ("machine fresh", "any string accepted as machine (a typo runs strict)",
+     "reference/gcode/settings.py",
+     "if not (machine is None or (isinstance(machine, str) and machine in MACHINES)):",
+     "if not (machine is None or isinstance(machine, str)):"),
+    ("machine fresh", "G43 with a fresh tool table warns nothing",
+     "reference/gcode/interpreter.py",
+     'prog.warn(f"H{h}", lineno, f"G43 H{h}: tool length 0 (a fresh tool table)")',
+     "pass"),
+    ("machine fresh", "G28 under --machine fresh goes to program zero, not machine zero",
+     "reference/gcode/interpreter.py",
+     "                pos = [0.0, 0.0, 0.0]\n",
+     "                pos = list(st.off)\n"),
+    ("machine fresh", "a work system not given falls back to G54's offset, not 0",
+     "reference/gcode/interpreter.py",
+     "st.system, st.work = c, cfg.work.get(c, [0.0, 0.0, 0.0])",
+     "st.system, st.work = c, cfg.work.get(c, cfg.work[540])"),
+]
+
+#: The tests run on each wave-2 bug, by feature: the test files whose names say they cover it
+#: (chosen by name only: the reviewer did not read them), the feature's own first.
+#: tests/test_readme.py and tests/test_planted_bugs.py are never run.
+WAVE2_TESTS: dict = {
+    "protocol": ["tests/test_own_controller.py", "tests/test_controllers.py",
+                 "tests/test_contracts_wiring.py"],
+    "imported controllers": ["tests/test_own_controller.py", "tests/test_hardening_studies.py",
+                             "tests/test_studies.py"],
+    "simulate": ["tests/test_own_controller.py", "tests/test_contracts_wiring.py",
+                 "tests/test_hardening.py"],
+    "factors": ["tests/test_study_factors.py", "tests/test_contracts_studies.py"],
+    "designs": ["tests/test_study_factors.py", "tests/test_contracts_studies.py"],
+    "gearbox": ["tests/test_gearbox.py", "tests/test_study_factors.py"],
+    "small fixes": ["tests/test_kinematics.py", "tests/test_viz.py", "tests/test_hardening_api.py"],
+    "study names": ["tests/test_hardening_studies.py", "tests/test_studies.py"],
+    "worker check": ["tests/test_hardening_studies.py", "tests/test_studies.py"],
+    "gcode words": ["tests/test_gcode_words.py", "tests/test_gcode_linuxcnc.py",
+                    "tests/test_contracts_gcode.py"],
+    "check_outputs": ["tests/test_hardening.py", "tests/test_hardening_api.py"],
+    "MAX_CASES": ["tests/test_hardening_studies.py", "tests/test_studies_fuzz.py",
+                  "tests/test_studies.py"],
+    "row_problem": ["tests/test_hardening_studies.py", "tests/test_studies.py",
+                    "tests/test_studies_fuzz.py"],
+    "scheduler": ["tests/test_hardening_studies.py", "tests/test_studies.py"],
+    "explorers": ["tests/test_explorer.py"],
+    "progress": ["tests/test_progress.py"],
+    "summary": ["tests/test_summary.py"],
+    "canned cycles": ["tests/test_gcode_cycles.py", "tests/test_gcode_linuxcnc.py",
+                      "tests/test_contracts_gcode.py"],
+    "naive CAM": ["tests/test_gcode_cam.py", "tests/test_gcode_linuxcnc.py",
+                  "tests/test_contracts_gcode.py"],
+    "M events": ["tests/test_gcode_words.py", "tests/test_gcode_linuxcnc.py",
+                 "tests/test_contracts_gcode.py"],
+    "machine fresh": ["tests/test_gcode_linuxcnc.py", "tests/test_gcode_words.py",
+                      "tests/test_contracts_gcode.py"],
+}
+
+#: What a user sees of each wave-2 bug (probes as :data:`PROBES`), by feature.
+_W_PROTOCOL = '''
+import numpy as np
+from pkm_pin.control.base import ControlContext, JointReference, controller_name
+ref = JointReference(np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)))
+for period, lim in ((0.0, 1.0), (1e-3, 0.0), (1e-3, float("nan")), (1e-3, 2.0)):
+    try:
+        ControlContext(None, None, ref, period, lim)
+        print("context", period, lim, "accepted")
+    except Exception as exc:
+        print("context", period, lim, type(exc).__name__, exc)
+for ff in (np.full((3, 2), np.nan), np.ones((3, 2)), np.ones((2, 2))):
+    try:
+        print("feedforward", ControlContext(None, None, ref, 1e-3, feedforward=ff).feedforward.tolist())
+    except Exception as exc:
+        print("feedforward", type(exc).__name__, exc)
+class Named:
+    name = "my ctl/v2"
+class Bare:
+    pass
+print("names", controller_name(Named()), controller_name(Bare()))
+'''
+_W_IMPORTED = '''
+import os
+import sys
+import tempfile
+from pathlib import Path
+from pkm_pin.control import imported as I
+from pkm_pin.studies.executor import case_keys
+from pkm_pin.studies.study import CaseSpec
+d = Path(tempfile.mkdtemp())
+sys.path.insert(0, str(d))
+SRC = ("class PD:\\n    def __init__(self, Kp=1.0):\\n        self.Kp = {f} * Kp\\n"
+       "    def reset(self, ctx):\\n        pass\\n    def torque(self, k, q, qd):\\n"
+       "        return -self.Kp * q\\nclass NoReset:\\n    def torque(self, k, q, qd):\\n"
+       "        return q\\n")
+(d / "w2ctl.py").write_text(SRC.format(f=1))
+for spec in ("w2ctl:PD", "w2ctl:NoReset", "sub/w2ctl:PD", "w2ctl:Missing"):
+    try:
+        I.load_controller_class(spec)
+        print(spec, "loaded")
+    except Exception as exc:
+        print(spec, type(exc).__name__, str(exc).replace(str(d), "D"))
+for g in ({"Kp": 2.0}, {"Kp": True}, {"Kp": [1, 2]}, {"Kp": float("inf")}, {"Kp": [False]}):
+    try:
+        print("gains", g, I.check_gains("w2ctl:PD", g))
+    except Exception as exc:
+        print("gains", g, type(exc).__name__, exc)
+spec = CaseSpec("delta", 1, "1", "w2ctl:PD", {})
+k1 = case_keys([spec])[0]
+print("Kp", I.build_imported("w2ctl:PD", {"Kp": 2.0}).Kp)
+(d / "w2ctl.py").write_text(SRC.format(f=3))
+os.utime(d / "w2ctl.py", (1, 1))
+k2 = case_keys([spec])[0]
+print("the key changes when the controller is edited:", k1 != k2)
+print("Kp after the edit", I.build_imported("w2ctl:PD", {"Kp": 2.0}).Kp)
+'''
+_W_SIMULATE = '''
+import contextlib
+import io
+import tempfile
+from pathlib import Path
+import numpy as np
+import pkm_pin.studies.scenarios as S
+from pkm_pin.ui import cli
+class Stop(Exception):
+    pass
+def fake(name):
+    def f(*a, **kw):
+        traj = a[2] if name == "run_reference" else None
+        rest = [x for x in a if not hasattr(x, "t")]
+        r = kw.get("reading")
+        print(name, rest, "payload", kw.get("payload"), "reading", None if r is None else r.label(),
+              "noise_seed", None if r is None else r.noise_seed, "gains", kw.get("gains"))
+        if traj is not None:
+            print("  reference", len(traj.t), "samples, X0 [mm]",
+                  np.round(traj.X[0] * 1e3, 6).tolist(), "peak speed [mm/s]",
+                  round(float(np.max(np.linalg.norm(traj.Xd, axis=1))) * 1e3, 6))
+        raise Stop
+    return f
+for n in ("run_reference", "run_case", "run_scenario"):
+    setattr(S, n, fake(n))
+out = str(Path(tempfile.mkdtemp()) / "r.npz")
+for argv in (["--gcode", "delta_demo.ngc", "--feed-override", "0.5"],
+             ["--gcode", "delta_demo.ngc", "--origin", "10", "0", "0"],
+             ["--gcode", "delta_demo.ngc", "--payload", "0.1"],
+             ["--cycle", "pick-place", "--accel-g", "5", "--speed", "1.5", "--payload", "0.1"],
+             ["--scenario", "1", "--cycle", "pick-place", "--accel-g", "5", "--speed", "1"],
+             ["--scenario", "2", "--reading", "noise_seed=3,delay=1"]):
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            code = cli.main(["simulate", "delta", "--controller", "pidff", *argv, "--out", out])
+        print(argv, "exit", code, err.getvalue().strip().replace(out, "OUT")[:300])
+    except Stop:
+        pass
+'''
+_W_FACTORS = '''
+from pkm_pin.studies import factors as F
+from pkm_pin.studies.scenarios import _case_files
+for key in ("gains.pkg.mod:PD.Kp", "gains.ff-st-smc.K1"):
+    print("split", key, F.split_gain_key(key))
+for key, v in (("gains.pidff.*", 0.0), ("gains.pidff.*", -1.0), ("gains.pidff.*", 2.0),
+               ("gains.pidff.Kp", 5.0)):
+    try:
+        print("level", key, v, F.check_level(key, v))
+    except Exception as exc:
+        print("level", key, v, type(exc).__name__, exc)
+for key in ("setup.friction.coulomb", "setup.robot.name", "setup.gains.pidff.source"):
+    try:
+        F.check_fact("delta", key)
+        print("fact", key, "accepted")
+    except Exception as exc:
+        print("fact", key, type(exc).__name__)
+f = F.facts("delta", {"setup.friction.coulomb": 0.1})
+print("coulomb in the case's setup", f.setup_data["friction"]["coulomb"])
+for ov in ({"gains.pidff.*": 2.0}, {"gains.pidff.Kp": 123.0},
+           {"gains.pidff.Kp": 100.0, "gains.pidff.*": 0.5}, {"setup.friction.coulomb": 0.1}):
+    setup, params, gains = _case_files("delta", "pidff", None, ov)
+    print("case", ov, gains, "coulomb", setup.friction.get("coulomb") if isinstance(
+        getattr(setup, "friction", None), dict) else getattr(setup, "friction", None))
+'''
+_W_DESIGNS = '''
+import numpy as np
+from pkm_pin.studies import designs as D
+f = D.Factor("velocity", levels=("exact", "difference", "lowpass-difference"))
+print("levels", [f.at(u) for u in (0.0, 0.2, 0.34, 0.5, 0.67, 0.9, 0.999)])
+fs = [D.Factor("gains.pidff.Kp", low=1.0, high=100.0, log=True),
+      D.Factor("encoder_noise", low=0.0, high=2.0)]
+p1 = D.sample(fs, "latin-hypercube", 4, 7, "s")
+p2 = D.sample(fs, "latin-hypercube", 4, 7, "s")
+print("lhs same twice", p1 == p2, [{k: round(v, 9) for k, v in p.items()} for p in p1])
+for n in (4096, 5000):
+    try:
+        print("samples", n, len(D.sample(fs, "latin-hypercube", n, 0, "s")))
+    except Exception as exc:
+        print("samples", n, type(exc).__name__, exc)
+fK = D.Factor("gains.pidff.Kp", low=1.0, high=100.0)
+fv = D.Factor("velocity", levels=("exact", "difference"))
+rng = np.random.default_rng(1)
+rows = []
+for i in range(64):
+    kp, v = float(rng.uniform(1, 100)), ("exact", "difference")[int(rng.integers(2))]
+    base = {"label": "1", "gains.pidff.Kp": kp, "reading.velocity": v}
+    rows.append({**base, "controller": "pidff", "status": "ok", "rmse_T_mm": 1.0})
+    rows.append({**base, "controller": "ff-st-smc", "status": "ok" if i != 5 else "incomplete",
+                 "rmse_T_mm": 0.5 + kp / 150 + (0.1 if v == "exact" else 0.0)})
+ver = D.verdicts(rows, ["gains.pidff.Kp", "velocity"])
+print("verdicts", len(ver["1"]), [round(x, 6) for _, x in ver["1"][:6]])
+sens = D.sensitivity(rows, [fK, fv])
+print([(d["factor"], round(d["delta"], 6), round(d["S1"], 6), d["wins"]) for d in sens["1"]])
+print(D.sensitivity_text(sens))
+'''
+_W_GEARBOX = '''
+from pkm_pin.control.gains import joint_side_gains
+from pkm_pin.control.registry import CONTROLLERS
+for name in ("pidff", "ff-st-smc", "ct-st-smc"):
+    cls = CONTROLLERS.get(name)
+    g = joint_side_gains(cls.MOTOR_TO_JOINT, {k: [1.0, 2.0] for k in cls.MOTOR_TO_JOINT}, 22.0)
+    print(name, {k: [round(x, 9) for x in v] for k, v in g.items()})
+'''
+_W_FIXES = '''
+import numpy as np
+from pkm_pin.robot import load_robot
+from pkm_pin.ui.plots import run_plot_paths
+for p in ("out/x.png", "out/x.PNG", "out/x", "out/x.svg"):
+    try:
+        print(p, [str(q) for q in run_plot_paths(p)])
+    except Exception as exc:
+        print(p, type(exc).__name__, exc)
+for kw in ({"payload": -0.1}, {"payload": float("nan")}, {"simplified_payload": -1.0}):
+    try:
+        load_robot("delta", **kw)
+        print(kw, "loaded")
+    except Exception as exc:
+        print(kw, type(exc).__name__, exc)
+rob = load_robot("delta")
+for X in ([0.0, 0.0, -450.0], [100.0, 0.0, -400.0], [0.0, 0.0, -5.0]):
+    try:
+        rob.kin.ik(np.array(X))
+    except Exception as exc:
+        print("ik", X, type(exc).__name__, exc)
+'''
+_W_NAMES = '''
+import tempfile
+from pathlib import Path
+from pkm_pin.studies.study import load_study
+d = Path(tempfile.mkdtemp())
+for fname, name in (("s.toml", None), ("t.toml", "ok-name"), ("u.toml", ".hidden"),
+                    ("v.toml", "a/../b"), ("w.toml", "good..x"), ("x.toml", "-dash")):
+    text = ('[study]\\nrobot = "delta"\\nscenarios = [1]\\ndesign = "list"\\n'
+            + (f'name = "{name}"\\n' if name else "") + "[[case]]\\ndelay = 0\\n")
+    (d / fname).write_text(text)
+    try:
+        print(fname, name, "->", load_study(d / fname).name)
+    except Exception as exc:
+        print(fname, name, type(exc).__name__, str(exc).replace(str(d), "D"))
+'''
+_W_WORKER = '''
+import re
+from pkm_pin._version import __version__
+from pkm_pin.studies import executor as E
+from pkm_pin.studies.study import CaseSpec, robot_files_hash, source_hash
+spec = CaseSpec("delta", 1, "1", "pidff", {})
+key = E.case_keys([spec])[0]
+good = {"robot files": robot_files_hash("delta"), "package source": source_hash(),
+        "package version": __version__, "controller source": None}
+def fn(s, k, keep):
+    return {"computed": k == key}
+def show(label, row):
+    print(label, {k: re.sub(r"(pid \\d+|worker \\S+,)", "#", str(row.get(k)))
+                  for k in ("computed", "error", "_uncached")})
+show("match", E._checked_case(fn, spec, key, False, good))
+show("another key", E._checked_case(fn, spec, "0" * 24, False, good))
+show("another source", E._checked_case(fn, spec, key, False, {**good, "package source": "x"}))
+bad = CaseSpec("delta", 1, "1", "no_such_module_w2:C", {})
+show("unimportable", E._checked_case(fn, bad, "k", False, good))
+'''
+_W_OUTPUTS = '''
+import os
+import tempfile
+from pathlib import Path
+from pkm_pin.io import check_outputs
+d = Path(tempfile.mkdtemp())
+os.chdir(d)
+(d / "in.ngc").write_text("G0 X0\\n")
+(d / "afile").write_text("x")
+cases = [("two outputs, one file", [("--json", "o.json"), ("--plot", str(d / "o.json"))], []),
+         ("three outputs", [("--json", "a.json"), ("--plot", "b.png"), ("--csv", "a.json")], []),
+         ("a file as the directory", [("--json", "afile/o.json")], []),
+         ("the input", [("--json", str(d / "in.ngc"))], [("--gcode", "in.ngc")]),
+         ("a directory", [("--json", ".")], []),
+         ("fine", [("--json", "o.json"), ("--plot", "o.png")], [("--gcode", "in.ngc")])]
+for label, outs, ins in cases:
+    try:
+        check_outputs(outs, ins)
+        print(label, "accepted")
+    except Exception as exc:
+        print(label, type(exc).__name__, str(exc).replace(str(d), "D"))
+'''
+_W_COUNT = '''
+import tempfile
+from pathlib import Path
+from pkm_pin.sim.reading import Reading
+from pkm_pin.studies.study import count_readings, load_study
+print("count", count_readings("full-factorial", {"delay": [0, 1, 2],
+                              "velocity": ["exact", "difference"]}, Reading(), []))
+d = Path(tempfile.mkdtemp())
+def study(text):
+    p = d / "s.toml"
+    p.write_text(text)
+    try:
+        print("cases", len(load_study(p).cases))
+    except Exception as exc:
+        print(type(exc).__name__, str(exc).replace(str(d), "D")[:300])
+seeds = ", ".join(str(i) for i in range(30000))
+study('[study]\\nrobot = "delta"\\nscenarios = [1]\\ndesign = "full-factorial"\\n'
+      f"[factors]\\nnoise_seed = [{seeds}]\\n")
+pays = ", ".join(f"{i * 1e-4:.4f}" for i in range(5000))
+study('[study]\\nrobot = "delta"\\nscenarios = ["sweep"]\\ndesign = "list"\\n'
+      f"sweep_payloads_kg = [{pays}]\\n[[case]]\\ndelay = 0\\n")
+study('[study]\\nrobot = "delta"\\nscenarios = [1, 2]\\ndesign = "full-factorial"\\n'
+      "[factors]\\ndelay = [0, 1]\\nvelocity = [\\"exact\\", \\"difference\\"]\\n")
+'''
+_W_ROW = '''
+from pkm_pin.studies.study import CaseSpec, _row, row_problem
+spec = CaseSpec("delta", 1, "1", "pidff", {"delay": 0})
+good = _row(spec, "k")
+good.update(status="ok", error="", n_cycles=2, rmse_T_mm=0.1)
+for label, ch in (("good", {}), ("scenario True", {"scenario": True}),
+                  ("scenario 1.0", {"scenario": 1.0}), ("delay False", {"reading.delay": False}),
+                  ("status lost", {"status": "lost"}), ("two-line error", {"error": "a\\nb"}),
+                  ("n_cycles True", {"n_cycles": True}), ("rmse True", {"rmse_T_mm": True}),
+                  ("rmse 2**60", {"rmse_T_mm": 2**60})):
+    print(label, row_problem({**good, **ch}, spec, "k"))
+'''
+_W_SCHEDULER = '''
+import socket
+import struct
+import threading
+import time
+import msgpack
+from pkm_pin.studies.executor import connect_scheduler, scheduler_address
+for a in ("tcp://localhost:0", "tcp://localhost:8786", "tcp://[::1]:65536", "tls://h:1"):
+    try:
+        print(a, scheduler_address(a))
+    except Exception as exc:
+        print(a, type(exc).__name__)
+def serve(handler):
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    s.listen(1)
+    def run():
+        c, _ = s.accept()
+        handler(c)
+    threading.Thread(target=run, daemon=True).start()
+    return s.getsockname()[1]
+def not_dask(c):
+    c.recv(65536)
+    msg = msgpack.dumps({"hello": 1})
+    body = struct.pack("QQ", 1, len(msg)) + msg
+    c.sendall(struct.pack("Q", len(body)) + body)
+    time.sleep(4)
+def silent(c):
+    time.sleep(6)
+for label, h in (("a msgpack server that is not Dask", not_dask), ("a silent server", silent)):
+    port = serve(h)
+    t0 = time.monotonic()
+    try:
+        connect_scheduler(f"tcp://127.0.0.1:{port}", timeout_s=1.0)
+        print(label, "connected")
+    except Exception as exc:
+        print(label, type(exc).__name__, str(exc).replace(str(port), "PORT"))
+'''
+_W_WORDS = '''
+from pkm_pin.reference.gcode import parse_program
+def tryp(label, text, **kw):
+    try:
+        bl = parse_program(text, **kw)
+        print(label, "accepted", len(bl), [None if b.feed is None else round(b.feed * 6e4, 9)
+                                           for b in bl])
+    except Exception as exc:
+        print(label, type(exc).__name__, exc)
+tryp("two F", "G0 X0 Y0 Z0\\nG1 X1 F100 F200\\n")
+tryp("G0 G1", "G0 X0 Y0 Z0\\nG0 G1 X1 F100\\n")
+tryp("G20 G21", "G20 G21 G0 X0 Y0 Z0\\n")
+tryp("arabic digits", "G0 X0 Y0 Z0\\nG1 X\\u0661\\u0662 F100\\n")
+tryp("T max", "T2147483647\\nG0 X0 Y0 Z0\\n")
+tryp("T over", "T2147483648\\nG0 X0 Y0 Z0\\n")
+tryp("tiny F", "G0 X0 Y0 Z0\\nG1 X1 F0.000001\\n")
+tryp("smallest F", "G0 X0 Y0 Z0\\nG1 X1 F0.00001\\n")
+tryp("4 M", "G0 X0 Y0 Z0\\nM3 M8 M62 P1 M0\\n")
+tryp("5 M", "G0 X0 Y0 Z0\\nM3 M8 M62 P1 M100 M0\\n")
+'''
+_W_EXPLORER = '''
+import numpy as np
+import pkm_pin.ui.explorer as X
+class Stop(Exception):
+    pass
+def fake(robot, ctl, traj, **kw):
+    sens = kw.get("sensors")
+    model = getattr(ctl, "model", None)
+    print("run:", getattr(ctl, "name", type(ctl).__name__), "model payload",
+          getattr(model, "payload", None), "gains", ctl.gains, "noise std [rad]",
+          None if sens is None else sens.noise_std, "samples", len(traj.t),
+          "eq52", kw.get("project_redundancy"))
+    raise Stop
+X.simulate = fake
+e = X.DeltaExplorer()
+for ch in ({"payload_kg": 0.1}, {"reading": {"payload_known": True, "encoder_noise": 1.0}},
+           {"controller": "pidff", "gains": {"Kp": 1234.0}}):
+    try:
+        e.update(**ch)
+    except Stop:
+        pass
+m = X.ModelErrorExplorer()
+out = m.update(accel_g=5.0, direction="-z", payload_kg=0.2)
+print({k: {t: np.round(v, 6).tolist() for t, v in d.items()} for k, d in out.items()})
+s = X.Spider4Explorer(seconds=0.05)
+try:
+    s.update(eq52=True, prestress=1.0)
+except Stop:
+    pass
+'''
+_W_PROGRESS = '''
+import sys
+import types
+import pkm_pin.progress as P
+import pkm_pin.ui.progress as UP
+print("True ->", P.resolve_progress(True, "x") is not None)
+print("auto ->", P.resolve_progress("auto", "x"))
+for bad in ("yes", 1, 0.5):
+    try:
+        print(bad, P.resolve_progress(bad, "x"))
+    except Exception as exc:
+        print(bad, type(exc).__name__)
+class TerminalInteractiveShell:
+    pass
+class ZMQInteractiveShell:
+    pass
+for cls in (TerminalInteractiveShell, ZMQInteractiveShell):
+    sys.modules["IPython"] = types.SimpleNamespace(get_ipython=lambda cls=cls: cls())
+    print(cls.__name__, "a Jupyter kernel:", P.in_jupyter_kernel())
+del sys.modules["IPython"]
+calls = []
+class FakeBar:
+    def __init__(self, **kw):
+        self.n = 0
+        calls.append(("open", kw.get("total"), kw.get("unit")))
+    def update(self, k):
+        self.n += k
+        calls.append(("update", k, self.n))
+    def set_postfix_str(self, s, refresh=True):
+        calls.append(("postfix", s))
+    def close(self):
+        calls.append(("close", self.n))
+UP._bar_class = lambda: (FakeBar, {})
+cb = UP.tqdm_callback("cases", "case")
+for k in (1, 2, 3):
+    cb(k, 3, f"case {k}")
+print(calls)
+'''
+_W_SUMMARY = '''
+from pkm_pin.sim.reading import Reading
+from pkm_pin.studies.robustness import PointSummary
+from pkm_pin.studies.scenarios import ScenarioResult
+from pkm_pin.studies.summary import _cut, claims_table, failed_cases
+def res(sc, ctl, rmse, complete=True, paper=None):
+    return ScenarioResult(sc, str(sc), ctl, rmse, 0, 0, 0, 0, 0, 0, 0, 0, complete, paper)
+R = [res(1, "pidff", 1.0, paper=(2.0, 0, 0)), res(1, "ff-st-smc", 0.5, paper=(1.0, 0, 0)),
+     res(1, "ct-st-smc", 0.8), res(2, "pidff", 1.0, complete=False), res(2, "ff-st-smc", 0.7)]
+S = [PointSummary("1", 10, 7, 20.0, -5.0, 40.0, 50.0, failed=1)]
+print(claims_table("delta", R, S))
+base = {f"reading.{k}": v for k, v in Reading().to_dict().items()}
+rows = [{**base, "key": "a", "label": "1", "controller": "pidff", "status": "error",
+         "error": "boom\\nmore"},
+        {**base, "key": "a", "label": "1", "controller": "pidff", "status": "error",
+         "error": "boom\\nmore"},
+        {**base, "key": "b", "label": "2", "controller": "ff-st-smc", "status": "ok",
+         "error": ""}]
+print(failed_cases(rows))
+print(len(_cut("x" * 150)), _cut("y" * 150)[-3:], len(_cut("z" * 100)))
+'''
+_W_CYCLES = '''
+import numpy as np
+from pkm_pin.reference.gcode import parse_program
+def pts(label, text):
+    try:
+        bl = parse_program(text)
+        print(label, len(bl), [np.round(b.segment.eval_many(np.array([b.segment.length]))[0]
+                                        * 1e3, 6).tolist() for b in bl])
+    except Exception as exc:
+        print(label, type(exc).__name__, exc)
+pts("G81 G98", "G0 X0 Y0 Z10\\nG98 G81 X1 Y0 Z-2 R2 F100\\nX2\\nG80\\n")
+pts("G81 G99", "G0 X0 Y0 Z10\\nG99 G81 X1 Y0 Z-2 R2 F100\\nX2\\nG80\\n")
+pts("G83", "G0 X0 Y0 Z10\\nG83 X1 Y0 Z-3.5 R1 Q1 F100\\nG80\\n")
+pts("G73", "G0 X0 Y0 Z10\\nG73 X1 Y0 Z-3.5 R1 Q1 F100\\nG80\\n")
+pts("G73 G20", "G20\\nG0 X0 Y0 Z1\\nG73 X0.1 Y0 Z-0.35 R0.1 Q0.1 F10\\nG80\\n")
+pts("G91 G81 L2", "G0 X0 Y0 Z10\\nG91 G81 X1 Y0 Z-4 R-8 F100 L2\\nG90 G80\\n")
+'''
+_W_NAIVE = '''
+from pkm_pin.reference.gcode import parse_program
+from pkm_pin.reference.gcode.naivecam import linkable
+def n(label, text):
+    try:
+        bl = parse_program(text)
+        print(label, len(bl), [round(b.segment.length * 1e3, 6) for b in bl])
+    except Exception as exc:
+        print(label, type(exc).__name__, exc)
+zig = "".join(f"G1 X{i} Y{0.004 if i % 2 else 0}\\n" for i in range(1, 11))
+n("Q0.005", "G21 G64 P0.01 Q0.005\\nG0 X0 Y0 Z0\\nF600\\n" + zig)
+n("Q0.003", "G21 G64 P0.01 Q0.003\\nG0 X0 Y0 Z0\\nF600\\n" + zig)
+n("P only", "G21 G64 P0.005\\nG0 X0 Y0 Z0\\nF600\\n" + zig)
+n("plain G64", "G21 G64\\nG0 X0 Y0 Z0\\nF600\\n" + zig)
+zig_in = "".join(f"G1 X{i * 0.01:.2f} Y{0.0001 if i % 2 else 0}\\n" for i in range(1, 11))
+n("G20 Q", "G20 G64 P0.001 Q0.0002\\nG0 X0 Y0 Z0\\nF10\\n" + zig_in)
+line = "".join(f"G1 X{i * 0.01:.2f}\\n" for i in range(1, 121))
+n("120 points", "G21 G64 P0.01 Q0.001\\nG0 X0 Y0 Z0\\nF600\\n" + line)
+print("behind the end", linkable([[0, 0, 0], [1.0, 0.5, 0]], [0.5, 0, 0], 0.6))
+print("within", linkable([[0, 0, 0], [0.5, 0.1, 0]], [1, 0, 0], 0.2))
+'''
+_W_EVENTS = '''
+from pkm_pin.reference.gcode.interpreter import _parse
+def ev(label, text):
+    try:
+        prog = _parse(text, "<g>", None, None, 1.0)
+        print(label, [(k, line, n, d) for k, line, n, d in prog.events], sorted(prog.breaks))
+    except Exception as exc:
+        print(label, type(exc).__name__, exc)
+head = "G0 X0 Y0 Z0\\nG1 X1 F100\\n"
+for m in ("M62 P1", "M63 P1", "M64 P2", "M65 P2", "M66 P3 L0", "M66 P3 L1 Q0", "M66 P3 L1 Q2",
+          "M66 E1", "M67 E1 Q5", "M68 E2 Q-1", "M100 P1 Q2", "M199 Q3", "M62 P-1"):
+    ev(m, head + m + "\\nG1 X2\\n")
+'''
+_W_FRESH = '''
+import numpy as np
+from pkm_pin.reference.gcode.interpreter import _parse
+def fr(label, text, origin=None, **kw):
+    try:
+        prog = _parse(text, "<g>", None, origin, 1.0, **kw)
+        print(label, np.round(prog.ab * 1e3, 6).tolist(), prog.warnings)
+    except Exception as exc:
+        print(label, type(exc).__name__, exc)
+for m in ("fresh", "frsh", "Fresh", None):
+    fr(f"machine={m}", "G0 X1 Y0 Z0\\nG55 G0 X2\\n", machine=m)
+fr("G43 fresh", "G0 X0 Y0 Z0\\nG43 H3\\nG0 X1\\n", machine="fresh")
+fr("G28 fresh", "G0 X1 Y1 Z-1\\nG28\\n", machine="fresh", origin=[0.01, 0.0, -0.4])
+fr("G55 fresh", "G0 X1 Y0 Z0\\nG55 G0 X2\\n", machine="fresh", origin=[0.01, 0.0, -0.4])
+'''
+
+WAVE2_PROBES = {"protocol": _W_PROTOCOL, "imported controllers": _W_IMPORTED,
+                "simulate": _W_SIMULATE, "factors": _W_FACTORS, "designs": _W_DESIGNS,
+                "gearbox": _W_GEARBOX, "small fixes": _W_FIXES, "study names": _W_NAMES,
+                "worker check": _W_WORKER, "gcode words": _W_WORDS,
+                "check_outputs": _W_OUTPUTS, "MAX_CASES": _W_COUNT, "row_problem": _W_ROW,
+                "scheduler": _W_SCHEDULER, "explorers": _W_EXPLORER, "progress": _W_PROGRESS,
+                "summary": _W_SUMMARY, "canned cycles": _W_CYCLES, "naive CAM": _W_NAIVE,
+                "M events": _W_EVENTS, "machine fresh": _W_FRESH}
+
+
 def _by_file(table: dict, feature: str, rel: str):
     return table.get((feature, rel), table.get(rel))
 
@@ -585,25 +1523,39 @@ def _first_failure(out: str) -> str:
     return ""
 
 
+def _wave(wave: int):
+    """The bugs of a wave, the tests of a bug (feature, file) and its probe's (name, script)."""
+    if wave == 1:
+        return (REVIEW_BUGS, lambda feature, rel: _by_file(REVIEW_TESTS, feature, rel),
+                lambda feature, rel: (_by_file(PROBE_OF, feature, rel),
+                                      PROBES[_by_file(PROBE_OF, feature, rel)]))
+    if wave == 2:
+        return (WAVE2_BUGS, lambda feature, rel: WAVE2_TESTS[feature],
+                lambda feature, rel: (feature, WAVE2_PROBES[feature]))
+    raise SystemExit(f"--wave {wave}: allowed 1 (REVIEW_BUGS) or 2 (WAVE2_BUGS)")
+
+
 def _selected(bugs, only: list[str] | None):
     return [b for b in bugs if not only or any(o.lower() in (b[0] + " " + b[1]).lower()
                                                  for o in only)]
 
 
 def review(scratch: Path, only: list[str] | None, files: list[str] | None, timeout: float,
-           json_out: Path | None, plus: list[str] | None = None) -> int:
+           json_out: Path | None, plus: list[str] | None = None, wave: int = 1) -> int:
     """Plant each review bug alone, run its selection with -x, report caught / MISSED.
     ``plus``: test files run first, before each bug's selection (the contract tests written
-    after the reviewer's first measurement: the "after" figure)."""
+    after the reviewer's first measurement: the "after" figure). ``wave``: 1 (REVIEW_BUGS) or 2
+    (WAVE2_BUGS, their tests by feature: WAVE2_TESTS)."""
     env, _ = _env(scratch)
+    bugs, tests_of, _ = _wave(wave)
     results = []
-    for feature, bug, rel, old, new in _selected(REVIEW_BUGS, only):
+    for feature, bug, rel, old, new in _selected(bugs, only):
         path, why = _target(scratch / "src", rel, old)
         if path is None:
             print(f"STALE   [{feature}] {bug}: the text is {why}: update tools/planted_bugs.py")
             results.append({"feature": feature, "bug": bug, "file": rel, "result": "stale"})
             continue
-        tests = list(plus or []) + [t for t in (files or _by_file(REVIEW_TESTS, feature, rel))
+        tests = list(plus or []) + [t for t in (files or tests_of(feature, rel))
                                     if t not in REVIEW_EXCLUDED and t not in (plus or [])]
         text = path.read_text()
         path.write_text(text.replace(old, new))
@@ -632,7 +1584,9 @@ def review(scratch: Path, only: list[str] | None, files: list[str] | None, timeo
         else:
             result, by = "error", f"pytest exit {code}: {out[-300:]}"
         results.append({"feature": feature, "bug": bug, "file": rel, "result": result,
-                        "by": by, "seconds": round(dt, 1), "tests": tests, "passed": len(ran)})
+                        "by": by, "seconds": round(dt, 1), "tests": tests, "passed": len(ran),
+                        **({"wave": wave, "line": _line_of(path, text, old), "old": old,
+                            "new": new} if wave != 1 else {})})
         print(f"{'caught' if result == 'caught' else result.upper():8}[{feature}] {bug:<70} "
               f"{dt:6.1f} s  {by}", flush=True)
     tally: dict[str, list[int]] = {}
@@ -650,21 +1604,29 @@ def review(scratch: Path, only: list[str] | None, files: list[str] | None, timeo
     return 0 if total[0] == total[1] else 1
 
 
-def verify(scratch: Path, only: list[str] | None, timeout: float) -> int:
+def _line_of(path: Path, text: str, old: str) -> str:
+    """``src/pkm_pin/...:N``, the line where ``old`` starts in the clean file."""
+    rel = path.as_posix().split("/src/", 1)[-1]
+    return f"src/{rel}:{text[:text.index(old)].count(chr(10)) + 1}"
+
+
+def verify(scratch: Path, only: list[str] | None, timeout: float, wave: int = 1) -> int:
     """Each review bug changes its probe's output (a user would see it): 1 if one does not."""
     env, extra = _env(scratch)
     env = {**env, **extra}
     clean: dict[str, str] = {}
+    bugs, _, probe_of = _wave(wave)
+    scripts: dict[str, str] = {}
 
     def probe(name: str) -> str:
-        proc = subprocess.run([sys.executable, "-c", PROBES[name]], cwd=scratch,
+        proc = subprocess.run([sys.executable, "-c", scripts[name]], cwd=scratch,
                               capture_output=True, text=True, env=env, timeout=timeout)
         return proc.stdout + (f"\n[exit {proc.returncode}] " + proc.stderr.strip()
                               .splitlines()[-1] if proc.returncode else "")
 
     same = 0
-    for feature, bug, rel, old, new in _selected(REVIEW_BUGS, only):
-        name = _by_file(PROBE_OF, feature, rel)
+    for feature, bug, rel, old, new in _selected(bugs, only):
+        name, scripts[name] = probe_of(feature, rel)
         if name not in clean:
             clean[name] = probe(name)
         path, why = _target(scratch / "src", rel, old)
@@ -701,6 +1663,8 @@ def main(argv: list[str] | None = None) -> int:
                     "bug's own selection")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per pytest run")
     ap.add_argument("--json", type=Path, help="with --review: write the results here")
+    ap.add_argument("--wave", type=int, default=1, help="with --review/--verify: 1, the first "
+                    "wave's REVIEW_BUGS (default), or 2, WAVE2_BUGS (issues 21, 22, 24, 27)")
     args = ap.parse_args(argv)
     if args.review or args.verify:
         scratch = Path(tempfile.mkdtemp(prefix="pkm_pin-review-")) if args.keep is None \
@@ -711,8 +1675,9 @@ def main(argv: list[str] | None = None) -> int:
         _copy_all(scratch)
         try:
             if args.verify:
-                return verify(scratch, args.only, args.timeout)
-            return review(scratch, args.only, args.files, args.timeout, args.json, args.plus)
+                return verify(scratch, args.only, args.timeout, args.wave)
+            return review(scratch, args.only, args.files, args.timeout, args.json, args.plus,
+                          args.wave)
         finally:
             if args.keep is None:
                 shutil.rmtree(scratch, ignore_errors=True)
