@@ -18,6 +18,13 @@ the touched function, :data:`REVIEW_TESTS`), and the first failing test is repor
 
 ``--verify`` runs each bug's probe (:data:`PROBES`: a short script printing what a user sees)
 on a clean and a planted copy and requires different output (the bug is not equivalent).
+
+The second wave's reviewer bugs (:data:`WAVE2_BUGS`: issues 21, 22, 24 and 27; their tests by
+feature, :data:`WAVE2_TESTS`, and probes, :data:`WAVE2_PROBES`) run the same way with
+``--wave 2`` (docs/planted_wave2.md)::
+
+    python tools/planted_bugs.py --verify --wave 2
+    python tools/planted_bugs.py --review --wave 2 --timeout 600 --json docs/planted_wave2.json
 """
 
 from __future__ import annotations
