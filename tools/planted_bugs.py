@@ -942,28 +942,27 @@ WAVE2_BUGS = [
 
 #: The tests run on each wave-2 bug, by feature: the test files whose names say they cover it
 #: (chosen by name only: the reviewer did not read them), the feature's own first.
-#: tests/test_readme.py and tests/test_planted_bugs.py are never run.
+#: tests/test_readme.py and tests/test_planted_bugs.py are never run; nor tests/test_studies.py
+#: (several minutes per run on two busy cores; issue 22's checks have
+#: tests/test_hardening_studies.py).
 WAVE2_TESTS: dict = {
     "protocol": ["tests/test_own_controller.py", "tests/test_controllers.py",
                  "tests/test_contracts_wiring.py"],
-    "imported controllers": ["tests/test_own_controller.py", "tests/test_hardening_studies.py",
-                             "tests/test_studies.py"],
+    "imported controllers": ["tests/test_own_controller.py", "tests/test_hardening_studies.py"],
     "simulate": ["tests/test_own_controller.py", "tests/test_contracts_wiring.py",
                  "tests/test_hardening.py"],
     "factors": ["tests/test_study_factors.py", "tests/test_contracts_studies.py"],
     "designs": ["tests/test_study_factors.py", "tests/test_contracts_studies.py"],
     "gearbox": ["tests/test_gearbox.py", "tests/test_study_factors.py"],
     "small fixes": ["tests/test_kinematics.py", "tests/test_viz.py", "tests/test_hardening_api.py"],
-    "study names": ["tests/test_hardening_studies.py", "tests/test_studies.py"],
-    "worker check": ["tests/test_hardening_studies.py", "tests/test_studies.py"],
+    "study names": ["tests/test_hardening_studies.py"],
+    "worker check": ["tests/test_hardening_studies.py"],
     "gcode words": ["tests/test_gcode_words.py", "tests/test_gcode_linuxcnc.py",
                     "tests/test_contracts_gcode.py"],
     "check_outputs": ["tests/test_hardening.py", "tests/test_hardening_api.py"],
-    "MAX_CASES": ["tests/test_hardening_studies.py", "tests/test_studies_fuzz.py",
-                  "tests/test_studies.py"],
-    "row_problem": ["tests/test_hardening_studies.py", "tests/test_studies.py",
-                    "tests/test_studies_fuzz.py"],
-    "scheduler": ["tests/test_hardening_studies.py", "tests/test_studies.py"],
+    "MAX_CASES": ["tests/test_hardening_studies.py", "tests/test_studies_fuzz.py"],
+    "row_problem": ["tests/test_hardening_studies.py", "tests/test_studies_fuzz.py"],
+    "scheduler": ["tests/test_hardening_studies.py"],
     "explorers": ["tests/test_explorer.py"],
     "progress": ["tests/test_progress.py"],
     "summary": ["tests/test_summary.py"],
