@@ -1654,6 +1654,30 @@ def verify(scratch: Path, only: list[str] | None, timeout: float, wave: int = 1)
     return 1 if same else 0
 
 
+def markdown(results: list[dict]) -> str:
+    """The per-bug and per-feature tables of a ``--review --json`` file, as Markdown."""
+    def cell(text: str) -> str:
+        return str(text).replace("|", "\\|")
+
+    lines = ["| feature | bug | where | result | by which test (or what ran) |",
+             "|---|---|---|---|---|"]
+    tally: dict[str, list[int]] = {}
+    for r in results:
+        t = tally.setdefault(r["feature"], [0, 0, 0])
+        t[0] += r["result"] == "caught"
+        t[1] += r["result"] in ("caught", "missed")
+        t[2] += 1
+        res = "caught" if r["result"] == "caught" else f"**{r['result'].upper()}**"
+        lines.append(f"| {cell(r['feature'])} | {cell(r['bug'])} | "
+                     f"`{r.get('line', r['file'])}` | {res} | {cell(r.get('by', ''))} |")
+    lines += ["", "| feature | planted | caught | missed | not measured |", "|---|---|---|---|---|"]
+    for feature, (c, m, n) in tally.items():
+        lines.append(f"| {cell(feature)} | {n} | {c} | {m - c} | {n - m} |")
+    c, m, n = (sum(t[i] for t in tally.values()) for i in range(3))
+    lines.append(f"| **all** | **{n}** | **{c}** | **{m - c}** | **{n - m}** |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--keep", type=Path, help="scratch directory to use and keep")
@@ -1671,7 +1695,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="with --review: write the results here")
     ap.add_argument("--wave", type=int, default=1, help="with --review/--verify: 1, the first "
                     "wave's REVIEW_BUGS (default), or 2, WAVE2_BUGS (issues 21, 22, 24, 27)")
+    ap.add_argument("--markdown", type=Path, metavar="JSON", help="print the tables of a "
+                    "--review --json file as Markdown (docs/planted_wave2.md)")
     args = ap.parse_args(argv)
+    if args.markdown is not None:
+        print(markdown(json.loads(args.markdown.read_text())), end="")
+        return 0
     if args.review or args.verify:
         scratch = Path(tempfile.mkdtemp(prefix="pkm_pin-review-")) if args.keep is None \
             else args.keep
