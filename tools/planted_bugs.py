@@ -1541,13 +1541,15 @@ def _wave(wave: int):
     raise SystemExit(f"--wave {wave}: allowed 1 (REVIEW_BUGS) or 2 (WAVE2_BUGS)")
 
 
-def _selected(bugs, only: list[str] | None):
-    return [b for b in bugs if not only or any(o.lower() in (b[0] + " " + b[1]).lower()
-                                                 for o in only)]
+def _selected(bugs, only: list[str] | None, features: list[str] | None = None):
+    return [b for b in bugs if (not only or any(o.lower() in (b[0] + " " + b[1]).lower()
+                                                  for o in only))
+            and (not features or b[0] in features)]
 
 
 def review(scratch: Path, only: list[str] | None, files: list[str] | None, timeout: float,
-           json_out: Path | None, plus: list[str] | None = None, wave: int = 1) -> int:
+           json_out: Path | None, plus: list[str] | None = None, wave: int = 1,
+           features: list[str] | None = None) -> int:
     """Plant each review bug alone, run its selection with -x, report caught / MISSED.
     ``plus``: test files run first, before each bug's selection (the contract tests written
     after the reviewer's first measurement: the "after" figure). ``wave``: 1 (REVIEW_BUGS) or 2
@@ -1555,7 +1557,9 @@ def review(scratch: Path, only: list[str] | None, files: list[str] | None, timeo
     env, _ = _env(scratch)
     bugs, tests_of, _ = _wave(wave)
     results = []
-    for feature, bug, rel, old, new in _selected(bugs, only):
+    for feature, bug, rel, old, new in _selected(bugs, only, features):
+        if json_out is not None and results:  # as it goes: an interrupted run keeps its rows
+            json_out.write_text(json.dumps(results, indent=1) + "\n")
         path, why = _target(scratch / "src", rel, old)
         if path is None:
             print(f"STALE   [{feature}] {bug}: the text is {why}: update tools/planted_bugs.py")
@@ -1693,6 +1697,7 @@ def main(argv: list[str] | None = None) -> int:
                     "bug's own selection")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per pytest run")
     ap.add_argument("--json", type=Path, help="with --review: write the results here")
+    ap.add_argument("--features", nargs="+", help="review bugs of these features (exact names)")
     ap.add_argument("--wave", type=int, default=1, help="with --review/--verify: 1, the first "
                     "wave's REVIEW_BUGS (default), or 2, WAVE2_BUGS (issues 21, 22, 24, 27)")
     ap.add_argument("--markdown", type=Path, metavar="JSON", help="print the tables of a "
@@ -1712,7 +1717,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.verify:
                 return verify(scratch, args.only, args.timeout, args.wave)
             return review(scratch, args.only, args.files, args.timeout, args.json, args.plus,
-                          args.wave)
+                          args.wave, args.features)
         finally:
             if args.keep is None:
                 shutil.rmtree(scratch, ignore_errors=True)
