@@ -194,6 +194,44 @@ def text(report: dict) -> str:
     return "\n".join(lines)
 
 
+def markdown(report: dict) -> str:
+    """The report as the docs page's tables (Markdown)."""
+    out = []
+    for table, r in report.items():
+        if "missing" in r:
+            continue
+        out.append(f"**Table {table}** holds at {r['holds']} of {r['points']} points "
+                   f"({r['cases']} runs, {r['failed']} not ok).\n")
+        out.append("| factor | where it holds / points |")
+        out.append("|---|---|")
+        for n, levels in r["by_factor"].items():
+            out.append(f"| `{n}` | " + ", ".join(f"{k}: {h}/{t}" for k, (h, t) in levels.items())
+                       + " |")
+        out.append("")
+        for rule in r["region"]:
+            where = rule["rule"] if rule["rule"].endswith("sampled") else f"iff {rule['rule']}"
+            out.append(f"- Region: holds {where.replace('gains.*', '`gains.*`')}: "
+                       f"{100 * rule['accuracy']:.0f} % of the points classified right "
+                       f"({rule['holds_inside']} of {rule['points_inside']} inside hold, "
+                       f"{rule['holds_outside']} outside).")
+        meds = "; ".join(f"{c} {_mm(m['median_holds'])} / {_mm(m['median_fails'])}"
+                         for c, m in r["rmse_T_mm"].items())
+        out.append(f"- Median RMSE_T [mm] where it holds / where it does not: {meds}.")
+        for what, idx in r["sensitivity"].items():
+            if not idx:
+                out.append(f"- Sensitivity of {what}: not computed (fewer than 32 points).")
+                continue
+            out.append(f"\nSALib's indices of the improvement of {what} [%] "
+                       f"({idx[0]['points']} points):\n")
+            out.append("| factor | delta (± 95 %) | S1 (± 95 %) |")
+            out.append("|---|---|---|")
+            for d in idx:
+                out.append(f"| `{d['factor']}` | {d['delta']:.3f} ± {d['delta_conf']:.3f} | "
+                           f"{d['S1']:.3f} ± {d['S1_conf']:.3f} |")
+        out.append("")
+    return "\n".join(out)
+
+
 def _mm(v: float | None) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v:.4g}"
 
@@ -202,10 +240,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("out", type=Path, help="the studies' --out directory")
     ap.add_argument("--json", type=Path, help="also write the report as JSON here")
+    ap.add_argument("--markdown", action="store_true", help="print the docs page's tables")
     a = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
     rep = analyse(a.out)
-    print(text(rep))
+    print(markdown(rep) if a.markdown else text(rep))
     if a.json:
         from pkm_pin.io import atomic_write_text
 
