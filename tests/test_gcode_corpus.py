@@ -78,17 +78,15 @@ def test_the_tool_reports_a_change_and_exits_1(monkeypatch, capsys):
 
 def test_the_programs_with_linuxcncs_output_give_its_moves():
     """The tests that have LinuxCNC's ``rs274`` output (``expected``) and plan here give its
-    moves (end points and arc centres within its 4 decimals): today the G81 tests (G98 and
-    G99); with the NGC language, also the cutter-compensation tests."""
+    moves (end points and arc centres within its 4 decimals): the G81 tests (G98 and G99)
+    and the cutter-compensation tests, cam-nisley's O-word loops included."""
     compared = {rel: r["linuxcnc_output"] for rel, r in EXPECTED["programs"].items()
                 if "linuxcnc_output" in r}
     assert {"tests/interp/g81/g17/g98/g17-g98-g81.ngc",
             "tests/interp/g81/g17/g99/g17-g99-g81.ngc"} <= set(compared)
-    # cam-nisley differs from LinuxCNC's output at move 3 since the NGC merge: a known
-    # divergence, recorded in EXPECTED.json and open (test_gcode_cutter_comp xfails it).
-    known = {"tests/interp/cam-nisley/cam.ngc"}
-    assert all(v.startswith("same ") for k, v in compared.items() if k not in known), compared
-    assert len([k for k in compared if k not in known]) >= 4
+    assert "tests/interp/cam-nisley/cam.ngc" in compared  # G42 D#1113 from an inch table
+    assert all(v.startswith("same ") for v in compared.values()), compared
+    assert len(compared) >= 5
 
 
 def test_the_comparison_with_linuxcncs_output_can_fail():

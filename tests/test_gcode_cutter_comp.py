@@ -29,6 +29,7 @@ from hypothesis import strategies as st
 
 from pkm_pin.exceptions import GCodeError, ParameterError, PkmError
 from pkm_pin.reference.gcode import (
+    INCH,
     MachineLimits,
     parse_program,
     parse_tool_table,
@@ -492,17 +493,17 @@ def test_the_offset_paths_are_linuxcncs_own(test, program, unit, calls):
 @pytest.mark.parametrize(("test", "program", "unit", "table"), [
     ("inside-corners", "test.ngc", 25.4e-3, None),
     ("crazy-paths", "test.ngc", 1e-3, None),
-    # G42 D#1113: the tool table's diameter. After the NGC merge it plans but differs from
-    # LinuxCNC's output at move 3 (x -1.5688 against -0.8063 mm): a known divergence, open.
-    pytest.param("cam-nisley", "cam.ngc", 1e-3, "test.tbl", marks=pytest.mark.xfail(
-        strict=True, reason="differs from LinuxCNC's output at move 3 (open)")),
+    # G42 D#1113: tool 1's diameter, 0.0625 in (the table is in inches: rs274 without an INI
+    # file takes inches as its machine units, src/emc/sai/driver.cc), so the entry move ends
+    # at x = -1.6 + 0.79375 mm, as LinuxCNC's output (-0.8063).
+    ("cam-nisley", "cam.ngc", 1e-3, "test.tbl"),
 ])
 def test_linuxcncs_compensation_tests_as_written(test, program, unit, table):
     """The same tests as LinuxCNC runs them (``rs274 [-t test.tbl] -g``), O-words and
     parameters included: they need the NGC language (another branch), so until it is merged
     this is skipped at its first NGC word; then the plan must be LinuxCNC's output."""
     folder = LINUXCNC / test
-    tt = None if table is None else parse_tool_table((folder / table).read_text(), table)
+    tt = None if table is None else parse_tool_table((folder / table).read_text(), table, INCH)
     try:
         blocks = parse_program((folder / program).read_text(), test, start=np.zeros(3),
                                tool_table=tt)

@@ -6,9 +6,11 @@ which are refused, and why (issue 27, item 7).
 
 Each program is planned as ``pkm-pin gcode FILE --machine fresh`` would, in the configuration
 LinuxCNC runs it in: the tool at machine zero, a fresh configuration's data for what is not
-given, and the tool table of its test (``tests/interp/<test>/test.tbl``, in mm: the standalone
-``rs274``'s units) or, for ``nc_files``, of the simulator configuration that runs them
-(``configs/sim/axis/sim.tbl``, in inches: ``axis.ini``'s LINEAR_UNITS). The limits are fixed
+given, and the tool table of its test (``tests/interp/<test>/test.tbl``, in inches: the
+standalone ``rs274`` run without an INI file takes its machine units to be inches,
+``_external_length_units = 0.03937007874016`` in ``src/emc/sai/driver.cc``) or, for
+``nc_files``, of the simulator configuration that runs them (``configs/sim/axis/sim.tbl``, in
+inches: ``axis.ini``'s LINEAR_UNITS). The limits are fixed
 (1 m/s, 20 m/s^2, 2000 m/s^3): the corpus tests the interpreter, not a robot.
 
 The expectation file records, per program, the plan's figures (blocks, length, duration, events;
@@ -117,7 +119,7 @@ def _tool_table(rel: str):
 
     test_tbl = CORPUS / Path(rel).parent / "test.tbl"
     if rel.startswith("tests/interp/") and test_tbl.exists():
-        return read_tool_table(test_tbl, 1e-3)
+        return read_tool_table(test_tbl, INCH)
     if rel.startswith("nc_files/"):
         return read_tool_table(CORPUS / "configs/sim/axis/sim.tbl", INCH)
     return None
