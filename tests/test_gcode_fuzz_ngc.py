@@ -59,6 +59,7 @@ def _expr():
             st.tuples(inner, inner).map(lambda t: f"ATAN[{t[0]}]/[{t[1]}]"),
             inner.map(lambda e: f"-{e}"),
             inner.map(lambda e: f"#[{e}]"),
+            inner.map(lambda e: f"EXISTS[#{e}]"),  # a numbered parameter's number, or a name
         ),
         max_leaves=12)
 

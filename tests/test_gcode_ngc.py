@@ -200,7 +200,9 @@ def test_functions_as_linuxcnc(expr, expected):
     ("2^2", 7, "unknown operation '^'"),  # LinuxCNC has no '^' (read_operation)
     ("FOO[1]", 6, "unknown word or operation 'foo'"),
     ("ATAN[1]", 13, "unexpected ']'"),
-    ("EXISTS[#1]", 14, "unexpected '1'"),  # overview.adoc: EXISTS takes a named parameter only
+    ("EXISTS[#1.5]", 13, "a parameter number must be an integer"),  # read_integer_value
+    ("EXISTS[#1+2]", 15, "unexpected '+'"),  # read_bracketed_parameter: ']' after the number
+    ("EXISTS[1]", 13, "unexpected '1'"),  # "Expected # reading parameter"
     ("1e3", 7, "unknown word or operation 'e'"),  # no exponents (read_real_number)
 ])
 def test_expression_errors_are_located(expr, col, message):
@@ -213,6 +215,18 @@ def test_expression_errors_are_located(expr, col, message):
 def test_an_unclosed_bracket_names_its_line():
     e = error(START + "G1 X[1+2\n")
     assert e.line == 3 and "the line ends inside an expression" in str(e)
+
+
+def test_exists_of_numbered_parameters_as_linuxcncs_test():
+    """LinuxCNC's tests/interp/exists (its expected output: X1 Y0 Z1, then X1 Y0 Z0):
+    ``EXISTS[#n]`` is 1 if ``n`` is a parameter number (1 to 5601, read_parameter with
+    check_exists), whatever the parameter holds, and ``##1`` reads the number from #1; the
+    manual says EXISTS takes a named parameter only, the interpreter takes both. (The test's A
+    word is left out: this robot has no A axis.)"""
+    text = (START + "#<a>=999\nG0 X EXISTS[#1] Y EXISTS[#99999] Z EXISTS[#<a>]\n"
+            "#1=2\n#2=99999\nG0 X EXISTS[##1] Y EXISTS[##2] Z EXISTS[###1]\n"
+            "G0 X EXISTS[#5601] Y[2 + EXISTS[#5602]] Z EXISTS[#<b>]\nG0 X EXISTS[#0]\nM2\n")
+    assert ends(text) == [(1.0, 0.0, 1.0), (1.0, 0.0, 0.0), (1.0, 2.0, 0.0), (0.0, 2.0, 0.0)]
 
 
 def test_exists_example_of_the_manual():
@@ -365,7 +379,10 @@ def test_endless_loop_stops_at_the_cap_naming_it(monkeypatch):
     ("o1 endwhile\n", 1, "no matching 'while'"),
     ("o1 if [1]\no1 endif\no1 if [1]\no1 endif\n", 3, "duplicate O-word label o1"),
     ("o1 if\no1 endif\n", 1, "takes one [condition]"),
-    ("o1 if [1] G1 X1\no1 endif\n", 1, "unknown word or operation 'g'"),
+    ("o1 if [1] G1 X1\no1 endif\n", 1, "unexpected 'g1' after the O-word's 'if'"),
+    # nc_files/nestedcall.ngc: read_o takes 'call', read_items refuses the rest
+    ("o<g20sub> callsub\n", 1, "unexpected 'sub' after the O-word's 'call': only [arguments]"),
+    ("o1 call [1] (c) x\n", 1, "'Unexpected character after O-word'"),
     ("G1 X1 o1 call\n", 1, "O-word must begin its line"),
     ("o1 call " + "[1] " * 31 + "\n", 1, "too many subroutine arguments: 31"),
     ("o1 foo\n", 1, "unknown word or operation"),

@@ -36,13 +36,12 @@ SOURCE_COMMIT = "5c41560ebbc3a40f84a5547bc6f7c5cd9278ba6b"
 
 #: Refusal categories: (pattern on the message, category), the first that matches.
 _CATEGORIES = [
-    (r"# parameters|\[\.\.\.\] expressions|O-word", "NGC language (parameters, expressions, "
-     "O-words: not on this branch)"),
     (r"unsupported: ([^:(]+)", None),  # the feature refused by name
     (r"cannot be reached by the tool without gouging|can't fit in without gouging|"
      r"must be straight, not an arc|not greater than the tool radius|tool radius not less",
      "cutter compensation refused as LinuxCNC refuses it"),
-    (r"motion with no feed|arc with no centre", "a fault LinuxCNC refuses too"),
+    (r"motion with no feed|arc with no centre|LinuxCNC refuses it too",
+     "a fault LinuxCNC refuses too"),
     (r"not a G-code word: '[@^]", "unsupported: polar coordinates @ ^ (LinuxCNC's words)"),
     (r"the program has no motion", "no motion (refused here; LinuxCNC runs it)"),
 ]

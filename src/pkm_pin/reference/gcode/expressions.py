@@ -8,6 +8,9 @@
 * ``SIN COS TAN`` take degrees, ``ASIN ACOS ATAN`` give degrees; ``ATAN[y]/[x]`` is ``atan2``;
   ``ACOS``/``ASIN`` outside [-1, 1], ``LN`` of a number <= 0 and ``SQRT`` of a negative one are
   errors; ``FIX`` is ``floor``, ``FUP`` is ``ceil``, ``ROUND`` rounds half away from zero;
+* ``EXISTS[#n]`` is 1 if ``n`` (a value within 0.0001 of an integer) is a parameter number,
+  1 to 5601, and 0 otherwise; ``EXISTS[#<name>]`` 1 if the name is set in the scope it is read
+  in (``_`` names: global or predefined);
 * every value read that is not a finite number is an error ("not a number" / "infinity", as
   ``read_real_value``'s checks).
 
@@ -19,6 +22,7 @@ from __future__ import annotations
 import math
 
 from ...exceptions import GCodeError
+from .parameters import MAX_PARAMETERS
 
 #: LinuxCNC's TOLERANCE_EQUAL (interp_internal.hh): two numbers within it are EQ.
 TOLERANCE_EQUAL = 1e-6
@@ -67,6 +71,9 @@ class Evaluator:
             v = math.atan2(self.value(t[1], t[3]), self.value(t[2], t[3])) * _DEG
         elif kind == "?":
             return 1.0 if self.params.exists(t[1]) else 0.0
+        elif kind == "?#":  # LinuxCNC's read_parameter: a number in range, not its value
+            index = self.integer(t[1], t[2], "a parameter number")
+            return 1.0 if 1 <= index < MAX_PARAMETERS else 0.0
         else:  # pragma: no cover - the grammar makes no other node
             raise self.error(col, f"bad expression node {kind!r}")
         if not math.isfinite(v):

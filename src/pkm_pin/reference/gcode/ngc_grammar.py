@@ -12,12 +12,14 @@ precedes (``read_real_value``: ``[-2**2]`` is 4). There is no ``^`` operator (Li
 ``read_operation`` has none: ``^`` is refused naming ``**``). A parameter is ``#`` followed by a
 value (``#1+2`` is ``[#1]+2``, ``##2`` the parameter whose number is in #2) or by a name
 ``#<name>``. Functions: ``ABS ACOS ASIN COS EXP FIX FUP LN ROUND SIN SQRT TAN`` of ``[expr]``,
-``ATAN[y]/[x]``, ``EXISTS[#<name>]``.
+``ATAN[y]/[x]``, ``EXISTS[#<name>]`` and ``EXISTS[#n]`` (``n`` a value: ``EXISTS[##1]``; as
+LinuxCNC's ``read_parameter``, 1 if ``n`` is a parameter number, 1 to 5601, else 0).
 
 Trees: ``("n", value)`` a number, ``("#", index_tree, col)`` a numbered parameter, ``("<", name,
 col)`` a named one, ``("-", tree)`` a negation, ``("b", op, left, right, col)`` a binary
 operation, ``("f", name, tree, col)`` a function, ``("atan", y, x, col)``, ``("?", name)``
-EXISTS. Columns are 1-based in the line as written.
+EXISTS of a named parameter, ``("?#", index_tree, col)`` of a numbered one. Columns are
+1-based in the line as written.
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ ocomment: COMMENT | SEMI
       | ADD value -> sign
       | FN LSQB expr "]" -> func
       | ATAN LSQB expr "]" MUL LSQB expr "]" -> atan
-      | EXISTS LSQB HASH NAME "]" -> exists
+      | EXISTS LSQB HASH pindex "]" -> exists
 
 LETTER: /[a-z]/
 NUMBER: /[0-9]+\.?[0-9]*|\.[0-9]+/
@@ -213,8 +215,11 @@ class _Reader:
                                  "arguments: ATAN[y]/[x]")
             return ("atan", self.value(ch[2], depth + 1), self.value(ch[5], depth + 1),
                     self.col(ch[0].column))
-        if kind == "exists":
-            return ("?", _name(ch[3].value))
+        if kind == "exists":  # LinuxCNC's read_bracketed_parameter(check_exists=true)
+            sub = ch[3].children[0]
+            if not hasattr(sub, "data"):  # NAME token
+                return ("?", _name(sub.value))
+            return ("?#", self.value(sub, depth + 1), self.col(ch[2].column))
         if kind in ("expr", "cmp", "sum", "prod", "pow"):
             left, op, right = ch
             return ("b", op.value, self.value(left, depth + 1), self.value(right, depth + 1),
@@ -257,7 +262,8 @@ def parse_line(raw: str, file: str, lineno: int) -> NgcLine:
     except UnexpectedCharacters as exc:
         col = rd.col(exc.column)
         ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else ""
-        raise rd.error(col, _unexpected(ch, text, exc.pos_in_stream)) from None
+        raise rd.error(col, (_after_keyword(text, k, exc.pos_in_stream) if is_o else None)
+                       or _unexpected(ch, text, exc.pos_in_stream)) from None
     except UnexpectedEOF:
         raise rd.error(len(raw.rstrip()) or 1, "the line ends inside an expression (a '[' "
                        "without its ']')", raw.strip()) from None
@@ -273,7 +279,8 @@ def parse_line(raw: str, file: str, lineno: int) -> NgcLine:
                            "an O-word (a '[' without its ']', or a value missing)",
                            raw.strip()) from None
         col = rd.col(tok.column)
-        raise rd.error(col, _unexpected(tok.value[:1], text, tok.start_pos)) from None
+        raise rd.error(col, (_after_keyword(text, k, tok.start_pos) if is_o else None)
+                       or _unexpected(tok.value[:1], text, tok.start_pos)) from None
     line = NgcLine("o" if is_o else "block")
     if comments:
         line.comment = comments[-1]
@@ -317,6 +324,26 @@ def _oline(rd: _Reader, tree, line: NgcLine, k: int) -> None:
     for c in ch[2:]:
         if hasattr(c, "data") and c.data == "oarg":
             line.args.append(rd.value(c.children[1], 1))
+
+
+_OKW = re.compile(r"o(?:<[^>]*>|[0-9#\[\]+\-*/.]*)(endsub|endwhile|endrepeat|endif|elseif|else|"
+                  r"sub|call|do|while|repeat|if|break|continue|return)")
+
+
+def _after_keyword(text: str, k: int, pos: int) -> str | None:
+    """The message for what follows an O-word's keyword, outside its brackets, and is neither
+    an ``[argument]`` nor a comment (``o<x> callsub``: LinuxCNC's ``read_o`` takes ``call``,
+    and ``read_items`` then refuses the rest); None if the error is not there."""
+    m = _OKW.match(text, k)
+    if m is None or pos < m.end():
+        return None
+    between = _plain(text[m.end():pos])
+    if between.count("[") != between.count("]"):  # inside an argument: the expression's error
+        return None
+    what = re.compile(r"[a-z]+[0-9.]*|.").match(text, pos).group()  # a word, or one character
+    return (f"unexpected '{what}' after the O-word's '{m.group(1)}': only [arguments] and "
+            "comments may follow it (LinuxCNC refuses it too: 'Unexpected character after "
+            "O-word')")
 
 
 def _unexpected(ch: str, text: str, pos: int) -> str:
