@@ -1,6 +1,7 @@
 """The vendored LinuxCNC corpus (tests/data/linuxcnc, issue 27 item 7): every program is planned
 again and must give what tests/data/linuxcnc/EXPECTED.json records (it plans, with the same
-blocks, length and duration; or it is refused with the same first line and category), so a
+blocks, length and duration; or it runs without motion with the same events; or it is refused
+with the same first line and category), so a
 change of behaviour shows here. After an intended change: ``PYTHONPATH=src python
 tools/gcode_corpus.py --update`` rewrites the file (see docs/gcode_corpus.md)."""
 
@@ -42,8 +43,27 @@ def test_the_counts_are_those_of_the_records():
     counts = EXPECTED["counts"]
     assert counts["programs"] == len(records)
     assert counts["plan"] == sum(r["plans"] for r in records)
-    assert counts["refused"] == sum(not r["plans"] for r in records)
+    assert counts["run_without_motion"] == sum(r.get("motion") is False for r in records)
+    assert counts["refused"] == sum("error" in r for r in records)
+    assert counts["plan"] + counts["run_without_motion"] + counts["refused"] == len(records)
     assert sum(counts["refused_by_category"].values()) == counts["refused"]
+
+
+def test_programs_without_motion_print_what_linuxcnc_prints():
+    """The interpreter tests that only compute and print (DEBUG, PRINT) run here without
+    motion (no plan: ``pkm-pin gcode`` reports their events) and print LinuxCNC's messages, as
+    its ``expected`` output has them; a changed message is seen."""
+    motionless = {rel: r for rel, r in EXPECTED["programs"].items() if r.get("motion") is False}
+    with_output = {rel for rel, r in motionless.items() if "linuxcnc_output" in r}
+    assert {"tests/interp/do-while-break/test.ngc", "tests/interp/return-value/test.ngc",
+            "tests/interp/subs-follow-main/test.ngc"} <= with_output
+    assert all(motionless[rel]["linuxcnc_output"].startswith("same ") for rel in with_output)
+    expected = (corpus.CORPUS / "tests/interp/subs-follow-main/expected").read_text()
+    ok = [{"kind": "print", "message": "X IN O1"}]
+    assert corpus.compare_messages(ok, expected) == "same 1 messages"
+    assert corpus.compare_messages([{"kind": "print", "message": "X IN O2"}], expected) \
+        .startswith("differs at message 1")
+    assert corpus.compare_messages(ok * 2, expected) == "differs: 2 messages, LinuxCNC 1"
 
 
 def test_linuxcncs_bad_programs_are_refused_and_its_cutter_comp_ones_with_its_message():

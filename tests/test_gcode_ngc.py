@@ -476,3 +476,52 @@ def test_a_call_reads_ahead_to_a_subroutine_defined_after_it():
     assert ends(text) == [(4.0, 0.0, 0.0), (4.0, 1.0, 0.0)]
     text = START + "o<late> call\no<late> call\nM2\no<late> sub\nG91 G1 X1\no<late> endsub\n"
     assert ends(text) == [(-998.0, 0.0, 0.0), (-997.0, 0.0, 0.0)]
+
+
+# -- a program without motion: its events, no plan -------------------------------------------------
+
+#: LinuxCNC's output for tests/interp/return-value (its ``expected``: the MESSAGE lines ``rs274``
+#: gives for the program's DEBUG comments), copied from the LinuxCNC sources.
+RETURN_VALUE_MESSAGES = [
+    "line 6.000000: _value: - expected 0.000000, got 0.000000",
+    "line 28.000000: call with arg1=2.000000 expect 246.000000, got 246.000000",
+    "line 37.000000: call with arg1=-1.000000 expect 0.000000, got 0.000000",
+    "line 47.000000: call with arg1=0.000000 expect 4712.000000, got 4712.000000",
+    "line 53.000000: _value=4712.000000 - expected 4712.000000",
+]
+
+
+def test_a_motionless_program_reports_its_events_and_plans_nothing(tmp_path, capsys):
+    """LinuxCNC's return-value test only computes and prints (DEBUG): ``pkm-pin gcode`` reports
+    what it printed, LinuxCNC's messages, with ``plans: false, motion: false`` and exit 0;
+    trajectory and simulate refuse it (an empty path is no trajectory) with the one-line
+    error; and the planner raises a NoMotionError that keeps the events."""
+    import json
+    from pathlib import Path
+
+    from pkm_pin.exceptions import NoMotionError
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+    from pkm_pin.ui.cli import main
+
+    prog = (Path(__file__).parent / "data/linuxcnc/tests/interp/return-value/test.ngc")
+    out = tmp_path / "r.json"
+    assert main(["gcode", str(prog), "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert (report["plans"], report["motion"]) == (False, False)
+    assert [e["message"] for e in report["events"] if e["kind"] == "debug"] == \
+        RETURN_VALUE_MESSAGES
+    assert [e["line"] for e in report["events"] if e["kind"] == "debug"] == [6, 28, 37, 47, 53]
+    assert "no motion" in capsys.readouterr().out
+    assert main(["gcode", str(prog), "--plot", str(tmp_path / "p.png")]) == 2  # nothing to plot
+    assert not (tmp_path / "p.png").exists()
+    for cmd in (["trajectory", "--gcode", str(prog)],
+                ["simulate", "delta", "--gcode", str(prog), "--out", str(tmp_path / "s")]):
+        capsys.readouterr()
+        assert main(cmd) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"{prog}:1:1: the program has no motion" in err[0], err
+    with pytest.raises(NoMotionError) as exc:
+        plan_text("(print, hello)\nG4 P2\n(print, after)\nM2\n", MachineLimits(1, 20, 2000))
+    # the dwell has no move to follow; the print after it comes when it ends (2 s)
+    assert [(e["kind"], e["time_s"]) for e in exc.value.events][:3] == \
+        [("print", 0.0), ("dwell", 0.0), ("print", 2.0)]

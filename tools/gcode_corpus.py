@@ -14,8 +14,10 @@ inches: ``axis.ini``'s LINEAR_UNITS). The limits are fixed
 (1 m/s, 20 m/s^2, 2000 m/s^3): the corpus tests the interpreter, not a robot.
 
 The expectation file records, per program, the plan's figures (blocks, length, duration, events;
-and, for a test that has LinuxCNC's output ``expected``, whether the plan's moves are its moves)
-or the refusal's first line and its category; ``--update`` rewrites it in one command (after a
+and, for a test that has LinuxCNC's output ``expected``, whether the plan's moves are its moves),
+or for a program without motion (it only prints or computes: nothing to plan, ``pkm-pin gcode``
+reports its events) its events and whether its DEBUG/PRINT messages are LinuxCNC's, or the
+refusal's first line and its category; ``--update`` rewrites it in one command (after a
 change of behaviour, e.g. when the NGC language is merged). Without it the tool prints what
 changed and exits 1 on a change (the test tests/test_gcode_corpus.py does the same check).
 """
@@ -43,7 +45,6 @@ _CATEGORIES = [
     (r"motion with no feed|arc with no centre|LinuxCNC refuses it too",
      "a fault LinuxCNC refuses too"),
     (r"not a G-code word: '[@^]", "unsupported: polar coordinates @ ^ (LinuxCNC's words)"),
-    (r"the program has no motion", "no motion (refused here; LinuxCNC runs it)"),
 ]
 
 
@@ -108,6 +109,29 @@ def compare_with_linuxcnc(blocks, expected: str) -> str:
     return f"same {len(theirs)} moves"
 
 
+def compare_messages(events: list[dict], expected: str) -> str:
+    """A program's DEBUG and PRINT output against LinuxCNC's ``rs274 -g`` output (an
+    ``expected`` file): its ``MESSAGE("...")`` lines and the PRINT lines it writes to stdout
+    among them, through the test's ``awk '{$1=""; print}'`` (the first word dropped, blanks
+    squeezed): "same N messages", or the first that differs."""
+    theirs = []
+    for line in expected.splitlines():
+        m = re.fullmatch(r'\s*N\.+\s+MESSAGE\("(.*)"\)\s*', line)
+        if m:
+            theirs.append(" ".join(m.group(1).split()))
+        elif line.strip() and not line.strip().startswith("N....."):
+            theirs.append(" ".join(line.split()))
+    ours = [" ".join(e["message"].split()) if e["kind"] == "debug"
+            else " ".join(e["message"].split()[1:]) for e in events
+            if e["kind"] in ("debug", "print")]
+    for k, (a, b) in enumerate(zip(ours, theirs, strict=False)):  # the lengths: below
+        if a != b:
+            return f"differs at message {k + 1}: {a!r}, LinuxCNC {b!r}"
+    if len(ours) != len(theirs):
+        return f"differs: {len(ours)} messages, LinuxCNC {len(theirs)}"
+    return f"same {len(ours)} messages"
+
+
 def programs() -> list[str]:
     """The vendored programs (paths relative to the corpus), sorted."""
     return sorted(p.relative_to(CORPUS).as_posix() for p in CORPUS.rglob("*.ngc"))
@@ -125,10 +149,11 @@ def _tool_table(rel: str):
 
 
 def run(rel: str) -> dict:
-    """One program's record: its plan's figures, or its refusal and why."""
+    """One program's record: its plan's figures; or, for a program that runs and moves nothing
+    (it only prints or computes), ``motion: false`` and its events; or its refusal and why."""
     import numpy as np
 
-    from pkm_pin.exceptions import PkmError
+    from pkm_pin.exceptions import NoMotionError, PkmError
     from pkm_pin.reference.gcode import MachineLimits, plan_text
 
     data = (CORPUS / rel).read_bytes()
@@ -140,9 +165,18 @@ def run(rel: str) -> dict:
     if rel.startswith("tests/interp/bad/"):  # LinuxCNC's refusal, its first line
         record["linuxcnc_refuses"] = text.splitlines()[0].lstrip(";(").rstrip(")").strip()
     settings = {"start": np.zeros(3), "machine": "fresh", "tool_table": _tool_table(rel)}
+    expected = CORPUS / Path(rel).parent / "expected"
+    theirs = expected.read_text() if rel.startswith("tests/interp/") and expected.exists() \
+        else None
     try:
         plan = plan_text(text, MachineLimits(speed=1.0, accel=20.0, jerk=2000.0), file=rel,
                          **settings)
+    except NoMotionError as exc:  # it runs and moves nothing: what it printed, no plan
+        record.update(plans=False, motion=False, events=len(exc.events),
+                      warnings=len(exc.warnings))
+        if theirs is not None:
+            record["linuxcnc_output"] = compare_messages(exc.events, theirs)
+        return record
     except PkmError as exc:
         message = str(exc).splitlines()[0]
         record.update(plans=False, error=message, category=category(message))
@@ -152,12 +186,11 @@ def run(rel: str) -> dict:
                   length_mm=round(float(stats["path_length_m"]) * 1e3, 6),
                   duration_s=round(float(stats["duration_s"]), 6), events=len(plan.events),
                   warnings=len(plan.warnings))
-    expected = CORPUS / Path(rel).parent / "expected"
-    if rel.startswith("tests/interp/") and expected.exists():  # LinuxCNC's own output
+    if theirs is not None:  # LinuxCNC's own output
         from pkm_pin.reference.gcode import parse_program
 
         record["linuxcnc_output"] = compare_with_linuxcnc(parse_program(text, rel, **settings),
-                                                          expected.read_text())
+                                                          theirs)
     return record
 
 
@@ -165,12 +198,14 @@ def collect() -> dict:
     records = {rel: run(rel) for rel in programs()}
     refused: dict[str, int] = {}
     for r in records.values():
-        if not r["plans"]:
+        if "category" in r:
             refused[r["category"]] = refused.get(r["category"], 0) + 1
     return {"source": f"LinuxCNC {SOURCE_COMMIT} (GPL-2.0-or-later; see NOTICE.md)",
             "counts": {"programs": len(records),
                        "plan": sum(r["plans"] for r in records.values()),
-                       "refused": sum(not r["plans"] for r in records.values()),
+                       "run_without_motion": sum(r.get("motion") is False
+                                                 for r in records.values()),
+                       "refused": sum("category" in r for r in records.values()),
                        "refused_by_category": dict(sorted(refused.items()))},
             "programs": records}
 

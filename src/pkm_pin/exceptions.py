@@ -187,6 +187,18 @@ class GCodeError(PkmError, ValueError):
         super().__init__(f"{file}:{line}:{column}: {message}: '{text}'")
 
 
+class NoMotionError(GCodeError):
+    """A G-code program runs but moves nothing (it only prints, computes or sets modes):
+    nothing to plan, so no trajectory. Keeps what it did: ``events`` (dicts with ``kind``,
+    ``line``, ``time_s`` and the details: its PRINT/DEBUG messages, M-codes, dwells) and
+    ``warnings``, which ``pkm-pin gcode`` reports."""
+
+    def __init__(self, file: str, line: int, column: int, text: str, message: str,
+                 events: list | None = None, warnings: list | None = None):
+        super().__init__(file, line, column, text, message)
+        self.events, self.warnings = list(events or []), list(warnings or [])
+
+
 class RunFileError(PkmError, ValueError):
     """A run file is missing, corrupt, or of an unsupported format version."""
 

@@ -873,7 +873,7 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from ..exceptions import GCodeError
+    from ..exceptions import GCodeError, NoMotionError
     from ..io import atomic_write_text
     from ..reference.gcode import MachineLimits, load_gcode, program_path, scan_unsupported
     from ..robot import load_robot
@@ -910,6 +910,8 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
     try:
         plan = load_gcode(path, limits, feed_override=args.feed_override,
                           machine=args.machine, **kw)
+    except NoMotionError as exc:  # it runs, moves nothing: its events, no plan (exit 0)
+        return _report_motionless(args, path, exc, unsupported)
     except GCodeError as exc:
         report = {"file": str(path), "plans": False, "error": str(exc),
                   "unsupported": unsupported}
@@ -943,6 +945,34 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
         for u in unsupported:
             print(f"  {u['where']}: unsupported: {u['feature']}: '{u['text']}'")
         for w in plan.warnings:
+            print(f"  warning: {path}:{w['line']}: {w['message']}")
+    return 0
+
+
+def _report_motionless(args: argparse.Namespace, path, exc, unsupported: list) -> int:
+    """``pkm-pin gcode`` on a program that runs but moves nothing (it prints or computes):
+    what it did (its events: PRINT/DEBUG messages, M-codes), ``plans: false`` and ``motion:
+    false``; trajectory and simulate refuse it (no path)."""
+    import json
+
+    from ..io import atomic_write_text
+
+    note = "no motion: nothing to plan (trajectory and simulate refuse it)"
+    report = {"file": str(path), "plans": False, "motion": False, "note": note,
+              "events": exc.events, "warnings": exc.warnings, "unsupported": unsupported}
+    if args.plot:
+        raise _UserError(f"--plot {args.plot}: {path} has no motion, nothing to plot")
+    if args.json:
+        atomic_write_text(args.json, json.dumps(report, indent=2) + "\n")
+    if not args.quiet:
+        print(f"{path}: {note}; {len(exc.events)} events")
+        for e in exc.events:
+            extra = {k: v for k, v in e.items() if k not in ("kind", "line", "time_s")}
+            print(f"  event line {e['line']} t={e['time_s']:.4f} s: {e['kind']}"
+                  + (f" {extra}" if extra else ""))
+        for u in unsupported:
+            print(f"  {u['where']}: unsupported: {u['feature']}: '{u['text']}'")
+        for w in exc.warnings:
             print(f"  warning: {path}:{w['line']}: {w['message']}")
     return 0
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...exceptions import GCodeError, ParameterError, PkmError
+from ...exceptions import NoMotionError, ParameterError, PkmError
 from ..paths import Chunk, Line, g2_continuous
 from ..timelaw import DoubleS
 from ..trajectory import Plan, peak_cartesian
@@ -106,9 +106,11 @@ def _check_limits(limits: MachineLimits) -> None:
 
 def _plan(prog: _Program, limits: MachineLimits, spec: dict | None) -> Plan:
     _check_limits(limits)
-    if prog.n == 0:
-        raise GCodeError(prog.file, 1, 1, prog.source_line(1).strip(),
-                         "the program has no motion")
+    if prog.n == 0:  # what it did is kept for pkm-pin gcode: an empty path is no trajectory
+        raise NoMotionError(prog.file, 1, 1, prog.source_line(1).strip(),
+                            "the program has no motion",
+                            _event_times(prog, np.zeros(0, dtype=int), np.zeros(0)),
+                            prog.warnings)
     joins = _joins(prog)
     for k in prog.breaks:  # events stop the tool
         if 0 < k < prog.n:
@@ -261,6 +263,7 @@ def plan_program(blocks: list[Block], limits: MachineLimits, spec: dict | None =
     ``file`` (and the program's ``text``) locate the errors.
 
     Raises:
-        GCodeError: no motion, or a move the time law cannot plan (names its line).
+        NoMotionError: no motion (a GCodeError that keeps the program's events).
+        GCodeError: a move the time law cannot plan (names its line).
     """
     return _plan(_Program.from_blocks(blocks, file, text), limits, spec)
