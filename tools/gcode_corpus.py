@@ -45,6 +45,8 @@ _CATEGORIES = [
     (r"motion with no feed|arc with no centre|LinuxCNC refuses it too",
      "a fault LinuxCNC refuses too"),
     (r"not a G-code word: '[@^]", "unsupported: polar coordinates @ ^ (LinuxCNC's words)"),
+    (r"subroutine files are not looked up", "a subroutine in another file (LinuxCNC opens "
+     "<name>.ngc from its SUBROUTINE_PATH; a program here opens no file)"),
 ]
 
 

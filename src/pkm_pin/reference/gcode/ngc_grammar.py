@@ -1,6 +1,6 @@
 """The NGC language's grammar: one line of LinuxCNC G-code with parameters, expressions and
 O-words, read by a Lark LALR parser into a small tuple tree (:mod:`.expressions` evaluates it,
-:mod:`.control` runs the O-words).
+:mod:`~pkm_pin.reference.gcode.control` runs the O-words).
 
 As LinuxCNC's reader (``interp_read.cc``, ``close_and_downcase``): blanks outside comments are
 removed and letters downcased before the line is read (``G1 X [ # 1 + 2 ]`` is ``g1x[#1+2]``,
