@@ -1,6 +1,7 @@
 """The vendored LinuxCNC corpus (tests/data/linuxcnc, issue 27 item 7): every program is planned
 again and must give what tests/data/linuxcnc/EXPECTED.json records (it plans, with the same
-blocks, length and duration; or it is refused with the same first line and category), so a
+blocks, length and duration; or it runs without motion with the same events; or it is refused
+with the same first line and category), so a
 change of behaviour shows here. After an intended change: ``PYTHONPATH=src python
 tools/gcode_corpus.py --update`` rewrites the file (see docs/gcode_corpus.md)."""
 
@@ -42,8 +43,27 @@ def test_the_counts_are_those_of_the_records():
     counts = EXPECTED["counts"]
     assert counts["programs"] == len(records)
     assert counts["plan"] == sum(r["plans"] for r in records)
-    assert counts["refused"] == sum(not r["plans"] for r in records)
+    assert counts["run_without_motion"] == sum(r.get("motion") is False for r in records)
+    assert counts["refused"] == sum("error" in r for r in records)
+    assert counts["plan"] + counts["run_without_motion"] + counts["refused"] == len(records)
     assert sum(counts["refused_by_category"].values()) == counts["refused"]
+
+
+def test_programs_without_motion_print_what_linuxcnc_prints():
+    """The interpreter tests that only compute and print (DEBUG, PRINT) run here without
+    motion (no plan: ``pkm-pin gcode`` reports their events) and print LinuxCNC's messages, as
+    its ``expected`` output has them; a changed message is seen."""
+    motionless = {rel: r for rel, r in EXPECTED["programs"].items() if r.get("motion") is False}
+    with_output = {rel for rel, r in motionless.items() if "linuxcnc_output" in r}
+    assert {"tests/interp/do-while-break/test.ngc", "tests/interp/return-value/test.ngc",
+            "tests/interp/subs-follow-main/test.ngc"} <= with_output
+    assert all(motionless[rel]["linuxcnc_output"].startswith("same ") for rel in with_output)
+    expected = (corpus.CORPUS / "tests/interp/subs-follow-main/expected").read_text()
+    ok = [{"kind": "print", "message": "X IN O1"}]
+    assert corpus.compare_messages(ok, expected) == "same 1 messages"
+    assert corpus.compare_messages([{"kind": "print", "message": "X IN O2"}], expected) \
+        .startswith("differs at message 1")
+    assert corpus.compare_messages(ok * 2, expected) == "differs: 2 messages, LinuxCNC 1"
 
 
 def test_linuxcncs_bad_programs_are_refused_and_its_cutter_comp_ones_with_its_message():
@@ -78,17 +98,15 @@ def test_the_tool_reports_a_change_and_exits_1(monkeypatch, capsys):
 
 def test_the_programs_with_linuxcncs_output_give_its_moves():
     """The tests that have LinuxCNC's ``rs274`` output (``expected``) and plan here give its
-    moves (end points and arc centres within its 4 decimals): today the G81 tests (G98 and
-    G99); with the NGC language, also the cutter-compensation tests."""
+    moves (end points and arc centres within its 4 decimals): the G81 tests (G98 and G99)
+    and the cutter-compensation tests, cam-nisley's O-word loops included."""
     compared = {rel: r["linuxcnc_output"] for rel, r in EXPECTED["programs"].items()
                 if "linuxcnc_output" in r}
     assert {"tests/interp/g81/g17/g98/g17-g98-g81.ngc",
             "tests/interp/g81/g17/g99/g17-g99-g81.ngc"} <= set(compared)
-    # cam-nisley differs from LinuxCNC's output at move 3 since the NGC merge: a known
-    # divergence, recorded in EXPECTED.json and open (test_gcode_cutter_comp xfails it).
-    known = {"tests/interp/cam-nisley/cam.ngc"}
-    assert all(v.startswith("same ") for k, v in compared.items() if k not in known), compared
-    assert len([k for k in compared if k not in known]) >= 4
+    assert "tests/interp/cam-nisley/cam.ngc" in compared  # G42 D#1113 from an inch table
+    assert all(v.startswith("same ") for v in compared.values()), compared
+    assert len(compared) >= 5
 
 
 def test_the_comparison_with_linuxcncs_output_can_fail():

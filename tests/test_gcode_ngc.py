@@ -200,7 +200,9 @@ def test_functions_as_linuxcnc(expr, expected):
     ("2^2", 7, "unknown operation '^'"),  # LinuxCNC has no '^' (read_operation)
     ("FOO[1]", 6, "unknown word or operation 'foo'"),
     ("ATAN[1]", 13, "unexpected ']'"),
-    ("EXISTS[#1]", 14, "unexpected '1'"),  # overview.adoc: EXISTS takes a named parameter only
+    ("EXISTS[#1.5]", 13, "a parameter number must be an integer"),  # read_integer_value
+    ("EXISTS[#1+2]", 15, "unexpected '+'"),  # read_bracketed_parameter: ']' after the number
+    ("EXISTS[1]", 13, "unexpected '1'"),  # "Expected # reading parameter"
     ("1e3", 7, "unknown word or operation 'e'"),  # no exponents (read_real_number)
 ])
 def test_expression_errors_are_located(expr, col, message):
@@ -213,6 +215,18 @@ def test_expression_errors_are_located(expr, col, message):
 def test_an_unclosed_bracket_names_its_line():
     e = error(START + "G1 X[1+2\n")
     assert e.line == 3 and "the line ends inside an expression" in str(e)
+
+
+def test_exists_of_numbered_parameters_as_linuxcncs_test():
+    """LinuxCNC's tests/interp/exists (its expected output: X1 Y0 Z1, then X1 Y0 Z0):
+    ``EXISTS[#n]`` is 1 if ``n`` is a parameter number (1 to 5601, read_parameter with
+    check_exists), whatever the parameter holds, and ``##1`` reads the number from #1; the
+    manual says EXISTS takes a named parameter only, the interpreter takes both. (The test's A
+    word is left out: this robot has no A axis.)"""
+    text = (START + "#<a>=999\nG0 X EXISTS[#1] Y EXISTS[#99999] Z EXISTS[#<a>]\n"
+            "#1=2\n#2=99999\nG0 X EXISTS[##1] Y EXISTS[##2] Z EXISTS[###1]\n"
+            "G0 X EXISTS[#5601] Y[2 + EXISTS[#5602]] Z EXISTS[#<b>]\nG0 X EXISTS[#0]\nM2\n")
+    assert ends(text) == [(1.0, 0.0, 1.0), (1.0, 0.0, 0.0), (1.0, 2.0, 0.0), (0.0, 2.0, 0.0)]
 
 
 def test_exists_example_of_the_manual():
@@ -365,7 +379,10 @@ def test_endless_loop_stops_at_the_cap_naming_it(monkeypatch):
     ("o1 endwhile\n", 1, "no matching 'while'"),
     ("o1 if [1]\no1 endif\no1 if [1]\no1 endif\n", 3, "duplicate O-word label o1"),
     ("o1 if\no1 endif\n", 1, "takes one [condition]"),
-    ("o1 if [1] G1 X1\no1 endif\n", 1, "unknown word or operation 'g'"),
+    ("o1 if [1] G1 X1\no1 endif\n", 1, "unexpected 'g1' after the O-word's 'if'"),
+    # nc_files/nestedcall.ngc: read_o takes 'call', read_items refuses the rest
+    ("o<g20sub> callsub\n", 1, "unexpected 'sub' after the O-word's 'call': only [arguments]"),
+    ("o1 call [1] (c) x\n", 1, "'Unexpected character after O-word'"),
     ("G1 X1 o1 call\n", 1, "O-word must begin its line"),
     ("o1 call " + "[1] " * 31 + "\n", 1, "too many subroutine arguments: 31"),
     ("o1 foo\n", 1, "unknown word or operation"),
@@ -459,3 +476,52 @@ def test_a_call_reads_ahead_to_a_subroutine_defined_after_it():
     assert ends(text) == [(4.0, 0.0, 0.0), (4.0, 1.0, 0.0)]
     text = START + "o<late> call\no<late> call\nM2\no<late> sub\nG91 G1 X1\no<late> endsub\n"
     assert ends(text) == [(-998.0, 0.0, 0.0), (-997.0, 0.0, 0.0)]
+
+
+# -- a program without motion: its events, no plan -------------------------------------------------
+
+#: LinuxCNC's output for tests/interp/return-value (its ``expected``: the MESSAGE lines ``rs274``
+#: gives for the program's DEBUG comments), copied from the LinuxCNC sources.
+RETURN_VALUE_MESSAGES = [
+    "line 6.000000: _value: - expected 0.000000, got 0.000000",
+    "line 28.000000: call with arg1=2.000000 expect 246.000000, got 246.000000",
+    "line 37.000000: call with arg1=-1.000000 expect 0.000000, got 0.000000",
+    "line 47.000000: call with arg1=0.000000 expect 4712.000000, got 4712.000000",
+    "line 53.000000: _value=4712.000000 - expected 4712.000000",
+]
+
+
+def test_a_motionless_program_reports_its_events_and_plans_nothing(tmp_path, capsys):
+    """LinuxCNC's return-value test only computes and prints (DEBUG): ``pkm-pin gcode`` reports
+    what it printed, LinuxCNC's messages, with ``plans: false, motion: false`` and exit 0;
+    trajectory and simulate refuse it (an empty path is no trajectory) with the one-line
+    error; and the planner raises a NoMotionError that keeps the events."""
+    import json
+    from pathlib import Path
+
+    from pkm_pin.exceptions import NoMotionError
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+    from pkm_pin.ui.cli import main
+
+    prog = (Path(__file__).parent / "data/linuxcnc/tests/interp/return-value/test.ngc")
+    out = tmp_path / "r.json"
+    assert main(["gcode", str(prog), "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert (report["plans"], report["motion"]) == (False, False)
+    assert [e["message"] for e in report["events"] if e["kind"] == "debug"] == \
+        RETURN_VALUE_MESSAGES
+    assert [e["line"] for e in report["events"] if e["kind"] == "debug"] == [6, 28, 37, 47, 53]
+    assert "no motion" in capsys.readouterr().out
+    assert main(["gcode", str(prog), "--plot", str(tmp_path / "p.png")]) == 2  # nothing to plot
+    assert not (tmp_path / "p.png").exists()
+    for cmd in (["trajectory", "--gcode", str(prog)],
+                ["simulate", "delta", "--gcode", str(prog), "--out", str(tmp_path / "s")]):
+        capsys.readouterr()
+        assert main(cmd) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"{prog}:1:1: the program has no motion" in err[0], err
+    with pytest.raises(NoMotionError) as exc:
+        plan_text("(print, hello)\nG4 P2\n(print, after)\nM2\n", MachineLimits(1, 20, 2000))
+    # the dwell has no move to follow; the print after it comes when it ends (2 s)
+    assert [(e["kind"], e["time_s"]) for e in exc.value.events][:3] == \
+        [("print", 0.0), ("dwell", 0.0), ("print", 2.0)]
