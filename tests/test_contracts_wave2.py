@@ -76,3 +76,235 @@ def test_minimum_feed_is_compared_in_metres_per_second():
     assert (err.value.line, err.value.column) == (3, 7), str(err.value)
     assert "smallest feed" in str(err.value)
     parse_program("G21 G90\nG0 X0 Y0 Z0\nG1 X1 F0.00001\n", "w.ngc")
+
+
+# -- the controller protocol and imported controllers ----------------------------------------
+
+def _reference(n_samples: int = 4, n: int = 3):
+    from pkm_pin.control.base import JointReference
+
+    z = np.zeros((n_samples, n))
+    return JointReference(z, z.copy(), z.copy())
+
+
+@pytest.mark.parametrize("kw, key", [
+    ({"period": 0.0}, "period"),            # a period must be > 0 s: 0 is no control period
+    ({"period": 0}, "period"),
+    ({"period": 1e-3, "torque_limit": 0.0}, "torque_limit"),   # > 0 N m (inf: none)
+    ({"period": 1e-3, "torque_limit": float("nan")}, "torque_limit"),
+])
+def test_control_context_refuses_a_zero_period_and_a_zero_or_nan_torque_limit(kw, key):
+    from pkm_pin.control.base import ControlContext
+    from pkm_pin.exceptions import ParameterError
+
+    with pytest.raises(ParameterError) as err:
+        ControlContext(None, None, _reference(), **kw)
+    assert err.value.key == key, str(err.value)
+    # the documented good values pass
+    ctx = ControlContext(None, None, _reference(), period=1e-3, torque_limit=np.inf)
+    assert ctx.period == 1e-3 and ctx.torque_limit == np.inf
+
+
+def test_control_context_refuses_a_feedforward_with_nan():
+    # "feedforward ... [N m]": finite values of the reference's shape (N, n).
+    from pkm_pin.control.base import ControlContext
+    from pkm_pin.exceptions import ParameterError
+
+    ff = np.zeros((4, 3))
+    ff[2, 1] = np.nan
+    ctx = ControlContext(None, None, _reference(), period=1e-3, feedforward=ff)
+    with pytest.raises(ParameterError) as err:
+        ctx.feedforward
+    assert err.value.key == "feedforward"
+    ok = ControlContext(None, None, _reference(), period=1e-3, feedforward=np.ones((4, 3)))
+    np.testing.assert_array_equal(ok.feedforward, np.ones((4, 3)))
+
+
+def test_import_path_is_dotted_identifiers_colon_identifier_never_a_file_path(tmp_path,
+                                                                              monkeypatch):
+    # docs: a controller is 'module:Class' with a dotted module name importable from
+    # sys.path; no file path. A '/' is refused both by the format and by the loader.
+    from pkm_pin.control.imported import IMPORT_PATH, load_controller_class
+    from pkm_pin.exceptions import ParameterError
+
+    assert IMPORT_PATH.fullmatch("pkg.my_ctl:PD")
+    for bad in ("ctl/my:PD", "pkg/mod.sub:PD", "a/b:C"):
+        assert IMPORT_PATH.fullmatch(bad) is None, bad
+    (tmp_path / "ctl").mkdir()
+    (tmp_path / "ctl" / "my.py").write_text("class PD:\n    def reset(self, ctx): pass\n"
+                                            "    def torque(self, k, q, qd): return 0 * q\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ParameterError) as err:
+        load_controller_class("ctl/my:PD")
+    assert err.value.key == "controller" and "\n" not in str(err.value)
+
+
+def test_a_class_without_reset_is_not_a_controller(tmp_path, monkeypatch):
+    # docs/controllers.md: a controller has reset(ctx) and torque(k, q, qd).
+    from pkm_pin.control.imported import load_controller_class
+    from pkm_pin.exceptions import ParameterError
+
+    (tmp_path / "w2_noreset.py").write_text(
+        "class OnlyTorque:\n    def torque(self, k, q, qd):\n        return 0 * q\n"
+        "class Both(OnlyTorque):\n    def reset(self, ctx):\n        pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ParameterError, match="reset"):
+        load_controller_class("w2_noreset:OnlyTorque")
+    assert load_controller_class("w2_noreset:Both").__name__ == "Both"
+
+
+@pytest.mark.parametrize("bad", [True, False, [1.0, True]])
+def test_imported_controller_gains_refuse_booleans(bad):
+    # A gain is a finite number or a list of them; a TOML boolean is not a number (True
+    # would silently become 1.0).
+    from pkm_pin.control.imported import check_gains
+    from pkm_pin.exceptions import ParameterError
+
+    with pytest.raises(ParameterError) as err:
+        check_gains("m:C", {"Kp": bad})
+    assert "Kp" in err.value.key
+    assert check_gains("m:C", {"Kp": 2, "Kd": [1.0, 3]}) == {"Kp": 2.0, "Kd": [1.0, 3.0]}
+
+
+@pytest.mark.parametrize("payload", [-0.1, -1e-9])
+def test_load_robot_refuses_a_negative_payload(payload):
+    # a payload is a mass [kg]: >= 0.
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.robot import load_robot
+
+    with pytest.raises(ParameterError) as err:
+        load_robot("delta", payload=payload)
+    assert err.value.key == "payload"
+
+
+# -- studies: factors, designs, the verdict, row_problem, the worker check -------------------
+
+def test_a_cases_gain_factor_wins_over_the_setups_gains_then_the_scale_applies():
+    # case_gains: "base ... with the case's gain overrides, scaled": the factor Kp = 100
+    # replaces the setup's 720, Kd keeps 5; a scale 2 doubles both: Kp 200, Kd 10.
+    from pkm_pin.studies.factors import CaseFacts, case_gains
+
+    base = {"Kp": 720.0, "Kd": 5.0}
+    f = CaseFacts(setup_data=None, params_data=None, gains={"pidff": {"Kp": 100.0}},
+                  scales={})
+    assert case_gains("pidff", base, f) == {"Kp": 100.0, "Kd": 5.0}
+    f2 = CaseFacts(setup_data=None, params_data=None, gains={"pidff": {"Kp": 100.0}},
+                   scales={"pidff": 2.0})
+    assert case_gains("pidff", base, f2) == {"Kp": 200.0, "Kd": 10.0}
+
+
+@pytest.mark.parametrize("key, want", [
+    ("gains.pidff.Kp", ("pidff", "Kp")),
+    ("gains.pkg.mod:PD.Kp", ("pkg.mod:PD", "Kp")),   # an import path holds dots: the gain is
+    ("gains.pkg.mod:PD.*", ("pkg.mod:PD", "*")),     # the LAST dotted part
+])
+def test_a_gain_key_splits_at_its_last_dot(key, want):
+    from pkm_pin.studies.factors import split_gain_key
+
+    assert split_gain_key(key) == want
+
+
+def test_a_level_is_picked_by_floor_so_each_level_has_an_equal_share_of_u():
+    # Three levels over u in [0, 1): [0, 1/3) -> a, [1/3, 2/3) -> b, [2/3, 1) -> c (each a
+    # third; rounding would give the end levels a sixth each).
+    from pkm_pin.studies.designs import Factor
+
+    f = Factor("x", levels=("a", "b", "c"))
+    got = [f.at(u) for u in (0.0, 0.2, 0.3, 0.34, 0.5, 0.65, 0.67, 0.9, 0.999)]
+    assert got == ["a", "a", "a", "b", "b", "b", "c", "c", "c"]
+
+
+def test_sampled_designs_have_an_upper_bound_on_samples():
+    # A study file is data: samples is an integer in [1, MAX_SAMPLES] = [1, 4096].
+    from pkm_pin.exceptions import ParameterError
+    from pkm_pin.studies.designs import Factor, sample
+
+    f = [Factor("x", low=0.0, high=1.0)]
+    for bad in (4097, 10**9, 0):
+        with pytest.raises(ParameterError) as err:
+            sample(f, "latin-hypercube", bad, 0, "s.toml")
+        assert err.value.key == "study.samples"
+    assert len(sample(f, "latin-hypercube", 7, 0, "s.toml")) == 7
+
+
+def _vrow(ctl, rmse, status="ok", delay=1):
+    return {"label": "3", "controller": ctl, "rmse_T_mm": rmse, "status": status,
+            "reading.delay": delay}
+
+
+def test_the_verdict_is_the_proposed_controllers_gain_and_ignores_incomplete_runs():
+    # Improvement of ff-st-smc on pidff in RMSE_T = 100 (a - b) / a, > 0 when ff-st-smc wins:
+    # pidff 2.0 mm, ff-st-smc 1.5 mm -> +25 %; reversed -> 100 (1.5 - 2) / 1.5 = -33.3 %.
+    from pkm_pin.studies.designs import verdicts
+
+    v = verdicts([_vrow("pidff", 2.0), _vrow("ff-st-smc", 1.5)], ["delay"])
+    assert [round(x, 9) for _, x in v["3"]] == [25.0]
+    v = verdicts([_vrow("pidff", 1.5), _vrow("ff-st-smc", 2.0)], ["delay"])
+    assert [round(x, 9) for _, x in v["3"]] == [round(-100 / 3, 9)]
+    # "for each point where both ran to completion": an incomplete run is no verdict.
+    rows = [_vrow("pidff", 2.0), _vrow("ff-st-smc", 1.5, status="incomplete"),
+            _vrow("pidff", 2.0, delay=2), _vrow("ff-st-smc", 1.0, delay=2)]
+    v = verdicts(rows, ["delay"])
+    assert [(p, round(x, 9)) for p, x in v["3"]] == [({"delay": 2}, 50.0)]
+
+
+def _case():
+    from pkm_pin.sim.reading import Reading
+    from pkm_pin.studies.study import CaseSpec
+
+    return CaseSpec("delta", 3, "3", "pidff", Reading(delay=1).to_dict(), cycles=1)
+
+
+def _ok_row(spec, key):
+    from pkm_pin.studies.study import METRIC_COLUMNS, _row
+
+    row = _row(spec, key)
+    row.update({m: 0.5 for m in METRIC_COLUMNS}, n_cycles=1, wall_s=0.1, status="ok")
+    return row
+
+
+def test_row_problem_compares_the_cases_fields_by_type_and_refuses_a_lost_status():
+    # "the case's own fields equal to the spec's (same type)": reading.delay = 1 (an int
+    # number of periods) is not True nor 1.0; "a stored status": never 'lost'.
+    from pkm_pin.studies.study import case_key, robot_files_hash, row_problem
+
+    spec = _case()
+    key = case_key(spec, robot_files_hash("delta"))
+    good = _ok_row(spec, key)
+    assert row_problem(good, spec, key) is None
+    assert type(good["reading.delay"]) is int and good["reading.delay"] == 1
+    for v in (True, 1.0):
+        assert "reading.delay" in row_problem({**good, "reading.delay": v}, spec, key)
+    assert type(good["scenario"]) is int
+    assert "scenario" in row_problem({**good, "scenario": 3.0}, spec, key)
+    assert "status" in row_problem({**good, "status": "lost"}, spec, key)
+    for s in ("ok", "incomplete", "error"):
+        assert row_problem({**good, "status": s}, spec, key) is None
+
+
+def test_the_worker_refuses_a_case_whose_key_is_not_its_own():
+    # The hashes all agree but the key sent is another case's: the worker does not compute it
+    # (an uncached WorkerMismatch error row naming the case key).
+    from dataclasses import replace
+
+    from pkm_pin._version import __version__
+    from pkm_pin.studies import executor
+    from pkm_pin.studies.study import case_key, robot_files_hash, source_hash
+
+    spec = _case()
+    other_key = case_key(replace(spec, controller="ff-st-smc"), robot_files_hash("delta"))
+    key = case_key(spec, robot_files_hash("delta"))
+    assert other_key != key
+    client = {"robot files": robot_files_hash("delta"), "package source": source_hash(),
+              "package version": __version__, "controller source": None}
+    calls = []
+
+    def fn(s, k, keep):
+        calls.append(k)
+        return _ok_row(s, k)
+
+    assert executor._checked_case(fn, spec, key, False, client)["status"] == "ok"
+    row = executor._checked_case(fn, spec, other_key, False, client)
+    assert calls == [key]
+    assert row["status"] == "error" and row["_uncached"] is True
+    assert "case key" in row["error"]
