@@ -308,3 +308,151 @@ def test_the_worker_refuses_a_case_whose_key_is_not_its_own():
     assert calls == [key]
     assert row["status"] == "error" and row["_uncached"] is True
     assert "case key" in row["error"]
+
+
+# -- pkm-pin simulate and check_outputs ------------------------------------------------------
+
+def test_simulate_gcode_honours_feed_override(tmp_path):
+    # G1 X2 at F600 = 600 mm/min = 10 mm/s; --feed-override 0.5 makes it 5 mm/s: the
+    # reference's peak plate speed is 5 mm/s (a 1 kHz first difference on the feed plateau;
+    # 1 % covers the ramps' discretisation), not 10.
+    from pkm_pin.sim.runs import Run
+    from pkm_pin.ui.cli import main
+
+    prog = tmp_path / "f.ngc"
+    prog.write_text("G21 G90\nG0 X0 Y0 Z0\nG1 X2 F600\nM2\n")
+    out = tmp_path / "f.npz"
+    assert main(["-q", "simulate", "delta", "--controller", "pidff", "--gcode", str(prog),
+                 "--origin", "0", "0", "-450", "--feed-override", "0.5",
+                 "--out", str(out)]) == 0
+    run = Run.load(out)
+    v = np.linalg.norm(np.diff(run.X_d, axis=0), axis=1) / np.diff(run.t)
+    assert v.max() == pytest.approx(0.005, rel=0.01)
+    np.testing.assert_allclose(run.X_d[-1], [0.002, 0.0, -0.450], atol=1e-9)
+
+
+@pytest.mark.parametrize("extra", [["--scenario", "3", "--cycle", "adept"],
+                                   ["--scenario", "3", "--gcode", "p.ngc"],
+                                   ["--gcode", "p.ngc", "--cycle", "adept"]])
+def test_simulate_refuses_two_of_scenario_gcode_cycle(tmp_path, capsys, extra):
+    # "give one of --scenario, --gcode, --cycle": two are as ambiguous as three.
+    from pkm_pin.ui.cli import main
+
+    (tmp_path / "p.ngc").write_text("G21 G90\nG0 X0 Y0 Z0\nG1 X1 F600\n")
+    extra = [str(tmp_path / e) if e == "p.ngc" else e for e in extra]
+    assert main(["-q", "simulate", "delta", "--controller", "pidff", *extra,
+                 "--out", str(tmp_path / "x.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "give one of --scenario, --gcode, --cycle" in err and err.count("\n") == 1
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_check_outputs_refuses_an_output_under_a_regular_file(tmp_path):
+    # An output's directory must be a directory: 'notes.txt/run.json' cannot be written.
+    from pkm_pin.exceptions import OutputPathError
+    from pkm_pin.io import check_outputs
+
+    f = tmp_path / "notes.txt"
+    f.write_text("x")
+    with pytest.raises(OutputPathError, match=r"notes\.txt"):
+        check_outputs([("--json", f / "run.json")])
+    check_outputs([("--json", tmp_path / "run.json")])  # a directory that exists: fine
+
+
+# -- the explorers ---------------------------------------------------------------------------
+
+# m/s²: the G of every accel_g, as reference/motion.py documents it (the paper's 9.81, not the
+# CGPM's 9.80665: a 5e-4 relative difference the test would see).
+G_PROJECT = 9.81
+
+
+def test_model_error_explorer_takes_its_acceleration_in_g():
+    # accel_g = 2, direction -y: the plate's acceleration is (0, -2 x 9.81, 0) m/s² at rest;
+    # the plant's torque is its inverse dynamics on that joint motion.
+    from pkm_pin.ui.explorer import ModelErrorExplorer
+
+    ex = ModelErrorExplorer("delta")
+    out = ex.update(accel_g=2.0, direction="-y", X_mm=[10.0, 0.0, -450.0])
+    rob = ex.robot
+    q, qd, qdd = rob.kin.joint_motion(np.array([0.01, 0.0, -0.45]), np.zeros(3),
+                                      np.array([0.0, -2 * G_PROJECT, 0.0]))
+    np.testing.assert_allclose(out["plant"]["total"], rob.plant.inverse_dynamics(q, qd, qdd),
+                               rtol=1e-9, atol=1e-9)
+
+
+class _Stop(BaseException):
+    """Raised by the stand-in for simulate: what the explorer would run is recorded."""
+
+
+@pytest.fixture
+def delta_explorer(monkeypatch):
+    """A Delta explorer whose simulate, model and sensors are recorded, not run."""
+    import pkm_pin.ui.explorer as ex_mod
+
+    seen = {}
+    real_model, real_sensors = ex_mod.SimplifiedModel, ex_mod.SensorModel.from_setup
+
+    def model(*a, **kw):
+        seen["model_payload"] = kw.get("payload")
+        return real_model(*a, **kw)
+
+    def sensors(*a, **kw):
+        seen["noise_std"] = kw.get("noise_std")
+        return real_sensors(*a, **kw)
+
+    def sim(robot, ctl, traj, **kw):
+        seen["ctl"] = ctl
+        raise _Stop
+
+    monkeypatch.setattr(ex_mod, "SimplifiedModel", model)
+    monkeypatch.setattr(ex_mod.SensorModel, "from_setup", staticmethod(sensors))
+    monkeypatch.setattr(ex_mod, "simulate", sim)
+    ex = ex_mod.DeltaExplorer("delta", controller="pidff", accel_g=3.0)
+
+    def update(**kw):
+        seen.clear()
+        with pytest.raises(_Stop):
+            ex.update(**kw)
+        return dict(seen)
+
+    return ex, update
+
+
+def test_delta_explorer_gives_the_model_the_payload_only_when_known(delta_explorer):
+    # Reading.payload_known: the controllers' model carries the payload (0.5 kg); unknown: the
+    # setup's model payload (delta.setup.toml: 0 kg).
+    ex, update = delta_explorer
+    assert update(payload_kg=0.5, reading={"payload_known": True})["model_payload"] == 0.5
+    assert update(reading={"payload_known": False})["model_payload"] == ex.setup.model_payload
+    assert ex.setup.model_payload != 0.5
+
+
+def test_delta_explorer_encoder_noise_counts_to_radians(delta_explorer):
+    # encoder_noise is in counts: std [rad] = counts x 2π / counts_per_rev; Delta's encoders
+    # have 2^17 = 131072 counts per turn: 2 counts = 4π / 131072 = 9.587e-5 rad.
+    ex, update = delta_explorer
+    assert ex.setup.counts_per_rev == 131072
+    got = update(reading={"encoder_noise": 2.0})["noise_std"]
+    assert got == pytest.approx(4 * np.pi / 131072, rel=1e-12)
+
+
+def test_delta_explorer_keeps_gains_given_with_a_controller_change(delta_explorer):
+    # update(controller=..., gains=...): the gains given in the same update are the ones run
+    # (only a controller change alone resets them to the new controller's setup gains).
+    ex, update = delta_explorer
+    g = dict(ex.settings["gains"])
+    g[next(iter(g))] = 123.0
+    name = next(iter(g))
+    ctl = update(controller="pidff", gains=g)["ctl"]
+    assert ex.settings["gains"][name] == 123.0
+    assert np.all(np.asarray(getattr(ctl.gains, name)) == 123.0)
+
+
+def test_spider4_explorer_segment_is_seconds_over_the_control_period():
+    # spider4.setup.toml: control period 0.4 ms; a 0.02 s segment is 0.02 / 0.0004 = 50
+    # samples.
+    from pkm_pin.ui.explorer import Spider4Explorer
+
+    ex = Spider4Explorer(seconds=0.02)
+    assert ex.setup.control_period == pytest.approx(4e-4)
+    assert len(ex._reference().t) == 50
