@@ -456,3 +456,73 @@ def test_spider4_explorer_segment_is_seconds_over_the_control_period():
     ex = Spider4Explorer(seconds=0.02)
     assert ex.setup.control_period == pytest.approx(4e-4)
     assert len(ex._reference().t) == 50
+
+
+# -- progress= and the reproduce summary -----------------------------------------------------
+
+@pytest.mark.parametrize("shell_name, kernel", [("ZMQInteractiveShell", True),
+                                                ("TerminalInteractiveShell", False)])
+def test_only_a_jupyter_kernels_shell_counts_as_a_kernel(monkeypatch, shell_name, kernel):
+    # in_jupyter_kernel: "IPython's running shell is the kernel's" (ZMQInteractiveShell); a
+    # terminal IPython draws text bars, not widgets.
+    import sys
+    import types
+
+    from pkm_pin.progress import in_jupyter_kernel
+
+    shell = type(shell_name, (), {})()
+    fake = types.ModuleType("IPython")
+    fake.get_ipython = lambda: shell
+    monkeypatch.setitem(sys.modules, "IPython", fake)
+    assert in_jupyter_kernel() is kernel
+
+
+def test_the_progress_bar_is_closed_when_done_reaches_total(monkeypatch):
+    # tqdm_callback: "closes it at done == total".
+    import pkm_pin.ui.progress as prog_mod
+
+    bars = []
+
+    class Bar:
+        def __init__(self, total, **kw):
+            self.total, self.n, self.closed = total, 0, False
+            bars.append(self)
+
+        def update(self, k):
+            self.n += k
+
+        def set_postfix_str(self, *a, **kw):
+            pass
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(prog_mod, "_bar_class", lambda: (Bar, {}))
+    cb = prog_mod.tqdm_callback("cases", "case")
+    cb(1, 3, "a")
+    cb(2, 3, "b")
+    assert len(bars) == 1 and not bars[0].closed
+    cb(3, 3, "c")
+    assert bars[0].closed and bars[0].n == 3
+
+
+def test_the_studies_holds_in_is_shown_only_against_the_studied_controller():
+    # claims_table: "the studies compare `other` only" (pidff): the readings count belongs to
+    # the pidff line; another controller's line is judged at the default reading only.
+    from pkm_pin.studies.robustness import PointSummary
+    from pkm_pin.studies.scenarios import ScenarioResult
+    from pkm_pin.studies.summary import claims_table
+
+    def res(ctl, rmse):
+        return ScenarioResult(3, "30 G", ctl, rmse, 0.1, 1e4, 2.0, 23.0, 0.2, 40.0, 11.0, 0.5,
+                              True, None)
+
+    summary = [PointSummary("3", n_readings=53, wins=8, median=-60.0, low=-100.0, high=14.0,
+                            default=-50.0, failed=0)]
+    text = claims_table("delta", [res("pidff", 1.0), res("ff-st-smc", 0.8),
+                                  res("ct-st-smc", 0.5)], summary)
+    lines = {ln[41:51].strip(): ln for ln in text.splitlines() if ln.startswith("3 Table")}
+    assert "8/53 readings" in lines["pidff"]
+    # ct-st-smc 0.5 mm beats ff-st-smc 0.8: 100 (0.5 - 0.8) / 0.5 = -60 %: "no".
+    assert "8/53" not in lines["ct-st-smc"]
+    assert "default reading only: no" in lines["ct-st-smc"] and "-60.0 %" in lines["ct-st-smc"]
