@@ -526,3 +526,50 @@ def test_the_studies_holds_in_is_shown_only_against_the_studied_controller():
     # ct-st-smc 0.5 mm beats ff-st-smc 0.8: 100 (0.5 - 0.8) / 0.5 = -60 %: "no".
     assert "8/53" not in lines["ct-st-smc"]
     assert "default reading only: no" in lines["ct-st-smc"] and "-60.0 %" in lines["ct-st-smc"]
+
+
+# -- the scheduler probe ---------------------------------------------------------------------
+
+def _one_answer_server(reply_map: dict) -> int:
+    """A 127.0.0.1 server that answers one connection with a well-framed Dask-style message
+    whose only frame is ``reply_map`` (msgpack), then stops. Returns its port."""
+    import socket
+    import struct
+    import threading
+
+    import msgpack
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+    srv.settimeout(10)
+
+    def serve():
+        with srv:
+            try:
+                conn, _ = srv.accept()
+            except OSError:
+                return
+            with conn:
+                conn.settimeout(10)
+                (n,) = struct.unpack("Q", conn.recv(8, socket.MSG_WAITALL))
+                conn.recv(n, socket.MSG_WAITALL)
+                frame = msgpack.dumps(reply_map)
+                body = struct.pack("QQ", 1, len(frame)) + frame
+                conn.sendall(struct.pack("Q", len(body)) + body)
+
+    threading.Thread(target=serve, daemon=True).start()
+    return srv.getsockname()[1]
+
+
+def test_the_probe_takes_only_a_dask_handshake_map_for_a_scheduler():
+    # A Dask handshake is a map with the peer's "compression" (distributed/comm/tcp.py); any
+    # other well-framed msgpack map is some other server.
+    import time
+
+    from pkm_pin.studies.executor import _probe
+
+    with pytest.raises(ValueError, match="not a Dask handshake"):
+        _probe("127.0.0.1", _one_answer_server({"op": "hello"}), time.monotonic() + 10)
+    _probe("127.0.0.1", _one_answer_server({"compression": None, "python": (3, 12, 0),
+                                            "pickle-protocol": 5}), time.monotonic() + 10)
