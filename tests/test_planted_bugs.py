@@ -1,5 +1,6 @@
 """The issue-15 audit's twelve planted bugs stay caught by their named behaviour tests
-(tools/planted_bugs.py plants each in a scratch copy and runs those tests; ~30 s)."""
+(tools/planted_bugs.py plants each in a scratch copy and runs those tests; ~30 s), and the
+wave-2 reviewer bugs (issue 26, item 3) by their catching tests (WAVE2_CATCHERS)."""
 
 from __future__ import annotations
 
@@ -21,3 +22,34 @@ def test_each_planted_bug_is_caught_by_its_named_behaviour_test(capsys):
     assert status == 0, out
     assert f"{len(tool.BUGS)} of {len(tool.BUGS)} planted bugs caught" in out
     assert len(tool.BUGS) == 12  # the audit's 4 missed + 8 caught only by the README numbers
+
+
+def _tool():
+    spec = importlib.util.spec_from_file_location("planted_bugs_w2", TOOL)
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    return tool
+
+
+def test_every_wave2_bug_has_a_catching_test_that_exists():
+    # The map covers the 93 bugs exactly, and each named test is a function of its file.
+    tool = _tool()
+    assert set(tool.WAVE2_CATCHERS) == {b[1] for b in tool.WAVE2_BUGS}
+    assert len(tool.WAVE2_BUGS) == 93
+    root = TOOL.parent.parent
+    for bug, (_, test_file, name) in tool.WAVE2_CATCHERS.items():
+        assert f"def {name}(" in (root / test_file).read_text(), (bug, test_file, name)
+
+
+@pytest.mark.slow
+def test_each_wave2_bug_in_the_suite_is_caught_by_its_catching_test(tmp_path):
+    # Each bug planted alone in a scratch copy; only its catching test runs (-x). The set:
+    # the 34 the new contract tests catch plus every 4th of the 59 others (wave2_in_suite:
+    # all 93 cost more than the ~3 minutes this check may take).
+    tool = _tool()
+    bugs = tool.wave2_in_suite()
+    assert len(bugs) == 34 + 15
+    tool._copy_all(tmp_path)
+    rows = tool.run_catchers(tmp_path, bugs)
+    bad = [(r["bug"], r["node"], r["result"]) for r in rows if r["result"] != "caught"]
+    assert not bad, bad

@@ -1476,6 +1476,332 @@ WAVE2_PROBES = {"protocol": _W_PROTOCOL, "imported controllers": _W_IMPORTED,
                 "M events": _W_EVENTS, "machine fresh": _W_FRESH}
 
 
+#: Issue 26, item 3, "run them in the suite": each wave-2 bug -> the test node(s) that catch
+#: it: (new, test file, test function; all its parameters run). ``True``: caught by a contract test written
+#: for the 34 the first measurement missed (tests/test_contracts_wave2.py); ``False``: the
+#: existing test that caught it first in docs/planted_wave2.json.
+WAVE2_CATCHERS: dict[str, tuple[bool, str, str]] = {
+    'ControlContext accepts a period of 0 s (>= instead of >)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_control_context_refuses_a_zero_period_and_a_zero_or_nan_torque_limit'),
+    'ControlContext lets a torque limit of 0 or NaN through (only < 0 refused)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_control_context_refuses_a_zero_period_and_a_zero_or_nan_torque_limit'),
+    'a given feedforward is checked for its shape only (NaN accepted)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_control_context_refuses_a_feedforward_with_nan'),
+    "a run records the class name, ignoring the controller's own name":
+        (False, 'tests/test_own_controller.py',
+         'test_the_controller_helper_needs_no_private_hook_and_gives_the_feedforward'),
+    "an import path may hold a '/' (a file path passes the check)":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_import_path_is_dotted_identifiers_colon_identifier_never_a_file_path'),
+    'a class without reset(ctx) is accepted as a controller':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_a_class_without_reset_is_not_a_controller'),
+    "an imported controller's gains accept booleans (True as 1.0)":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_imported_controller_gains_refuse_booleans'),
+    "the cache key leaves out the controller's source hash":
+        (False, 'tests/test_own_controller.py',
+         'test_docs_controller_runs_in_a_study_on_two_workers'),
+    'an edited controller module is never re-imported (hash not kept)':
+        (False, 'tests/test_own_controller.py',
+         'test_an_edited_controller_recomputes_its_cached_cases'),
+    '--reading noise_seed=3 read as the float 3.0':
+        (False, 'tests/test_own_controller.py',
+         'test_simulate_reading_fields_are_checked_one_line'),
+    'simulate --gcode --origin taken in metres (the mm -> m conversion dropped)':
+        (False, 'tests/test_own_controller.py',
+         'test_simulate_runs_a_gcode_program_at_its_origin_and_work_offset'),
+    'simulate --gcode ignores --feed-override':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_simulate_gcode_honours_feed_override'),
+    'simulate --cycle pick-place passes --speed as the acceleration and back':
+        (False, 'tests/test_own_controller.py',
+         'test_docs_controller_runs_in_simulate'),
+    'two of --scenario/--gcode/--cycle accepted (only three refused)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_simulate_refuses_two_of_scenario_gcode_cycle'),
+    "the setup's gains override the case's gain factor (merge order)":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_a_cases_gain_factor_wins_over_the_setups_gains_then_the_scale_applies'),
+    'a robot-fact factor on a per-joint list sets a scalar, not every joint':
+        (False, 'tests/test_study_factors.py',
+         'test_robot_fact_and_gain_factors_change_the_results_as_physics_says'),
+    'a gain scale of 0 accepted (>= 0 instead of > 0)':
+        (False, 'tests/test_study_factors.py',
+         'test_factor_keys_are_checked_against_the_robot_files'),
+    'gains.<controller>.<gain> split at the first dot (pkg.mod:PD.Kp breaks)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_a_gain_key_splits_at_its_last_dot'),
+    'a gain scale alone (gains.<ctl>.*) is not applied to the case':
+        (False, 'tests/test_study_factors.py',
+         'test_robot_fact_and_gain_factors_change_the_results_as_physics_says'),
+    'a robot-fact factor on a text value (a source, a name) is accepted':
+        (False, 'tests/test_study_factors.py',
+         'test_factor_keys_are_checked_against_the_robot_files'),
+    "a factor's level from u rounded, not floored (end levels half as likely)":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_a_level_is_picked_by_floor_so_each_level_has_an_equal_share_of_u'),
+    "latin-hypercube ignores the study's seed (not reproducible)":
+        (False, 'tests/test_study_factors.py',
+         'test_sampled_designs_are_seeded_and_in_range'),
+    'samples has no upper bound (a study file allocates past MAX_SAMPLES)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_sampled_designs_have_an_upper_bound_on_samples'),
+    'the verdict counts incomplete runs (status != error instead of == ok)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_the_verdict_is_the_proposed_controllers_gain_and_ignores_incomplete_runs'),
+    "the verdict's improvement has its sign flipped":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_the_verdict_is_the_proposed_controllers_gain_and_ignores_incomplete_runs'),
+    'sensitivity sorted least influential first':
+        (False, 'tests/test_study_factors.py',
+         'test_sensitivity_names_the_factor_the_verdict_depends_on'),
+    "PIDFF's motor-side Kd converted with N, not N²":
+        (False, 'tests/test_gearbox.py',
+         'test_motor_side_law_on_motor_signals_is_the_converted_law_on_joint_signals'),
+    "FF-ST-SMC's K2 converted with N^0.5, not N^1.5":
+        (False, 'tests/test_gearbox.py',
+         'test_motor_side_law_on_motor_signals_is_the_converted_law_on_joint_signals'),
+    "CT-ST-SMC's K2 multiplied by √N instead of divided":
+        (False, 'tests/test_gearbox.py',
+         'test_motor_side_law_on_motor_signals_is_the_converted_law_on_joint_signals'),
+    'each gain times N·p instead of N**p':
+        (False, 'tests/test_gearbox.py',
+         'test_motor_side_law_on_motor_signals_is_the_converted_law_on_joint_signals'),
+    'the ik units hint suggests X x 1000 instead of X / 1000':
+        (False, 'tests/test_hardening_api.py',
+         'test_a_target_in_millimetres_gets_a_units_hint'),
+    "the ik units hint only beyond 1000 x the robot's size (X in mm missed)":
+        (False, 'tests/test_hardening_api.py',
+         'test_a_target_in_millimetres_gets_a_units_hint'),
+    'Run.plot refuses x.PNG (suffix compared case-sensitively)':
+        (False, 'tests/test_hardening_api.py',
+         'test_run_plot_writes_stem_tracking_and_torques'),
+    'load_robot accepts a negative payload (the low bound dropped)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_load_robot_refuses_a_negative_payload'),
+    "a study name may start with '.' or '-'":
+        (False, 'tests/test_hardening_studies.py',
+         'test_a_study_name_is_never_a_path'),
+    "the name checked with match, not fullmatch ('a/../b' passes)":
+        (False, 'tests/test_hardening_studies.py',
+         'test_a_study_name_is_never_a_path'),
+    "the default name is the file's name with its suffix (s.toml)":
+        (False, 'tests/test_hardening_studies.py',
+         'test_the_default_name_is_the_file_stem_and_checked_alike'),
+    'the worker does not compare the case key, only the hashes':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_the_worker_refuses_a_case_whose_key_is_not_its_own'),
+    "a worker's 'cannot import the controller' row is cached":
+        (False, 'tests/test_hardening_studies.py',
+         'test_a_worker_that_cannot_import_the_users_controller_names_the_module'),
+    'a WorkerMismatch row is cached':
+        (False, 'tests/test_hardening_studies.py',
+         'test_a_worker_with_other_robot_files_returns_an_uncached_error'),
+    'a repeated F word on a line is accepted (the last wins)':
+        (False, 'tests/test_gcode_words.py',
+         'test_a_repeated_word_is_refused_at_its_second_occurrence'),
+    'two G-codes of one modal group refused only when they are the same code':
+        (False, 'tests/test_gcode_words.py',
+         'test_two_g_codes_of_one_modal_group_are_refused'),
+    'numbers matched with \\d (Unicode digits read as numbers)':
+        (False, 'tests/test_gcode_words.py',
+         'test_non_ascii_digits_are_refused_naming_the_character'),
+    'T = INT_MAX refused (>= instead of >)':
+        (False, 'tests/test_gcode_words.py',
+         'test_the_largest_tool_number_is_read_exactly'),
+    'the minimum feed compared in m/min (the /60 dropped)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_minimum_feed_is_compared_in_metres_per_second'),
+    'five M-codes on a line accepted (> instead of ==)':
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_io_and_user_m_code_refusals_are_located'),
+    'an output is compared with the outputs before the previous one only':
+        (False, 'tests/test_hardening.py',
+         'test_cli_errors_are_one_line_exit_2'),
+    'an output under a file (not a directory) passes':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_check_outputs_refuses_an_output_under_a_regular_file'),
+    'an output is compared with the inputs by path text, not as files':
+        (False, 'tests/test_hardening_api.py',
+         'test_trajectory_refuses_an_output_that_is_its_input_program'),
+    'a full factorial counted as the sum of the levels, not their product':
+        (False, 'tests/test_hardening_studies.py',
+         'test_a_huge_full_factorial_is_refused_before_it_is_expanded'),
+    'the bound compares the readings, not readings x runs each':
+        (False, 'tests/test_hardening_studies.py',
+         'test_the_case_cap_is_inclusive'),
+    "the sweep counted with the setup's payloads, not the study's":
+        (False, 'tests/test_hardening_studies.py',
+         'test_the_case_cap_is_inclusive'),
+    "the case's fields compared by value only (True == 1, 1.0 == 1)":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_row_problem_compares_the_cases_fields_by_type_and_refuses_a_lost_status'),
+    "a stored row may have status 'lost'":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_row_problem_compares_the_cases_fields_by_type_and_refuses_a_lost_status'),
+    'a multi-line error passes':
+        (False, 'tests/test_hardening_studies.py',
+         'test_a_damaged_cache_row_whose_key_matches_is_recomputed'),
+    'a metric may be a bool or an integer past 2**53':
+        (False, 'tests/test_hardening_studies.py',
+         'test_a_damaged_cache_row_whose_key_matches_is_recomputed'),
+    'port 0 accepted in a scheduler address':
+        (False, 'tests/test_hardening_studies.py',
+         'test_scheduler_addresses_other_than_tcp_host_port_are_one_line'),
+    'the probe thread is joined without the deadline':
+        (False, 'tests/test_hardening_studies.py',
+         'test_a_scheduler_that_accepts_and_never_answers_is_refused_within_the_deadline'),
+    'any msgpack map passes as a Dask handshake':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_the_probe_takes_only_a_dask_handshake_map_for_a_scheduler'),
+    "the model-error explorer's acceleration in G not converted to m/s²":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_model_error_explorer_takes_its_acceleration_in_g'),
+    "the Delta explorer's payload_known inverted":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_delta_explorer_gives_the_model_the_payload_only_when_known'),
+    "the Delta explorer's encoder noise without 2π (counts -> rad)":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_delta_explorer_encoder_noise_counts_to_radians'),
+    "the SPIDER4 explorer's segment length in samples is seconds x period":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_spider4_explorer_segment_is_seconds_over_the_control_period'),
+    'changing the controller replaces gains given in the same update':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_delta_explorer_keeps_gains_given_with_a_controller_change'),
+    'progress=True draws no bar off a terminal':
+        (False, 'tests/test_progress.py',
+         'test_progress_values'),
+    'any IPython shell taken for a Jupyter kernel':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_only_a_jupyter_kernels_shell_counts_as_a_kernel'),
+    'the bar moved by done, not by done - n (it overshoots)':
+        (False, 'tests/test_progress.py',
+         'test_auto_draws_a_bar_in_a_terminal_only'),
+    'the bar is never closed (done > total)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_the_progress_bar_is_closed_when_done_reaches_total'),
+    "any string is taken for 'auto'":
+        (False, 'tests/test_progress.py',
+         'test_progress_values'),
+    'our improvement in the claims table with its arguments swapped':
+        (False, 'tests/test_summary.py',
+         'test_claims_name_the_paper_our_figure_and_the_readings'),
+    "a claim counts as run when only the proposed controller's run completed":
+        (False, 'tests/test_summary.py',
+         'test_claims_name_the_paper_our_figure_and_the_readings'),
+    "the studies' 'holds in' (vs PIDFF) shown for every other controller":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_the_studies_holds_in_is_shown_only_against_the_studied_controller'),
+    'a failed case listed once per row, not once per case':
+        (False, 'tests/test_summary.py',
+         'test_each_failed_case_is_named_with_its_reason_once'),
+    'a cut line is WIDTH + 1 columns':
+        (False, 'tests/test_summary.py',
+         'test_each_failed_case_is_named_with_its_reason_once'),
+    'G98 and G99 swapped (the retract level)':
+        (False, 'tests/test_gcode_cycles.py',
+         'test_g81_g99_drills_to_z_and_returns_to_r_then_repeats_with_sticky_words'),
+    'G91: the bottom Z is an increment from the initial level, not from R':
+        (False, 'tests/test_gcode_cycles.py',
+         'test_g91_repeats_l_times_at_increments_with_r_and_z_relative'),
+    'G73 retracts to R after each peck and G83 does not (swapped)':
+        (False, 'tests/test_gcode_cycles.py',
+         'test_g83_pecks_retract_to_r_and_come_back_to_the_clearance'),
+    'the default peck clearance in G20 is 0.05 mm, not 0.05 in':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_g73_default_peck_clearance_is_0_05_inch_under_g20'),
+    'L repeats one hole too few':
+        (False, 'tests/test_gcode_cycles.py',
+         'test_g81_g99_drills_to_z_and_returns_to_r_then_repeats_with_sticky_words'),
+    'a chain stops at 100 merged points, not 101':
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_g64_q_merges_at_most_101_points'),
+    'distance to the line, not the segment (the projection not clamped)':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_naive_cam_measures_the_distance_to_the_segment_not_the_line'),
+    'the squared distance compared with Q, not Q²':
+        (False, 'tests/test_gcode_cam.py',
+         'test_shipped_cam_features_program_plans_and_is_feasible'),
+    "plain G64 merges with the default blend tolerance (Q = P's default)":
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_g64_q_defaults_to_p_and_plain_g64_does_not_merge'),
+    'G64 Q read in mm under G20':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_g64_q_is_read_in_inches_under_g20'),
+    'M64 does not stop the tool (> 64 instead of >= 64)':
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_immediate_outputs_waits_and_user_commands_stop_the_tool'),
+    'M63 switches the output on and M64 off':
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_synchronised_digital_outputs_do_not_stop_and_come_as_the_next_move_starts'),
+    'M66 L1-L4 accepts a timeout Q0':
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_io_and_user_m_code_refusals_are_located'),
+    "M66 P refused ('P' allowed with M62-M65 only)":
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_immediate_outputs_waits_and_user_commands_stop_the_tool'),
+    "M100-M199's Q recorded as its P (copy-paste)":
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_immediate_outputs_waits_and_user_commands_stop_the_tool'),
+    'any string accepted as machine (a typo runs strict)':
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_machine_must_be_none_or_fresh'),
+    'G43 with a fresh tool table warns nothing':
+        (False, 'tests/test_gcode_linuxcnc.py',
+         'test_strict_by_default_fresh_on_request'),
+    'G28 under --machine fresh goes to program zero, not machine zero':
+        (True, 'tests/test_contracts_wave2.py',
+         'test_fresh_g28_goes_to_machine_zero_whatever_the_work_offset'),
+    "a work system not given falls back to G54's offset, not 0":
+        (True, 'tests/test_contracts_wave2.py',
+         'test_fresh_work_system_not_given_is_zero_not_g54'),
+}
+
+
+def wave2_in_suite() -> list[tuple]:
+    """The wave-2 bugs tests/test_planted_bugs.py plants: every one a new contract test catches,
+    and every 4th (by its place in WAVE2_BUGS, deterministic) of the others: all 93 with their
+    catching tests cost more than the suite's ~3 minutes for this check."""
+    others = [b for b in WAVE2_BUGS if not WAVE2_CATCHERS[b[1]][0]]
+    return [b for b in WAVE2_BUGS if WAVE2_CATCHERS[b[1]][0]] + others[::4]
+
+
+def run_catchers(scratch: Path, bugs, timeout: float = 600.0) -> list[dict]:
+    """Plant each bug alone in ``scratch`` (a copy of the project, :func:`_copy_all`) and run
+    only its catching test (:data:`WAVE2_CATCHERS`, -x); one row per bug: caught (the test
+    failed), missed (it passed), or what else happened (a stale line, a timeout)."""
+    env, _ = _env(scratch)
+    rows = []
+    for feature, bug, rel, old, new in bugs:
+        _, test_file, name = WAVE2_CATCHERS[bug]
+        node = f"{test_file}::{name}"
+        path, why = _target(scratch / "src", rel, old)
+        if path is None:
+            rows.append({"bug": bug, "node": node, "result": f"stale: {why}", "seconds": 0.0})
+            continue
+        text = path.read_text()
+        path.write_text(text.replace(old, new))
+        t0 = time.perf_counter()
+        try:
+            proc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p",
+                                   "no:cacheprovider", node], cwd=scratch, capture_output=True,
+                                  text=True, env=env, timeout=timeout)
+            result = {0: "missed", 1: "caught"}.get(proc.returncode,
+                                                     f"pytest exit {proc.returncode}")
+        except subprocess.TimeoutExpired:
+            result = "timeout"
+        finally:
+            path.write_text(text)
+        rows.append({"feature": feature, "bug": bug, "node": node, "result": result,
+                     "seconds": round(time.perf_counter() - t0, 1)})
+    return rows
+
+
 def _by_file(table: dict, feature: str, rel: str):
     return table.get((feature, rel), table.get(rel))
 
