@@ -593,8 +593,9 @@ WAVE2_BUGS = [
      "origin=None if args.origin is None else np.array(args.origin),"),
     ("simulate", "simulate --gcode ignores --feed-override",
      "ui/cli.py",
-     "feed_override=args.feed_override)",
-     "feed_override=1.0)"),
+     # (the line gained the tool table after the wave-2 measurement: the same bug on it)
+     "feed_override=args.feed_override, **_tool_table_arg(args))",
+     "feed_override=1.0, **_tool_table_arg(args))"),
     ("simulate", "simulate --cycle pick-place passes --speed as the acceleration and back",
      "ui/cli.py",
      "run = run_case(args.robot, args.controller, args.accel_g, args.speed, payload,",
