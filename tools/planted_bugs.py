@@ -623,8 +623,9 @@ WAVE2_BUGS = [
      'ctl, sep, gain = body.partition(".")'),
     ("factors", "a gain scale alone (gains.<ctl>.*) is not applied to the case",
      "studies/scenarios.py",
-     "if f.gains.get(controller) or controller in f.scales:",
-     "if f.gains.get(controller):"),
+     # (the line gained the all-controllers scale gains.* since: the same bug on it)
+     'if f.gains.get(controller) or controller in f.scales or "*" in f.scales:',
+     'if f.gains.get(controller) or "*" in f.scales:'),
     ("factors", "a robot-fact factor on a text value (a source, a name) is accepted",
      "studies/factors.py",
      "if not _is_number_or_numbers(keys[key]):",
