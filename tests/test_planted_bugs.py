@@ -53,5 +53,7 @@ def test_each_wave2_bug_in_the_suite_is_caught_by_its_catching_test(tmp_path):
     assert len(bugs) == 33 + 15
     tool._copy_all(tmp_path)
     rows = tool.run_catchers(tmp_path, bugs)
+    for r in sorted(rows, key=lambda r: -r["seconds"])[:8]:  # shown with -s: where time goes
+        print(f"{r['seconds']:6.1f} s  {r['bug']}")
     bad = [(r["bug"], r["node"], r["result"]) for r in rows if r["result"] != "caught"]
     assert not bad, bad
