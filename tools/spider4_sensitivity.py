@@ -156,8 +156,41 @@ def analyse(out_dir: Path) -> dict:
             s = sensitivity(rows, factors, other=other)
             sens[f"ff-st-smc vs {other}"] = next(iter(s.values()), [])
         r["sensitivity"] = sens
+        # The who-wins verdict itself (1 where the table holds) and its margin on a symmetric
+        # scale, log10 of RMSE_T(PIDFF) / RMSE_T(FF-ST-SMC): the % improvement is bounded by
+        # +100 and unbounded below, so its indices weigh the size of the losses most.
+        if table == "V" and len(pts) >= 32:
+            margin = [math.log10(p["pidff"] / p["ff-st-smc"]) for p in pts]
+            r["sensitivity_verdict"] = {
+                "holds (0/1)": _delta(factors, pts, [float(h) for h in held]),
+                "log10 RMSE_T(pidff) / RMSE_T(ff-st-smc)": _delta(factors, pts, margin)}
         report[table] = r
     return report
+
+
+def _delta(factors, pts: list[dict], y: list[float], seed: int = 1,
+           resamples: int = 100) -> list[dict]:
+    """SALib's delta and S1 of each factor on y at the sample points (the estimator of
+    :func:`pkm_pin.studies.designs.sensitivity`, on another output), most influential first."""
+    import warnings
+
+    from SALib.analyze import delta
+
+    problem = {"num_vars": len(factors), "names": [f.name for f in factors],
+               "bounds": [f.bounds() for f in factors]}
+    x = np.array([[f.coordinate(p[f.name]) for f in factors] for p in pts])
+    fmt = warnings.formatwarning
+    try:
+        with warnings.catch_warnings(record=True):
+            res = delta.analyze(problem, x, np.asarray(y, dtype=float),
+                                num_resamples=resamples, seed=seed, print_to_console=False)
+    finally:
+        warnings.formatwarning = fmt
+    d = "delta_raw" if "delta_raw" in res else "delta"
+    idx = [{"factor": f.name, "delta": float(res[d][i]), "delta_conf": float(res[f"{d}_conf"][i]),
+            "S1": float(res["S1"][i]), "S1_conf": float(res["S1_conf"][i]), "points": len(pts)}
+           for i, f in enumerate(factors)]
+    return sorted(idx, key=lambda e: -e["delta"])
 
 
 def _median(v: list[float]) -> float | None:
@@ -188,6 +221,11 @@ def text(report: dict) -> str:
                 continue
             lines.append(f"  sensitivity of the improvement of {what} [%] (SALib delta ± 95 %, "
                          "S1):")
+            for d in idx:
+                lines.append(f"    {d['factor']:<24} delta {d['delta']:.3f} ± "
+                             f"{d['delta_conf']:.3f}  S1 {d['S1']:.3f} ± {d['S1_conf']:.3f}")
+        for what, idx in r.get("sensitivity_verdict", {}).items():
+            lines.append(f"  sensitivity of {what} (SALib delta ± 95 %, S1):")
             for d in idx:
                 lines.append(f"    {d['factor']:<24} delta {d['delta']:.3f} ± "
                              f"{d['delta_conf']:.3f}  S1 {d['S1']:.3f} ± {d['S1_conf']:.3f}")
@@ -223,6 +261,13 @@ def markdown(report: dict) -> str:
                 continue
             out.append(f"\nSALib's indices of the improvement of {what} [%] "
                        f"({idx[0]['points']} points):\n")
+            out.append("| factor | delta (± 95 %) | S1 (± 95 %) |")
+            out.append("|---|---|---|")
+            for d in idx:
+                out.append(f"| `{d['factor']}` | {d['delta']:.3f} ± {d['delta_conf']:.3f} | "
+                           f"{d['S1']:.3f} ± {d['S1_conf']:.3f} |")
+        for what, idx in r.get("sensitivity_verdict", {}).items():
+            out.append(f"\nSALib's indices of {what} ({idx[0]['points']} points):\n")
             out.append("| factor | delta (± 95 %) | S1 (± 95 %) |")
             out.append("|---|---|---|")
             for d in idx:
