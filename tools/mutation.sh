@@ -38,11 +38,11 @@ tests_for() {
         # Validation branches are tested in test_hardening/test_robots: without them every
         # check of an input is a "survivor" (control scored 62 % with the behaviour tests only).
         # test_mutation_<package>.py: the tests written against the survivors (issue 15).
-        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py tests/test_compliance.py tests/test_mutation_dynamics.py" ;;
+        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py tests/test_compliance.py tests/test_mutation_dynamics.py tests/test_speed.py tests/test_contracts_physics.py" ;;
         models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py tests/test_spider4.py tests/test_robots.py tests/test_urdf.py tests/test_compliance.py tests/test_reading.py tests/test_mutation_models.py" ;;
-        control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py tests/test_reading.py tests/test_mutation_control.py" ;;
-        sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py tests/test_hardening.py tests/test_reading.py tests/test_mutation_sim.py" ;;
-        reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_gcode_fuzz.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py tests/test_mutation_reference.py" ;;
+        control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py tests/test_reading.py tests/test_mutation_control.py tests/test_gearbox.py tests/test_contracts_wave2.py" ;;
+        sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py tests/test_hardening.py tests/test_reading.py tests/test_mutation_sim.py tests/test_contracts_wiring.py" ;;
+        reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_gcode_fuzz.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py tests/test_mutation_reference.py tests/test_gcode_words.py tests/test_gcode_linuxcnc.py tests/test_gcode_cycles.py tests/test_gcode_ngc.py tests/test_gcode_cutter_comp.py tests/test_contracts_gcode.py tests/test_contracts_wave2.py" ;;
         *) echo "unknown target '$1': one of dynamics models control sim reference, or a module" \
                "under src/pkm_pin of them (e.g. control/laws.py)" >&2; return 2 ;;
     esac
@@ -150,11 +150,11 @@ for target in "${targets[@]}"; do
     else
         rm -rf "$work"
         mkdir -p "$work"
-        # The copy mutmut works on: the package, its tests and the robot files they load (urdf/,
-        # and tools/robots/ for the compliant variants of test_compliance.py).
-        mkdir -p "$work/tools"
-        cp -r "$ROOT/src" "$ROOT/tests" "$ROOT/urdf" "$ROOT/pyproject.toml" "$work/"
-        cp -r "$ROOT/tools/robots" "$work/tools/"
+        # The copy mutmut works on: the package, its tests and the files they load (urdf/, tools/:
+        # the compliant variants of test_compliance.py and the tools some tests run, docs/: the
+        # controller test_own_controller.py copies from docs/controllers.md).
+        cp -r "$ROOT/src" "$ROOT/tests" "$ROOT/urdf" "$ROOT/tools" "$ROOT/docs" "$ROOT/pyproject.toml" "$work/"
+        rm -rf "$work/docs/_build"
         find "$work" -name __pycache__ -prune -exec rm -rf {} +
         case "$target" in
             *.py) pattern="src/pkm_pin/$target" ;;
@@ -170,6 +170,7 @@ for target in "${targets[@]}"; do
             echo "also_copy ="
             echo "    urdf"
             echo "    tools"
+            echo "    docs"
             echo "    tests"
             # Lines that only normalise an input, x = np.asarray(x, dtype=float): their one kind of
             # survivor is the dropped dtype, equivalent (numpy promotes in the arithmetic after).
