@@ -938,15 +938,21 @@ def _cmd_gcode(args: argparse.Namespace) -> int:
               f" x length/feed ({stats['length_over_feed_s']:.4f} s)")
         print("bounding box [mm]: " + " ".join(f"{a:.3f}..{b:.3f}" for a, b in zip(lo, hi,
                                                                                  strict=True)))
-        for e in plan.events:
-            extra = {k: v for k, v in e.items() if k not in ("kind", "line", "time_s")}
-            print(f"  event line {e['line']} t={e['time_s']:.4f} s: {e['kind']}"
-                  + (f" {extra}" if extra else ""))
-        for u in unsupported:
-            print(f"  {u['where']}: unsupported: {u['feature']}: '{u['text']}'")
-        for w in plan.warnings:
-            print(f"  warning: {path}:{w['line']}: {w['message']}")
+        _print_program_notes(path, plan.events, unsupported, plan.warnings)
     return 0
+
+
+def _print_program_notes(path, events: list, unsupported: list, warnings: list) -> None:
+    """A program's events (line, time, kind, details), unsupported features and warnings, a
+    line each: what ``pkm-pin gcode`` prints after a plan and for a motionless program."""
+    for e in events:
+        extra = {k: v for k, v in e.items() if k not in ("kind", "line", "time_s")}
+        print(f"  event line {e['line']} t={e['time_s']:.4f} s: {e['kind']}"
+              + (f" {extra}" if extra else ""))
+    for u in unsupported:
+        print(f"  {u['where']}: unsupported: {u['feature']}: '{u['text']}'")
+    for w in warnings:
+        print(f"  warning: {path}:{w['line']}: {w['message']}")
 
 
 def _report_motionless(args: argparse.Namespace, path, exc, unsupported: list) -> int:
@@ -966,14 +972,7 @@ def _report_motionless(args: argparse.Namespace, path, exc, unsupported: list) -
         atomic_write_text(args.json, json.dumps(report, indent=2) + "\n")
     if not args.quiet:
         print(f"{path}: {note}; {len(exc.events)} events")
-        for e in exc.events:
-            extra = {k: v for k, v in e.items() if k not in ("kind", "line", "time_s")}
-            print(f"  event line {e['line']} t={e['time_s']:.4f} s: {e['kind']}"
-                  + (f" {extra}" if extra else ""))
-        for u in unsupported:
-            print(f"  {u['where']}: unsupported: {u['feature']}: '{u['text']}'")
-        for w in exc.warnings:
-            print(f"  warning: {path}:{w['line']}: {w['message']}")
+        _print_program_notes(path, exc.events, unsupported, exc.warnings)
     return 0
 
 
