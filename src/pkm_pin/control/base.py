@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..exceptions import ControllerError, ParameterError, PkmError
 from ..models.simplified import SimplifiedModel
 from .gains import Gains
 
@@ -205,6 +205,30 @@ def controller_label(controller: Any) -> str:
     if cls.__module__.split(".", 1)[0] == "pkm_pin":
         return name
     return f"{name} ({cls.__module__}:{cls.__qualname__})"
+
+
+def reset_controller(controller: Any, ctx: ControlContext) -> None:
+    """``controller.reset(ctx)``; an exception of the controller's own code (not a pkm_pin
+    error) becomes one :class:`~pkm_pin.exceptions.ControllerError` line, never a traceback."""
+    try:
+        controller.reset(ctx)
+    except PkmError:
+        raise
+    except Exception as exc:
+        raise ControllerError(controller_label(controller), "reset(ctx)", exc) from None
+
+
+def controller_torque(controller: Any, k: int, q, qd, t: float):
+    """``controller.torque(k, q, qd)`` at sample k (time t [s]), as it returns it; an
+    exception of the controller's own code (e.g. a gain list of the wrong length) becomes one
+    :class:`~pkm_pin.exceptions.ControllerError` line naming the call and the time."""
+    try:
+        return controller.torque(k, q, qd)
+    except PkmError:
+        raise
+    except Exception as exc:
+        raise ControllerError(controller_label(controller),
+                              f"torque({k}, q, qd) at t = {t:.6f} s", exc) from None
 
 
 def gains_dict(controller: Any) -> dict:

@@ -12,9 +12,17 @@ import pinocchio as pin
 import scipy
 
 from .._version import __version__
-from ..control.base import ControlContext, JointReference, controller_label, controller_name, gains_dict
+from ..control.base import (
+    ControlContext,
+    JointReference,
+    controller_label,
+    controller_name,
+    controller_torque,
+    gains_dict,
+    reset_controller,
+)
 from ..control.sensors import SensorModel, Sensors
-from ..exceptions import ControllerError, DivergenceError, ParameterError, PkmError
+from ..exceptions import DivergenceError, ParameterError
 from ..models.kinematics import MEASURED_FK_TOL, left_singular_vectors
 from ..models.simplified import SimplifiedModel
 from ..reference.trajectory import Trajectory
@@ -102,12 +110,7 @@ def simulate(robot: Robot, controller, traj: Trajectory,
     ctx = ControlContext(robot, model, ref, dt, torque_limit=lim, feedforward=feedforward)
     name = controller_name(controller)
     t_start = time.perf_counter()
-    try:
-        controller.reset(ctx)
-    except PkmError:
-        raise
-    except Exception as exc:  # the user's code: one line naming it, never a traceback
-        raise ControllerError(controller_label(controller), "reset(ctx)", exc) from None
+    reset_controller(controller, ctx)
     sens = Sensors(sensors, dt)
     plant = robot.plant
     plant.reset_actuated(traj.q[0], traj.qd[0])
@@ -135,13 +138,7 @@ def simulate(robot: Robot, controller, traj: Trajectory,
     for k in range(n_samples):
         q_true, qd_true = plant.q_act, plant.qd_act
         q_m, qd_m = sens.measure(q_true, qd_true)
-        try:
-            tau = controller.torque(k, q_m, qd_m)
-        except PkmError:
-            raise
-        except Exception as exc:  # e.g. a gain list of the wrong length: one line, no traceback
-            raise ControllerError(controller_label(controller),
-                                  f"torque({k}, q, qd) at t = {traj.t[k]:.6f} s", exc) from None
+        tau = controller_torque(controller, k, q_m, qd_m, traj.t[k])
         if np.shape(tau) != (n,):
             raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
                                  np.shape(tau), f"must return an array of shape ({n},) [N m]")

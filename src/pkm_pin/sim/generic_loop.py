@@ -15,8 +15,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.base import ControlContext, JointReference, controller_label, controller_name
-from ..exceptions import ControllerError, DivergenceError, ParameterError, PkmError
+from ..control.base import (
+    ControlContext,
+    JointReference,
+    controller_label,
+    controller_name,
+    controller_torque,
+    reset_controller,
+)
+from ..exceptions import DivergenceError, ParameterError
 
 
 @dataclass
@@ -69,12 +76,7 @@ def track(robot, controller, t: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray,
     ctx = ControlContext(robot, exact, ref, dt, torque_limit=float(torque_limit),
                          feedforward=lambda: exact.inverse_dynamics_many(q_d, qd_d, qdd_d))
     name = controller_name(controller)
-    try:
-        controller.reset(ctx)
-    except PkmError:
-        raise
-    except Exception as exc:  # the user's code: one line naming it, never a traceback
-        raise ControllerError(controller_label(controller), "reset(ctx)", exc) from None
+    reset_controller(controller, ctx)
     plant = robot.plant
     qt = robot.kin.assemble(q_d[0])
     plant.reset(qt, robot.mechanism.complete_velocity(qt, qd_d[0]))
@@ -87,13 +89,7 @@ def track(robot, controller, t: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray,
     for k in range(N):
         q, qd = plant.q_act, plant.qd_act
         rec_q[k], rec_res[k] = q, robot.mechanism.residual_norm(plant.q)
-        try:
-            tau = np.asarray(controller.torque(k, q, qd), dtype=float)
-        except PkmError:
-            raise
-        except Exception as exc:  # the user's code: one line naming it, never a traceback
-            raise ControllerError(controller_label(controller),
-                                  f"torque({k}, q, qd) at t = {t[k]:.6f} s", exc) from None
+        tau = np.asarray(controller_torque(controller, k, q, qd, t[k]), dtype=float)
         if tau.shape != (n,):
             raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
                                  tau.shape,
