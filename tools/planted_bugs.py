@@ -653,8 +653,8 @@ WAVE2_BUGS = [
      "out.setdefault(label, []).append((dict(point), 100.0 * (b - a) / a))"),
     ("designs", "sensitivity sorted least influential first",
      "studies/designs.py",
-     'out[label] = sorted(idx, key=lambda d: -d["delta"])',
-     'out[label] = sorted(idx, key=lambda d: d["delta"])'),
+     'return sorted(idx, key=lambda e: -e["delta"])',
+     'return sorted(idx, key=lambda e: e["delta"])'),
     # -- issue 21: the gearbox-side gain conversion --------------------------------------------
     ("gearbox", "PIDFF's motor-side Kd converted with N, not N²",
      "control/laws.py",

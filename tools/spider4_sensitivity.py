@@ -107,7 +107,7 @@ def _best_rules(points: list[dict], held: list[bool], depth: int = 2) -> list[di
 
 
 def analyse(out_dir: Path) -> dict:
-    from pkm_pin.studies.designs import sensitivity
+    from pkm_pin.studies.designs import delta_indices, sensitivity
     from pkm_pin.studies.study import load_study, read_table
 
     report = {}
@@ -162,35 +162,10 @@ def analyse(out_dir: Path) -> dict:
         if table == "V" and len(pts) >= 32:
             margin = [math.log10(p["pidff"] / p["ff-st-smc"]) for p in pts]
             r["sensitivity_verdict"] = {
-                "holds (0/1)": _delta(factors, pts, [float(h) for h in held]),
-                "log10 RMSE_T(pidff) / RMSE_T(ff-st-smc)": _delta(factors, pts, margin)}
+                "holds (0/1)": delta_indices(factors, pts, [float(h) for h in held]),
+                "log10 RMSE_T(pidff) / RMSE_T(ff-st-smc)": delta_indices(factors, pts, margin)}
         report[table] = r
     return report
-
-
-def _delta(factors, pts: list[dict], y: list[float], seed: int = 1,
-           resamples: int = 100) -> list[dict]:
-    """SALib's delta and S1 of each factor on y at the sample points (the estimator of
-    :func:`pkm_pin.studies.designs.sensitivity`, on another output), most influential first."""
-    import warnings
-
-    from SALib.analyze import delta
-
-    problem = {"num_vars": len(factors), "names": [f.name for f in factors],
-               "bounds": [f.bounds() for f in factors]}
-    x = np.array([[f.coordinate(p[f.name]) for f in factors] for p in pts])
-    fmt = warnings.formatwarning
-    try:
-        with warnings.catch_warnings(record=True):
-            res = delta.analyze(problem, x, np.asarray(y, dtype=float),
-                                num_resamples=resamples, seed=seed, print_to_console=False)
-    finally:
-        warnings.formatwarning = fmt
-    d = "delta_raw" if "delta_raw" in res else "delta"
-    idx = [{"factor": f.name, "delta": float(res[d][i]), "delta_conf": float(res[f"{d}_conf"][i]),
-            "S1": float(res["S1"][i]), "S1_conf": float(res["S1_conf"][i]), "points": len(pts)}
-           for i, f in enumerate(factors)]
-    return sorted(idx, key=lambda e: -e["delta"])
 
 
 def _median(v: list[float]) -> float | None:

@@ -176,6 +176,34 @@ def verdicts(rows: list[dict], names: list[str], proposed: str = "ff-st-smc",
     return out
 
 
+def delta_indices(factors: list[Factor], points: list[dict], y, seed: int = 1,
+                  resamples: int = 100) -> list[dict]:
+    """SALib's moment-independent delta and first-order S1 (with their 95 % confidence
+    half-widths) of each factor on the output ``y`` at the design ``points`` (factor -> level),
+    most influential first. The estimator :func:`sensitivity` applies to the verdict, for any
+    output (``tools/spider4_sensitivity.py`` gives it the verdict itself and its margin)."""
+    from SALib.analyze import delta
+
+    problem = {"num_vars": len(factors), "names": [f.name for f in factors],
+               "bounds": [f.bounds() for f in factors]}
+    x = np.array([[f.coordinate(p[f.name]) for f in factors] for p in points])
+    fmt = warnings.formatwarning  # SALib replaces it and sets its filters: both restored
+    try:
+        # record=True: its bin notices are kept from the output whatever filter it sets.
+        with warnings.catch_warnings(record=True):
+            res = delta.analyze(problem, x, np.asarray(y, dtype=float), num_resamples=resamples,
+                                seed=seed, print_to_console=False)
+    finally:
+        warnings.formatwarning = fmt
+    # Borgonovo's delta as he defined it (SALib >= 1.5: "delta_raw"; before: "delta").
+    d = "delta_raw" if "delta_raw" in res else "delta"
+    idx = [{"factor": f.name, "delta": float(res[d][i]),
+            "delta_conf": float(res[f"{d}_conf"][i]), "S1": float(res["S1"][i]),
+            "S1_conf": float(res["S1_conf"][i]), "points": len(points)}
+           for i, f in enumerate(factors)]
+    return sorted(idx, key=lambda e: -e["delta"])
+
+
 def sensitivity(rows: list[dict], factors: list[Factor], proposed: str = "ff-st-smc",
                 other: str | None = None, seed: int = 0, resamples: int = 100
                 ) -> dict[str, list[dict]]:
@@ -183,33 +211,16 @@ def sensitivity(rows: list[dict], factors: list[Factor], proposed: str = "ff-st-
     the verdict, sorted by delta, most influential first; a scenario with fewer than
     :data:`MIN_POINTS` points or a constant verdict gets no indices (SALib's delta estimator
     returns NaN below ~32 points)."""
-    from SALib.analyze import delta
-
     names = [f.name for f in factors]
-    problem = {"num_vars": len(factors), "names": names,
-               "bounds": [f.bounds() for f in factors]}
     out = {}
     for label, pts in verdicts(rows, names, proposed, other).items():
         y = np.array([v for _, v in pts])
         if len(pts) < MIN_POINTS or np.ptp(y) == 0:
             out[label] = []
             continue
-        x = np.array([[f.coordinate(p[f.name]) for f in factors] for p, _ in pts])
-        fmt = warnings.formatwarning  # SALib replaces it and sets its filters: both restored
-        try:
-            # record=True: its bin notices are kept from the output whatever filter it sets.
-            with warnings.catch_warnings(record=True):
-                res = delta.analyze(problem, x, y, num_resamples=resamples, seed=seed + 1,
-                                    print_to_console=False)
-        finally:
-            warnings.formatwarning = fmt
-        # Borgonovo's delta as he defined it (SALib >= 1.5: "delta_raw"; before: "delta").
-        d = "delta_raw" if "delta_raw" in res else "delta"
-        idx = [{"factor": n, "delta": float(res[d][i]),
-                "delta_conf": float(res[f"{d}_conf"][i]), "S1": float(res["S1"][i]),
-                "S1_conf": float(res["S1_conf"][i]), "points": len(pts),
-                "wins": int(np.sum(y > 0))} for i, n in enumerate(names)]
-        out[label] = sorted(idx, key=lambda d: -d["delta"])
+        idx = delta_indices(factors, [p for p, _ in pts], y, seed=seed + 1, resamples=resamples)
+        wins = int(np.sum(y > 0))
+        out[label] = [{**e, "wins": wins} for e in idx]
     return out
 
 
