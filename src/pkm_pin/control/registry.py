@@ -30,6 +30,24 @@ def make_controller(name: str, model: SimplifiedModel, gains: Gains,
     return CONTROLLERS.get(name)(model, gains, anti_windup=anti_windup)
 
 
+def file_gains_at_joint(setup, name: str) -> dict:
+    """Controller ``name``'s gains in the setup file (``[gains.<name>]``) as the law takes
+    them, at the joint: converted by the law's exponents when the file says ``[gains] side =
+    "motor"``. Overrides and scales of these gains act on the converted values.
+
+    Raises:
+        ParameterError: motor-side gains for a law without ``MOTOR_TO_JOINT`` exponents.
+    """
+    values = dict(setup.gain_table(name).values)
+    if setup.gains_side == "motor":  # the file's gains act at the motor: the law's exponents
+        exps = getattr(CONTROLLERS.get(name), "MOTOR_TO_JOINT", None)
+        if exps is None:
+            raise ParameterError("gains.side", "motor", f"{name} has no MOTOR_TO_JOINT "
+                                 "exponents to convert motor-side gains", setup.file)
+        values = joint_side_gains(exps, values, setup.gear_ratio)
+    return values
+
+
 def setup_gains(robot, name: str, overrides: dict | None = None) -> Gains:
     """The joint-side gains of controller ``name`` from the robot's setup file
     (``[gains.<name>]``; converted by the law's exponents when the file says ``[gains] side =
@@ -48,13 +66,7 @@ def setup_gains(robot, name: str, overrides: dict | None = None) -> Gains:
     if sorted(expected) != given:
         raise ParameterError(f"gains.{name}", given, f"{name} takes exactly {expected}",
                              setup.file)
-    values = dict(table.values)
-    if setup.gains_side == "motor":  # the file's gains act at the motor: the law's exponents
-        exps = getattr(cls, "MOTOR_TO_JOINT", None)
-        if exps is None:
-            raise ParameterError("gains.side", "motor", f"{name} has no MOTOR_TO_JOINT "
-                                 "exponents to convert motor-side gains", setup.file)
-        values = joint_side_gains(exps, values, setup.gear_ratio)
+    values = file_gains_at_joint(setup, name)
     for g, v in (overrides or {}).items():
         if g not in expected:
             raise ParameterError(f"gains.{name}.{g}", v, f"unknown gain: {name} takes "

@@ -280,17 +280,12 @@ def _case_files(robot_name: str, controller: str, gains: dict | None,
         if is_import_path(controller):
             base = gains
         else:
-            # The file's gains as the law takes them, at the joint: converted first when the
-            # (possibly overridden) setup reads them at the motor. Overrides and scales act on
-            # these joint-side values, as setup_gains' overrides do (a scale commutes with the
-            # conversion; a replaced gain is a joint-side value).
-            base = dict(setup.gain_table(controller).values)
-            if setup.gains_side == "motor":
-                from ..control.gains import joint_side_gains
-                from ..control.registry import CONTROLLERS
+            # The file's gains at the joint (converted first when the, possibly overridden,
+            # setup reads them at the motor): overrides and scales act on these, as
+            # setup_gains' overrides do (a scale commutes with the conversion).
+            from ..control.registry import file_gains_at_joint
 
-                base = joint_side_gains(CONTROLLERS.get(controller).MOTOR_TO_JOINT, base,
-                                        setup.gear_ratio)
+            base = file_gains_at_joint(setup, controller)
             base = {**base, **(gains or {})}
         gains = factors.case_gains(controller, base, f)
     return setup, params, gains
