@@ -25,6 +25,10 @@ feature, :data:`WAVE2_TESTS`, and probes, :data:`WAVE2_PROBES`) run the same way
 
     python tools/planted_bugs.py --verify --wave 2
     python tools/planted_bugs.py --review --wave 2 --timeout 600 --json docs/planted_wave2.json
+
+The third wave's (session 6's features: the NGC language, cutter compensation, the G-code
+corpus, ControllerError, the ``gains.*`` factor, the sensitivity tool, the speed changes) live
+in ``tools/planted_wave3_<area>.py`` (:func:`wave3`) and run with ``--wave 3``.
 """
 
 from __future__ import annotations
@@ -1872,7 +1876,44 @@ def _wave(wave: int):
     if wave == 2:
         return (WAVE2_BUGS, lambda feature, rel: WAVE2_TESTS[feature],
                 lambda feature, rel: (feature, WAVE2_PROBES[feature]))
-    raise SystemExit(f"--wave {wave}: allowed 1 (REVIEW_BUGS) or 2 (WAVE2_BUGS)")
+    if wave == 3:
+        bugs, tests, probes = wave3()
+        return (bugs, lambda feature, rel: tests[feature],
+                lambda feature, rel: (feature, probes[feature]))
+    raise SystemExit(f"--wave {wave}: allowed 1 (REVIEW_BUGS), 2 (WAVE2_BUGS) or 3 "
+                     "(tools/planted_wave3_*.py)")
+
+
+#: The third wave's reviewer bugs (issue 26 for issues 21, 23 and 27's session-6 features) live
+#: in one data module per reviewer, ``tools/planted_wave3_<area>.py``, each defining ``BUGS``
+#: (feature, bug, file under src/pkm_pin, the line's text, the planted text), ``TESTS`` (the
+#: test files run on a feature's bugs, chosen by file name only: the reviewer did not read them)
+#: and ``PROBES`` (feature -> a short script printing what a user sees).
+WAVE3_AREAS = ("gcode", "core")
+
+
+def wave3() -> tuple[list[tuple], dict, dict]:
+    """The wave-3 bugs, tests by feature and probes by feature, of every area's module."""
+    import importlib.util
+
+    bugs: list[tuple] = []
+    tests: dict = {}
+    probes: dict = {}
+    for area in WAVE3_AREAS:
+        path = Path(__file__).resolve().parent / f"planted_wave3_{area}.py"
+        if not path.is_file():
+            continue
+        spec = importlib.util.spec_from_file_location(f"planted_wave3_{area}", path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        clash = (set(tests) & set(mod.TESTS)) | (set(probes) & set(mod.PROBES))
+        if clash:
+            raise SystemExit(f"{path.name}: features already defined by another area: "
+                             f"{sorted(clash)}")
+        bugs += list(mod.BUGS)
+        tests.update(mod.TESTS)
+        probes.update(mod.PROBES)
+    return bugs, tests, probes
 
 
 def _selected(bugs, only: list[str] | None, features: list[str] | None = None):
@@ -2033,7 +2074,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="with --review: write the results here")
     ap.add_argument("--features", nargs="+", help="review bugs of these features (exact names)")
     ap.add_argument("--wave", type=int, default=1, help="with --review/--verify: 1, the first "
-                    "wave's REVIEW_BUGS (default), or 2, WAVE2_BUGS (issues 21, 22, 24, 27)")
+                    "wave's REVIEW_BUGS (default), 2, WAVE2_BUGS (issues 21, 22, 24, 27), or 3, "
+                    "tools/planted_wave3_*.py (session 6: issues 21, 23, 27)")
     ap.add_argument("--markdown", type=Path, metavar="JSON", help="print the tables of a "
                     "--review --json file as Markdown (docs/planted_wave2.md)")
     args = ap.parse_args(argv)
