@@ -1783,14 +1783,17 @@ def wave2_in_suite() -> list[tuple]:
     return [b for b in mapped if WAVE2_CATCHERS[b[1]][0]] + others[::4]
 
 
-def run_catchers(scratch: Path, bugs, timeout: float = 600.0) -> list[dict]:
+def run_catchers(scratch: Path, bugs, timeout: float = 600.0,
+                 catchers: dict | None = None) -> list[dict]:
     """Plant each bug alone in ``scratch`` (a copy of the project, :func:`_copy_all`) and run
-    only its catching test (:data:`WAVE2_CATCHERS`, -x); one row per bug: caught (the test
-    failed), missed (it passed), or what else happened (a stale line, a timeout)."""
+    only its catching test (``catchers``, default :data:`WAVE2_CATCHERS`; -x); one row per bug:
+    caught (the test failed), missed (it passed), or what else happened (a stale line, a
+    timeout)."""
     env, _ = _env(scratch)
+    catchers = WAVE2_CATCHERS if catchers is None else catchers
     rows = []
     for feature, bug, rel, old, new in bugs:
-        _, test_file, name = WAVE2_CATCHERS[bug]
+        _, test_file, name = catchers[bug]
         node = f"{test_file}::{name}"
         path, why = _target(scratch / "src", rel, old)
         if path is None:
@@ -1892,23 +1895,51 @@ def _wave(wave: int):
 WAVE3_AREAS = ("gcode", "core")
 
 
-def wave3() -> tuple[list[tuple], dict, dict]:
-    """The wave-3 bugs, tests by feature and probes by feature, of every area's module."""
+def wave3_catchers() -> tuple[dict, dict]:
+    """Every area's ``CATCHERS`` (bug -> (new, test file, test function)) and ``UNCAUGHT``
+    (bug -> why no test can catch it), merged."""
+    catchers: dict = {}
+    uncaught: dict = {}
+    for mod in _wave3_modules():
+        catchers.update(getattr(mod, "CATCHERS", {}))
+        uncaught.update(getattr(mod, "UNCAUGHT", {}))
+    return catchers, uncaught
+
+
+def wave3_in_suite() -> list[tuple]:
+    """The wave-3 bugs tests/test_planted_bugs.py plants: every one a new contract test catches
+    (the first measurement missed it) and every 3rd (by its place, deterministic) of the others
+    that an existing test caught first."""
+    bugs, _, _ = wave3()
+    catchers, _ = wave3_catchers()
+    mapped = [b for b in bugs if b[1] in catchers]
+    others = [b for b in mapped if not catchers[b[1]][0]]
+    return [b for b in mapped if catchers[b[1]][0]] + others[::3]
+
+
+def _wave3_modules() -> list:
     import importlib.util
 
+    mods = []
+    for area in WAVE3_AREAS:
+        path = Path(__file__).resolve().parent / f"planted_wave3_{area}.py"
+        if path.is_file():
+            spec = importlib.util.spec_from_file_location(f"planted_wave3_{area}", path)
+            mod = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(mod)
+            mods.append(mod)
+    return mods
+
+
+def wave3() -> tuple[list[tuple], dict, dict]:
+    """The wave-3 bugs, tests by feature and probes by feature, of every area's module."""
     bugs: list[tuple] = []
     tests: dict = {}
     probes: dict = {}
-    for area in WAVE3_AREAS:
-        path = Path(__file__).resolve().parent / f"planted_wave3_{area}.py"
-        if not path.is_file():
-            continue
-        spec = importlib.util.spec_from_file_location(f"planted_wave3_{area}", path)
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
+    for mod in _wave3_modules():
         clash = (set(tests) & set(mod.TESTS)) | (set(probes) & set(mod.PROBES))
         if clash:
-            raise SystemExit(f"{path.name}: features already defined by another area: "
+            raise SystemExit(f"{mod.__name__}: features already defined by another area: "
                              f"{sorted(clash)}")
         bugs += list(mod.BUGS)
         tests.update(mod.TESTS)
