@@ -43,16 +43,23 @@ def test_every_wave2_bug_has_a_catching_test_that_exists():
         assert f"def {name}(" in (root / test_file).read_text(), (bug, test_file, name)
 
 
+#: The suite's planted bugs run in this many parts, so that pytest-xdist's two workers share them
+#: (one part was ~7 minutes of one worker on a loaded machine).
+PARTS = 4
+
+
 @pytest.mark.slow
-def test_each_wave2_bug_in_the_suite_is_caught_by_its_catching_test(tmp_path):
+@pytest.mark.parametrize("part", range(PARTS))
+def test_each_wave2_bug_in_the_suite_is_caught_by_its_catching_test(tmp_path, part):
     # Each bug planted alone in a scratch copy; only its catching test runs (-x). The set:
     # the 33 the new contract tests catch plus every 4th of the 59 others (wave2_in_suite:
-    # all 93 cost more than the ~3 minutes this check may take).
+    # all 93 cost more than the ~3 minutes this check may take); this part takes every
+    # PARTS-th of them.
     tool = _tool()
     bugs = tool.wave2_in_suite()
     assert len(bugs) == 33 + 15
     tool._copy_all(tmp_path)
-    rows = tool.run_catchers(tmp_path, bugs)
+    rows = tool.run_catchers(tmp_path, bugs[part::PARTS])
     for r in sorted(rows, key=lambda r: -r["seconds"])[:8]:  # shown with -s: where time goes
         print(f"{r['seconds']:6.1f} s  {r['bug']}")
     bad = [(r["bug"], r["node"], r["result"]) for r in rows if r["result"] != "caught"]

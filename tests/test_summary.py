@@ -60,7 +60,10 @@ def test_reproduce_prints_a_summary_within_100_columns_and_writes_the_tables(tmp
                "--out", str(tmp_path)])
     out = capsys.readouterr().out
     assert rc == 0
-    assert all(len(ln) <= WIDTH for ln in out.splitlines()), max(out.splitlines(), key=len)
+    # The output directory's path is the user's (pytest's, under xdist, is ~20 columns
+    # longer): the summary's own lines are what must fit, so the path counts as "OUT".
+    own = out.replace(str(tmp_path), "OUT").splitlines()
+    assert all(len(ln) <= WIDTH for ln in own), max(own, key=len)
     assert any(ln.startswith("3 Table IX") and "+24.9 %" in ln for ln in out.splitlines())
     table = (tmp_path / "reproduce-delta.md").read_text(encoding="utf-8")
     assert "| scenario | controller | RMSE_T [mm]" in table and "| 3 | ff-st-smc |" in table

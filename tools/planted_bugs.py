@@ -1850,7 +1850,8 @@ def _copy(dst: Path) -> None:
 def _copy_all(dst: Path) -> None:
     """The whole project but .git (a test may read docs/, tools/ or notebooks/)."""
     shutil.copytree(ROOT, dst, dirs_exist_ok=True, ignore=shutil.ignore_patterns(
-        ".git", "__pycache__", "*.egg-info", ".ruff_cache", ".pytest_cache"))
+        ".git", "__pycache__", "*.egg-info", ".ruff_cache", ".pytest_cache", ".hypothesis",
+        "_build", ".venv"))
 
 
 def _env(scratch: Path) -> dict:
