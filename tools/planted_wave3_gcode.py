@@ -325,3 +325,98 @@ except NoMotionError as exc:
 PROBES = {"ngc parameters": _P_PARAMS, "ngc expressions": _P_EXPR, "ngc o-words": _P_OWORDS,
           "cutter compensation": _P_COMP, "tool table": _P_TABLE,
           "motionless programs": _P_MOTIONLESS}
+
+_NEW = "tests/test_contracts_wave3_gcode.py"
+_NGC = "tests/test_gcode_ngc.py"
+_COMP = "tests/test_gcode_cutter_comp.py"
+
+#: Issue 26, item 3, "run them in the suite": each bug -> the test that catches it. ``True``: a
+#: contract test written after the before measurement (tests/test_contracts_wave3_gcode.py, for
+#: the 10 it missed); ``False``: the existing test that caught it first (its "by" in
+#: docs/planted_wave3_gcode.json, without parameters).
+CATCHERS: dict[str, tuple[bool, str, str]] = {
+    'a numbered setting takes effect at once for the later settings of its line (#1=10 #2=#1 sets #2 to 10)':
+        (False, _NGC, 'test_settings_on_one_line_are_parallel_and_the_last_wins'),
+    '#5220 (the work system) counts from 0 (G54 reads 0, not 1)':
+        (False, _NGC, 'test_standard_parameters_read_the_interpreters_state'),
+    '#5221... work offsets read one axis off (stride counted from #5220)':
+        (False, _NGC, 'test_standard_parameters_read_the_interpreters_state'),
+    '#5420 (current position) in mm under G20, not in program units':
+        (False, _NGC, 'test_standard_parameters_read_the_interpreters_state'),
+    "#5403 reads the selected tool's length (T), not the loaded one (M6)":
+        (True, _NEW, 'test_5400_and_5403_are_the_loaded_tool_not_the_selected_one'),
+    "the caller's #1-#30 are not restored after a call":
+        (False, _NGC, 'test_call_arguments_are_local_and_the_rest_zero'),
+    "a call's unused #n (after its arguments) keep the caller's values (the manual's wording, not "
+    "LinuxCNC's source)":
+        (False, _NGC, 'test_call_arguments_are_local_and_the_rest_zero'),
+    "** is right-associative (2**3**2 is 512, LinuxCNC's is 64)":
+        (False, _NGC, 'test_binary_operators_as_linuxcnc'),
+    "MOD keeps C's sign ([-7 MOD 3] is -1, not 2)":
+        (False, _NGC, 'test_binary_operators_as_linuxcnc'),
+    'EQ compares exactly ([0.1+0.2 EQ 0.3] is 0: the 1e-6 tolerance lost)':
+        (False, _NGC, 'test_binary_operators_as_linuxcnc'),
+    'ATAN[y]/[x] takes its arguments as atan2(x, y)':
+        (False, _NGC, 'test_functions_as_linuxcnc'),
+    "ROUND is Python's round (half to even: ROUND[2.5] is 2)":
+        (False, _NGC, 'test_functions_as_linuxcnc'),
+    'FIX truncates toward zero (FIX[-2.5] is -2, not -3)':
+        (False, _NGC, 'test_functions_as_linuxcnc'),
+    'the nesting cap refuses 64 levels (>= instead of >)':
+        (True, _NEW, 'test_expressions_nest_64_levels_and_no_deeper'),
+    '10 nested calls accepted (the cap of 10 levels counts the main program)':
+        (True, _NEW, 'test_nine_nested_calls_run_and_the_tenth_is_refused'),
+    'a call with 30 arguments is refused (>= instead of >)':
+        (True, _NEW, 'test_a_call_takes_thirty_arguments_and_not_thirty_one'),
+    'repeat [n] runs n - 1 times':
+        (False, _NGC, 'test_repeat_of_the_manual'),
+    "repeat's count truncated, not rounded (repeat [2.6] runs twice)":
+        (True, _NEW, 'test_repeat_count_is_rounded_to_the_nearest_integer'),
+    'while [c] with a negative c is false (only > 0 taken as true)':
+        (True, _NEW, 'test_a_negative_condition_is_true_in_while_and_if'),
+    'control-flow labels are global (the same o100 if in two subroutines clash)':
+        (False, _NGC, 'test_control_labels_are_local_to_their_subroutine'),
+    '(PRINT,%f#1) gives six decimals, not four':
+        (False, _NGC, 'test_debug_and_print_format_as_linuxcnc'),
+    'G41.1 puts the tool on the right (only G41 is left)':
+        (False, _COMP, 'test_g40_exit_starts_at_the_offset_end_and_must_be_straight'),
+    'G41.1/G42.1 D taken as the radius, not the diameter':
+        (False, _COMP, 'test_g40_exit_starts_at_the_offset_end_and_must_be_straight'),
+    'an entry move exactly as long as the radius is accepted':
+        (True, _NEW, 'test_an_entry_move_as_long_as_the_radius_is_refused'),
+    'a concave line-line corner trimmed by r*tan(half corner), not r/tan':
+        (False, _COMP, 'test_g42_square_outside_corners_are_arcs_the_entry_is_trimmed'),
+    'a negative radius is made positive without swapping the side':
+        (False, _COMP, 'test_the_radius_is_the_d_tools_else_the_loaded_tools'),
+    "G18 compensation offsets in XY (the plane's axes not taken)":
+        (False, _COMP, 'test_the_square_in_the_xz_plane_as_linuxcnc_g18'),
+    'G21/G20 accepted with compensation on (only G20 refused)':
+        (True, _NEW, 'test_a_units_change_is_refused_with_compensation_on'),
+    "G41/G42 take the table's D as the radius (not halved)":
+        (False, _COMP, 'test_g42_square_outside_corners_are_arcs_the_entry_is_trimmed'),
+    "the table's D always read in mm (--tool-table-units ignored for D)":
+        (False, _COMP, 'test_tool_table_good_lines'),
+    "--tool-table-units inch compared with 'in' (inch tables read as mm)":
+        (False, _COMP, 'test_cli_tool_table_gives_the_offset_path'),
+    '1002 tools accepted (the 1001-tool budget checked with >)':
+        (False, _COMP, 'test_tool_table_size_budget'),
+    "parse_tool_table's size budget counts lines, not characters":
+        (False, _COMP, 'test_tool_table_size_budget'),
+    'a tool offset along X accepted (X left out of the checked letters)':
+        (False, _COMP, 'test_tool_table_bad_lines_are_located'),
+    'pkm-pin gcode exits 1 on a motionless program (not 0)':
+        (False, _NGC, 'test_a_motionless_program_reports_its_events_and_plans_nothing'),
+    'NoMotionError carries no events (what the program did is lost)':
+        (False, _NGC, 'test_a_motionless_program_reports_its_events_and_plans_nothing'),
+    '(DEBUG,...) and (PRINT,...) in capitals are plain comments (the active-comment match is case-sensitive)':
+        (False, _NGC, 'test_subroutine_with_arguments_and_return_of_the_manual'),
+    "an active comment's kind kept as written ((DEBUG,) is never silenced by #5599=0)":
+        (False, _NGC, 'test_subroutine_with_arguments_and_return_of_the_manual'),
+    "a motionless program's unsupported features are not printed":
+        (True, _NEW, 'test_pkm_pin_gcode_lists_a_motionless_programs_events_and_unsupported_features'),
+    'the motionless summary line counts the warnings as events':
+        (True, _NEW, 'test_the_motionless_summary_counts_events_not_warnings'),
+}
+
+#: The bugs no test catches, and why (none here: each of the 40 has its catcher).
+UNCAUGHT: dict[str, str] = {}

@@ -18,6 +18,7 @@ LinuxCNC's G10 would also set (G10 is refused here).
 from __future__ import annotations
 
 from ...exceptions import GCodeError
+from .compensation import LEFT, RIGHT
 from .dialect import _WORK_SYSTEMS, _gcode_name
 
 #: LinuxCNC's RS274NGC_MAX_PARAMETERS (interp_parameter_def.hh): #1 to #5601.
@@ -219,10 +220,11 @@ class Parameters:
             return 1.0
         if name == "_retract_r_plane":  # LinuxCNC's source: retract_mode == R_PLANE (G99)
             return 1.0 if st.retract_r_plane else 0.0
-        if name == "_retract_old_z":
-            return 1.0 if st.retract_r_plane else 0.0
-        if name == "_ccomp":
-            return 400.0
+        if name == "_retract_old_z":  # LinuxCNC's source: retract_mode == OLD_Z (G98)
+            return 0.0 if st.retract_r_plane else 1.0
+        if name == "_ccomp":  # LinuxCNC's: 400 (G40), 410 (G41), 420 (G42), by the side in force
+            side = 0 if st.comp is None else st.comp.side
+            return 410.0 if side == LEFT else 420.0 if side == RIGHT else 400.0
         return 0.0  # _inverse_time, _units_per_rev, _spindle_*, _mist, _flood, ...
 
 
