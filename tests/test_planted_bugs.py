@@ -64,3 +64,38 @@ def test_each_wave2_bug_in_the_suite_is_caught_by_its_catching_test(tmp_path, pa
         print(f"{r['seconds']:6.1f} s  {r['bug']}")
     bad = [(r["bug"], r["node"], r["result"]) for r in rows if r["result"] != "caught"]
     assert not bad, bad
+
+
+def test_every_wave3_bug_has_a_catching_test_that_exists():
+    # Issue 26, item 3, for session 6's features: every reviewer's bug (one data module per
+    # reviewer, tools/planted_wave3_<area>.py) has a catching test or a stated reason why no
+    # test can catch it, and each named test is a function of its file.
+    tool = _tool()
+    bugs, tests, probes = tool.wave3()
+    catchers, uncaught = tool.wave3_catchers()
+    names = [b[1] for b in bugs]
+    assert len(names) == len(set(names)), "two wave-3 bugs share a description"
+    assert set(catchers) | set(uncaught) == set(names)
+    assert not set(catchers) & set(uncaught)
+    assert {b[0] for b in bugs} == set(tests) == set(probes)  # every feature has both
+    assert len(bugs) >= 3 * len(tests)  # at least three bugs a feature (the issue's habit)
+    root = TOOL.parent.parent
+    for bug, (_, test_file, name) in catchers.items():
+        assert f"def {name}(" in (root / test_file).read_text(), (bug, test_file, name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("part", range(PARTS))
+def test_each_wave3_bug_in_the_suite_is_caught_by_its_catching_test(tmp_path, part):
+    # As wave 2's: every bug a new contract test was written for (the first measurement missed
+    # it), and every 3rd of those an existing test caught first (wave3_in_suite); this part
+    # takes every PARTS-th of them.
+    tool = _tool()
+    bugs = tool.wave3_in_suite()
+    catchers, _ = tool.wave3_catchers()
+    tool._copy_all(tmp_path)
+    rows = tool.run_catchers(tmp_path, bugs[part::PARTS], catchers=catchers)
+    for r in sorted(rows, key=lambda r: -r["seconds"])[:4]:
+        print(f"{r['seconds']:6.1f} s  {r['bug']}")
+    bad = [(r["bug"], r["node"], r["result"]) for r in rows if r["result"] != "caught"]
+    assert not bad, bad
