@@ -91,6 +91,15 @@ def test_ccomp_named_parameter_is_the_compensation_in_force():
                              "420.000000"]
 
 
+
+def test_feed_named_parameter_is_the_programmed_f_whatever_the_override():
+    # interp_namedparams.cc: _feed is settings->feed_rate, the F word in the program's units
+    # (a feed override acts in LinuxCNC's motion controller, not on it). G21 F100 reads 100 at
+    # any override; after G20 the same feed reads 100 / 25.4 = 3.937008 in/min.
+    text = "G21 G0 X0 Y0 Z0\nG1 X1 F100\n(PRINT,#<_feed>)\nG20\n(PRINT,#<_feed>)\nM2\n"
+    for override in (1.0, 0.5, 2.0):
+        assert printed(text, feed_override=override) == ["100.000000", "3.937008"], override
+
 # -- NGC expressions ---------------------------------------------------------------------------
 
 def test_expressions_nest_64_levels_and_no_deeper():

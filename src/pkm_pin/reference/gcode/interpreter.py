@@ -50,7 +50,8 @@ class _State:
     absolute: bool = True
     plane: int = 17
     motion: int | None = None
-    feed: float | None = None  # [m/s]
+    feed: float | None = None  # [m/s], the feed override applied
+    programmed_feed: float | None = None  # [m/s], the F word as written (#<_feed>)
     system: int = 540  # G54 (codes x 10: G59.1 is 591)
     work: list[float] | None = None  # offset of the active work system [m]
     g92: list[float] | None = None  # G92 offset [m]
@@ -273,6 +274,7 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             raise GCodeError(file, lineno, fw.column, fw.text,
                              f"feed out of range: {feed!r} m/s (with the override)")
         st.feed = feed
+        st.programmed_feed = fw.value * st.units / 60.0
     if sw is not None:
         if not sw.value >= 0:
             raise GCodeError(file, lineno, sw.column, sw.text, "spindle speed must be >= 0")

@@ -208,8 +208,9 @@ class Parameters:
             return float(st.plane * 10)
         if name == "_motion_mode":
             return 800.0 if st.motion is None else float(st.motion * 10)
-        if name == "_feed":  # the F value, in program units per minute (override included)
-            return 0.0 if st.feed is None else st.feed * 60.0 / st.units
+        if name == "_feed":  # the F word, in program units per minute (LinuxCNC's feed_rate:
+            # a feed override acts in its motion controller, not on the interpreter's value)
+            return 0.0 if st.programmed_feed is None else st.programmed_feed * 60.0 / st.units
         if name == "_tool_offset":
             return 1.0 if st.tlo != 0.0 else 0.0
         if name == "_selected_tool":
