@@ -34,8 +34,9 @@ BUGS = [
      'print(f"pkm-pin {args.command}: error: {exc}", file=sys.stderr)\n        return 1'),
     ("controller errors", "the file-path hint keeps the folder ('give ctls/my_ctl:PD')",
      "control/imported.py",
-     'mod = Path(spec.split(":")[0]).name.removesuffix(".py")',
-     'mod = spec.split(":")[0].removesuffix(".py")'),
+     # (the line as fixed after the before measurement: a Windows path's folders and drive)
+     r'mod = re.split(r"[\\/]", spec.rsplit(":", 1)[0])[-1].removesuffix(".py")',
+     'mod = spec.rsplit(":", 1)[0].removesuffix(".py")'),
     ("controller errors", "a 'my_ctl.py:Class' path (no folder) gets no hint (whole spec tested)",
      "control/imported.py",
      'if isinstance(spec, str) and ":" in spec and (spec.split(":")[0].endswith(".py")',
@@ -502,3 +503,95 @@ PROBES = {
     'reference cache': _REFERENCE_CACHE,
     'plant fast paths': _PLANT,
 }
+
+
+#: The one test that catches each bug: ``True``: a test of tests/test_contracts_wave3_core.py,
+#: written after the before measurement (docs/planted_wave3_core.json) for a missed bug;
+#: ``False``: the existing test that caught it first in that measurement.
+CATCHERS: dict[str, tuple[bool, str, str]] = {
+    "a torque error's time printed in ms but labelled s":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_controller_error_line_names_module_class_the_call_and_the_time_in_seconds'),
+    "a user's controller named by its class alone (module left out)":
+        (False, 'tests/test_own_controller.py', 'test_a_controller_that_raises_is_one_line_naming_its_class'),
+    "a shipped controller's error names its module:Class too":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_controller_label_module_class_only_for_a_users_class'),
+    'reset() errors other than ValueError/TypeError escape as tracebacks':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_controller_error_line_names_module_class_the_call_and_the_time_in_seconds'),
+    'the CLI exits 1, not 2, on a pkm_pin error':
+        (False, 'tests/test_own_controller.py', 'test_docs_controller_runs_in_a_study_on_two_workers'),
+    "the file-path hint keeps the folder ('give ctls/my_ctl:PD')":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_a_file_path_controller_is_told_the_bare_module_name'),
+    "a 'my_ctl.py:Class' path (no folder) gets no hint (whole spec tested)":
+        (False, 'tests/test_own_controller.py', 'test_a_file_path_controller_says_the_module_name_to_give'),
+    'motor-side gains converted by N x p, not N**p':
+        (False, 'tests/test_gearbox.py', 'test_motor_side_law_on_motor_signals_is_the_converted_law_on_joint_signals'),
+    "CT-ST-SMC's K2 converted x sqrt(N), not / sqrt(N) (exponent sign)":
+        (False, 'tests/test_gearbox.py', 'test_motor_side_law_on_motor_signals_is_the_converted_law_on_joint_signals'),
+    "FF-ST-SMC's K2 converted x N**0.5, not x N**1.5":
+        (False, 'tests/test_gearbox.py', 'test_motor_side_law_on_motor_signals_is_the_converted_law_on_joint_signals'),
+    "an override writes into the setup's own gain table (no copy)":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_setup_gains_overrides_do_not_change_the_setup_files_gains'),
+    'joint-side gains converted whenever a gear ratio is given':
+        (False, 'tests/test_gearbox.py', 'test_the_setup_file_says_the_side_and_motor_side_gains_are_converted'),
+    "gains.* replaces a controller's own gains.<ctl>.* (not their product)":
+        (False, 'tests/test_study_factors.py', 'test_a_scale_of_every_controllers_gains_multiplies_each_gain'),
+    "gains.* alone leaves the case's gains unscaled":
+        (False, 'tests/test_study_factors.py', 'test_a_scale_of_every_controllers_gains_multiplies_each_gain'),
+    "a study's gain replacement loses against the setup file's gain":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_a_study_gain_replacement_is_scaled_by_gains_star_not_replaced_by_the_file'),
+    'log-uniform levels drawn as 10**(natural log) (wrong base)':
+        (False, 'tests/test_study_factors.py', 'test_sampled_designs_are_seeded_and_in_range'),
+    "study gains checked against the class's signature, not __init__'s":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_an_imported_controllers_study_gains_are_checked_against_its_init'),
+    'a required gain left out of the study passes (default None tested)':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_an_imported_controllers_study_gains_are_checked_against_its_init'),
+    'the wins count counts the losses':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_sensitivity_counts_the_wins_and_takes_32_points'),
+    'exactly MIN_POINTS (32) points get no indices':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_sensitivity_counts_the_wins_and_takes_32_points'),
+    "the improvement divided by the proposed controller's RMSE":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_verdict_is_the_improvement_on_the_others_rmse_of_completed_runs'),
+    "an incomplete run's RMSE enters the verdict (only lost dropped)":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_verdict_is_the_improvement_on_the_others_rmse_of_completed_runs'),
+    "delta's confidence half-width is S1's":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_delta_indices_are_salibs_delta_raw_and_its_own_confidence'),
+    'the line swaps computed and from-the-cache':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_study_last_line_counts_computed_and_cached_cases'),
+    'a cache entry not of its case counted as from the cache':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_study_last_line_counts_computed_and_cached_cases'),
+    'error rows are not cached (a rerun recomputes them)':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_error_rows_are_cached_and_uncached_rows_are_not'),
+    'a row marked uncached (worker mismatch) is cached all the same':
+        (False, 'tests/test_hardening_studies.py', 'test_a_row_the_case_function_returns_is_checked_too'),
+    "the cycles count left out of the reference's key":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_reference_cache_plans_once_per_input_and_hands_out_copies'),
+    'the budget compares the number of references with the bytes':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_reference_cache_budget_is_in_bytes_and_evicts_the_least_recently_used'),
+    'over budget the newest reference is evicted, not the oldest':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_reference_cache_budget_is_in_bytes_and_evicts_the_least_recently_used'),
+    'a hit is moved to the eviction end (most recent evicted first)':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_reference_cache_budget_is_in_bytes_and_evicts_the_least_recently_used'),
+    'the cache keeps the planned object the first caller gets (no copy)':
+        (False, 'tests/test_speed.py', 'test_cached_reference_is_the_planned_one_and_keyed_by_every_input'),
+    "the stages' friction added to the torque (sign)":
+        (False, 'tests/test_plant.py', 'test_friction_energy_balance'),
+    "the stages' viscous and Coulomb coefficients swapped":
+        (False, 'tests/test_plant.py', 'test_friction_energy_balance'),
+    'a divergence reports the non-finite state, not the last finite one':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_divergence_reports_the_time_and_the_last_finite_state'),
+    "a divergence's time one substep late":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_divergence_reports_the_time_and_the_last_finite_state'),
+    'the finiteness test misses NaN (isinf of the sum)':
+        (False, 'tests/test_plant.py', 'test_divergence_raises_with_time_and_state'),
+    'the residual is the sum over closures, not the largest':
+        (False, 'tests/test_plant.py', 'test_closure_residual_below_1um_on_a_30g_cycle'),
+    'the residual reads the frames without updating the kinematics at q':
+        (False, 'tests/test_plant.py', 'test_closure_residual_below_1um_on_a_30g_cycle'),
+    'plate_pose reads the frame without the kinematics at q_tree':
+        (True, 'tests/test_contracts_wave3_core.py', 'test_plate_pose_is_the_forward_kinematics_of_the_given_tree_configuration'),
+    "the rod forces solve with the full settings, not the stages'":
+        (True, 'tests/test_contracts_wave3_core.py', 'test_spider4_step_after_its_rod_forces_is_the_step_alone_to_the_bit'),
+}
+
+#: Bugs no test can catch (equivalent for every user): none.
+UNCAUGHT: dict[str, str] = {}
