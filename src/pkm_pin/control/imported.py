@@ -42,7 +42,9 @@ def is_import_path(name: Any) -> bool:
 def _check(spec: str) -> tuple[str, str]:
     if isinstance(spec, str) and ":" in spec and (spec.split(":")[0].endswith(".py")
                                                   or "/" in spec or "\\" in spec):
-        mod = Path(spec.split(":")[0]).name.removesuffix(".py")
+        # the file's name, whichever separator its folders use (a Windows path has a drive's
+        # colon too: the class is after the last colon)
+        mod = re.split(r"[\\/]", spec.rsplit(":", 1)[0])[-1].removesuffix(".py")
         raise ParameterError("controller", spec, f"must be {_ALLOWED}: put the file's folder "
                              f"on PYTHONPATH and give {mod}:{spec.rsplit(':', 1)[-1]}")
     if not isinstance(spec, str) or not IMPORT_PATH.fullmatch(spec):
