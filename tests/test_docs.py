@@ -34,7 +34,7 @@ PAGES = ["index", "getting_started", "glossary", "development", "mutation", "gco
          "results/model_error", "results/table_x", "results/spider4", "results/fastest_motion",
          "results/plant_accuracy", "api/index", "tutorials/08_own_controller", "robots",
          "controllers", "input_checks", "security", "speed", "contracts-issue26",
-         "planted_review", "gcode_cutter_comp", "gcode_corpus", "planted_wave2",
+         "planted_review", "gcode_cutter_comp", "gcode_corpus", "planted_wave2", "planted_wave3",
          "results/spider4_sensitivity"]
 
 
