@@ -228,7 +228,7 @@ def test_rk2_is_second_order_and_rk4_fourth(delta):
     assert 10.0 < err[("rk4", 0.5e-3)] / err[("rk4", 0.25e-3)] < 20.0
     from pkm_pin.dynamics.integrators import INTEGRATORS
 
-    assert INTEGRATORS.names() == ["rk4", "rk2", "ralston3"]
+    assert INTEGRATORS.names() == ["rk4", "rk2", "ralston3", "etd4"]
 
 
 def test_ralston3_is_third_order(delta):

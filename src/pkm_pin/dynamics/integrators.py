@@ -7,6 +7,7 @@ the constrained forward dynamics and ``integrate(q, dq)`` the configuration upda
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -90,3 +91,110 @@ def ralston3(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray,
     qn = integ(q, (h / 9.0) * (2.0 * v + 3.0 * v2 + 4.0 * v3))
     vn = v + (h / 9.0) * (2.0 * a1 + 3.0 * a2 + 4.0 * a3)
     return qn, vn
+
+
+def phi_functions(A: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The exponential integrators' functions φ₀ = exp, φ₁, φ₂, φ₃ of a square matrix A
+    (φ_k(z) = Σ_j z^j / (j + k)!), and φ₀, φ₁ of A/2.
+
+    Balanced (a diagonal similarity: the plant's q- and v-blocks differ by ω² in scale), scaled
+    by 2^-s to a norm <= 1/2, Taylor to 14 terms there (Horner on φ₃, then φ_k = z φ_(k+1) +
+    1/k!), squared back with φ_k(2z) = 2^-k (φ₀(z) φ_k(z) + Σ_(j=1..k) φ_j(z) / (k - j)!);
+    the last square's input is A/2's. Agrees with ``scipy.linalg.expm`` of the augmented
+    block matrix to ~1e-12 relative on the compliant Delta's linearisation (tests)."""
+    import scipy.linalg
+
+    n = len(A)
+    bal, T = scipy.linalg.matrix_balance(A, permute=False)
+    t = np.diag(T)
+    nrm = float(np.abs(bal).sum(axis=1).max())
+    s = max(1, math.ceil(math.log2(nrm / 0.5))) if nrm > 0.5 else 1
+    B = bal / 2.0**s
+    eye = np.eye(n)
+    terms = 14
+    p3 = eye / math.factorial(terms + 3)
+    for j in range(terms - 1, -1, -1):
+        p3 = B @ p3 + eye / math.factorial(j + 3)
+    p2 = B @ p3 + eye / 2.0
+    p1 = B @ p2 + eye
+    P = [B @ p1 + eye, p1, p2, p3]
+    half = P[:2]
+    for level in range(s):
+        if level == s - 1:
+            half = P[:2]
+        e = P[0]
+        P = [e @ e, 0.5 * (e @ P[1] + P[1]), 0.25 * (e @ P[2] + P[1] + P[2]),
+             0.125 * (e @ P[3] + 0.5 * P[1] + P[2] + P[3])]
+
+    def back(M: np.ndarray) -> np.ndarray:
+        return (M * t[:, None]) / t[None, :]
+    return [back(p) for p in P], [back(p) for p in half]
+
+
+class ExponentialRK4:
+    """Cox and Matthews' exponential Runge-Kutta of order 4 (ETDRK4, J. Comput. Phys. 176, 2002)
+    on y = (q, v) for y' = F(y) = L y + N(y), N = F - L y, with L a linearisation of the plant
+    (``linearise(q, v, tau) -> (2 nv, 2 nv)``: the Jacobian of (v, a(q, v, τ))) made at the
+    step's start and kept for ``refresh`` [s] of substeps.
+
+    The linear part, the hinge springs' stiff modes above all, is integrated exactly by the
+    matrix functions φ_k(hL) (:func:`phi_functions`, made once per linearisation and step
+    size); the four evaluations of F per step see only the remainder N. With any fixed L the
+    scheme is of classical order 4 (a smooth N); its stability does not depend on h ω of the
+    modes L holds. Needs a Euclidean tree (q + dq); the plant builds one per plant
+    (``Plant(integrator="etd4")``) and resets it with the plant, so runs are deterministic.
+    """
+
+    #: the plant hands its linearisation to the constructor
+    needs_linearisation = True
+
+    def __init__(self, linearise: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+                 refresh: float = 5e-3):
+        self.linearise = linearise
+        self.refresh = float(refresh)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the linearisation (the next step makes one)."""
+        self._count = 0
+        self._every = 1
+        self._L: np.ndarray | None = None
+        self._h: float | None = None
+
+    def __call__(self, acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray,
+                 tau: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+        if self._L is None or self._count >= self._every or h != self._h:
+            if self._L is None or self._count >= self._every:
+                self._L = np.asarray(self.linearise(q, v, tau), dtype=float)
+                self._count = 0
+            self._every = max(1, round(self.refresh / h))
+            P, half = phi_functions(h * self._L)
+            _, p1, p2, p3 = P
+            self._h = h
+            self._E2, self._H = half[0], (0.5 * h) * half[1]
+            self._f1 = h * (p1 - 3.0 * p2 + 4.0 * p3)
+            self._f2 = (2.0 * h) * (p2 - 2.0 * p3)
+            self._f3 = h * (4.0 * p3 - p2)
+        self._count += 1
+        # In the deviation u = y - y_n from the step's start (u(0) = 0): the same scheme (it is
+        # invariant under the shift), but N(u) = F(y_n + u) - L u is formed from small numbers
+        # (with y itself, L y ~ 1e9 cancels against F and its round-off drives the motors).
+        n = len(q)
+        L, E2, H = self._L, self._E2, self._H
+        y = np.concatenate((q, v))
+
+        def rest(u):
+            w = y + u
+            return np.concatenate((w[n:], acc(w[:n], w[n:], tau))) - L @ u
+        N0 = np.concatenate((v, acc(q, v, tau)))
+        a = H @ N0
+        Na = rest(a)
+        b = H @ Na
+        Nb = rest(b)
+        c = E2 @ a + H @ (2.0 * Nb - N0)
+        Nc = rest(c)
+        yn = y + (self._f1 @ N0 + self._f2 @ (Na + Nb) + self._f3 @ Nc)
+        return yn[:n], yn[n:]
+
+
+INTEGRATORS.register("etd4", ExponentialRK4)

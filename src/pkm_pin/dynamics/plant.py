@@ -234,6 +234,11 @@ class Plant:
         self._iv = mechanism.idx_v_act
         self._iq = mechanism.idx_q_act
         self._nv = self.model.nv
+        if getattr(self._step, "needs_linearisation", False):  # etd4: one per plant
+            if not self._euclidean:
+                raise ParameterError("integrator", integrator, "needs a tree of revolute and "
+                                     "prismatic joints (it integrates q + dq); use rk4")
+            self._step = self._step(self.linearisation)
 
     #: Proximal iterations of the integrator's stages when the closure rows are redundant. The
     #: residual along the left null vector n of the closure Jacobian can never be removed (it is
@@ -276,6 +281,8 @@ class Plant:
         t = real_number(t, "t", unit="s", high=1e9)
         self.q, self.v, self.t = q, v, float(t)
         self._memo = []
+        if hasattr(self._step, "reset"):  # a stateful integrator starts afresh (determinism)
+            self._step.reset()
         if not self._rows_checked and self.mech.residual_norm(q) <= self.residual_bound:
             self._rank_check(q)
         if check:
@@ -454,6 +461,26 @@ class Plant:
                        zip(held, v[iv].tolist(), strict=True)]
             return cd(m, d, q, v, buf, cms, cds, prox)
         return acc
+
+    def linearisation(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
+        """The Jacobian (2 nv x 2 nv) of the state derivative (v, a(q, v, τ_act)) at (q, v):
+        ``pin.computeConstraintDynamicsDerivatives`` for the held tree torque, plus the springs'
+        and the friction's dependence on (q, v) through ∂a/∂τ (what ``etd4`` integrates
+        exactly)."""
+        m, d, nv = self.model, self.data, self._nv
+        pin.constraintDynamics(m, d, q, v, self.joint_torque(v, tau_act, q), self.cmodels,
+                               self.cdatas, self.prox)
+        pin.computeConstraintDynamicsDerivatives(m, d, self.cmodels, self.cdatas, self.prox)
+        a_q, a_v, a_tau = np.array(d.ddq_dq), np.array(d.ddq_dv), d.ddq_dtau
+        sp, fr = self.springs, self.friction
+        if sp is not None:  # τ_s = -(k q + c v) on the hinges
+            a_q[:, sp.idx_q] -= a_tau[:, sp.idx_v] * sp.stiffness
+            a_v[:, sp.idx_v] -= a_tau[:, sp.idx_v] * sp.damping
+        if fr is not None:  # τ_f = -(b v + c tanh(v / s)) on the actuated joints
+            x = v[self._iv] / fr.smoothing
+            a_v[:, self._iv] -= a_tau[:, self._iv] * (fr.viscous + fr.coulomb / fr.smoothing
+                                                      / np.cosh(x) ** 2)
+        return np.block([[np.zeros((nv, nv)), np.eye(nv)], [a_q, a_v]])
 
     def closure_forces(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
         """The loop-closure forces (the constraint multipliers) at (q, v) under τ_act, (k, 3) [N]:
