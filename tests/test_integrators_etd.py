@@ -191,3 +191,39 @@ def test_etd4_is_registered_and_needs_a_euclidean_tree():
     model.appendBodyToJoint(j2, pin.Inertia.Random(), pin.SE3.Identity())
     with pytest.raises(ParameterError, match=r"integrator.*etd4.*revolute and prismatic"):
         Plant(Mechanism(model, [], ["motor"]), integrator="etd4")
+
+
+def test_friction_band_is_where_the_coulomb_tanh_turns():
+    """The plant's rough-spot test for etd4: an actuated joint within 5 smoothing widths of zero
+    velocity (tanh(5) = 0.99991: outside it the Coulomb term is constant to 1e-4) or changing
+    sign along the step. Smoothing 0.05 rad/s: 0.2 rad/s is inside, 0.3 outside."""
+    from pkm_pin.dynamics.plant import Friction
+
+    fr = Friction(np.full(3, 0.01), np.full(3, 0.05), 0.05)
+    plant = compliant_robot(friction=fr, integrator="etd4").plant
+    iv = plant._iv
+    v = np.zeros(plant.model.nv)
+    out, inside, flip = v.copy(), v.copy(), v.copy()
+    out[iv] = [0.3, -0.3, 1.0]
+    inside[iv] = [0.3, -0.2, 1.0]
+    flip[iv] = [-0.3, -0.3, 1.0]
+    assert not plant._in_friction_band(out, out)
+    assert plant._in_friction_band(out, inside)
+    assert plant._in_friction_band(out, flip)
+    nofric = compliant_robot(integrator="etd4").plant
+    assert not nofric._in_friction_band(v, v)
+
+
+def test_a_rough_step_is_redone_as_rk4_substeps_to_the_bit():
+    """A step the rough-spot test flags is the RK4 substeps of at most fine_step: with the test
+    always true, one 0.25 ms etd4 step of the compliant Delta equals ten 25 us RK4 steps
+    exactly (the same function on the same numbers)."""
+    taus, q0, qd0 = _bench_torques(1)
+    a = compliant_robot(max_step=0.25e-3, integrator="etd4").plant
+    a._step.rough = lambda *vs: True
+    b = compliant_robot(max_step=25e-6).plant
+    for p in (a, b):
+        p.reset_actuated(q0, qd0)
+        p.step(taus[0], 0.25e-3)
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
+    assert a._step.stats["redone"] == 1 and a._step.stats["substeps_redone"] == 10

@@ -143,21 +143,31 @@ class ExponentialRK4:
     scheme is of classical order 4 (a smooth N); its stability does not depend on h ω of the
     modes L holds. Needs a Euclidean tree (q + dq); the plant builds one per plant
     (``Plant(integrator="etd4")``) and resets it with the plant, so runs are deterministic.
+
+    ``rough(v, v_a, v_b, v_c, v_next)``: whether the step's stage velocities cross a feature
+    the linearisation cannot carry (the plant's: an actuated joint inside its Coulomb
+    friction's tanh band); such a step is redone by RK4 in substeps of at most ``fine_step``.
     """
 
     #: the plant hands its linearisation to the constructor
     needs_linearisation = True
 
     def __init__(self, linearise: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
-                 refresh: float = 5e-3):
+                 rough: Callable[..., bool] | None = None, refresh: float = 5e-3,
+                 fine_step: float = 25e-6):
         self.linearise = linearise
+        self.rough = rough
         self.refresh = float(refresh)
+        self.fine_step = float(fine_step)
         self.reset()
 
     def reset(self) -> None:
         """Forget the linearisation (the next step makes one)."""
         self._count = 0
         self._every = 1
+        #: since the reset: steps, linearisations made, steps redone in RK4 substeps (the
+        #: calls of the dynamics: 4 a step, 1 a linearisation, 4 a substep of a redone step)
+        self.stats = {"steps": 0, "linearisations": 0, "redone": 0, "substeps_redone": 0}
         self._L: np.ndarray | None = None
         self._h: float | None = None
 
@@ -167,6 +177,7 @@ class ExponentialRK4:
             if self._L is None or self._count >= self._every:
                 self._L = np.asarray(self.linearise(q, v, tau), dtype=float)
                 self._count = 0
+                self.stats["linearisations"] += 1
             self._every = max(1, round(self.refresh / h))
             P, half = phi_functions(h * self._L)
             _, p1, p2, p3 = P
@@ -176,6 +187,7 @@ class ExponentialRK4:
             self._f2 = (2.0 * h) * (p2 - 2.0 * p3)
             self._f3 = h * (4.0 * p3 - p2)
         self._count += 1
+        self.stats["steps"] += 1
         # In the deviation u = y - y_n from the step's start (u(0) = 0): the same scheme (it is
         # invariant under the shift), but N(u) = F(y_n + u) - L u is formed from small numbers
         # (with y itself, L y ~ 1e9 cancels against F and its round-off drives the motors).
@@ -194,6 +206,15 @@ class ExponentialRK4:
         c = E2 @ a + H @ (2.0 * Nb - N0)
         Nc = rest(c)
         yn = y + (self._f1 @ N0 + self._f2 @ (Na + Nb) + self._f3 @ Nc)
+        if self.rough is not None and self.rough(v, v + a[n:], v + b[n:], v + c[n:], yn[n:]):
+            # A feature no linearisation carries over the step (the friction's tanh turning,
+            # ~50 us at 0.05 rad/s): the step again in RK4 substeps that resolve it.
+            m = max(1, math.ceil(h / self.fine_step - 1e-9))
+            self.stats["redone"] += 1
+            self.stats["substeps_redone"] += m
+            for _ in range(m):
+                q, v = rk4(acc, integ, q, v, tau, h / m)
+            return q, v
         return yn[:n], yn[n:]
 
 

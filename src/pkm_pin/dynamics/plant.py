@@ -238,7 +238,7 @@ class Plant:
             if not self._euclidean:
                 raise ParameterError("integrator", integrator, "needs a tree of revolute and "
                                      "prismatic joints (it integrates q + dq); use rk4")
-            self._step = self._step(self.linearisation)
+            self._step = self._step(self.linearisation, self._in_friction_band)
 
     #: Proximal iterations of the integrator's stages when the closure rows are redundant. The
     #: residual along the left null vector n of the closure Jacobian can never be removed (it is
@@ -481,6 +481,19 @@ class Plant:
             a_v[:, self._iv] -= a_tau[:, self._iv] * (fr.viscous + fr.coulomb / fr.smoothing
                                                       / np.cosh(x) ** 2)
         return np.block([[np.zeros((nv, nv)), np.eye(nv)], [a_q, a_v]])
+
+    #: the Coulomb term's tanh band, in smoothing widths: tanh(5) = 0.99991
+    FRICTION_BAND = 5.0
+
+    def _in_friction_band(self, *vs: np.ndarray) -> bool:
+        """Whether the velocities vs (tree, along a step) put an actuated joint inside its
+        Coulomb friction's tanh band (``abs(v) < 5 smoothing``) or change its sign."""
+        fr = self.friction
+        if fr is None or not np.any(fr.coulomb > 0):
+            return False
+        va = np.array([x[self._iv] for x in vs])
+        return bool((np.abs(va) < self.FRICTION_BAND * fr.smoothing).any()
+                    or (np.sign(va) != np.sign(va[0])).any())
 
     def closure_forces(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
         """The loop-closure forces (the constraint multipliers) at (q, v) under τ_act, (k, 3) [N]:
