@@ -12,7 +12,13 @@ Side by side in the same run (``--mujoco``, needs the ``bench`` extra): the same
 MuJoCo (``tools/bench_mujoco.py`` builds it from the same tree), semi-implicit Euler and RK4 at
 0.1 ms, under the same torques from the same state, with the same error measure.
 
-Usage: python tools/bench_plant.py [--repeat 3] [--mujoco] [--json OUT]
+With ``--compliant``: the compliant Delta (tools/robots/delta_flex) under RK4 at its setup's
+step and under etd4 (the exponential integrator) at ``--etd-step``, side by side, open loop (the
+rigid torques above, 100 ms) and closed loop (Table X's 30 G cell, PIDFF, exact velocity,
+100 ms), each against RK4 at h/8: real-time factor, x floor, joints' and arm tips' deviation.
+
+Usage: python tools/bench_plant.py [--repeat 3] [--mujoco] [--compliant [--etd-step MS]]
+       [--compliant-only] [--json OUT]
 """
 
 from __future__ import annotations
@@ -70,31 +76,120 @@ def run_mj(integrator, taus, q0, qd0, dt, timestep=1e-4):
                                    python_loop=pyloop)
 
 
-def compliant(taus, q0, qd0, dt, repeat):
-    """The compliant Delta plant (aluminium arms, its setup's RK4 step) under the rigid
-    plant's torques: wall time and ratio to its floor."""
+#: etd4's step on the compliant Delta (5x RK4's 0.05 ms; docs/speed.md, session 7)
+ETD_STEP = 0.25e-3
+
+
+def _flex_path():
     tools = os.path.dirname(os.path.abspath(__file__))
     os.environ["PKM_PIN_ROBOT_PATH"] = os.pathsep.join(
         [os.path.join(tools, "robots"), *filter(None, [os.environ.get("PKM_PIN_ROBOT_PATH")])])
+
+
+def arm_tips(robot, q_tree):
+    """The arm-tip deflections (N, legs) [m] of tree configurations (N, nq): Σ θ_i (L - x_i)
+    over each arm's hinges at x_i (tools/arm_compliance.py's measure)."""
+    from pkm_pin.robot import arm_tube
+
+    sp = robot.plant.springs
+    th = q_tree[:, sp.idx_q].reshape(len(q_tree), robot.n, -1)
+    length = arm_tube(robot.params).length
+    x = (np.arange(1, th.shape[2] + 1) - 0.5) * length / th.shape[2]
+    return th @ (length - x)
+
+
+def _cd_calls(plant, h, dt, n):
+    """constraintDynamics calls of a run: 4 a step (RK4 and etd4), 1 a linearisation, 4 a
+    substep of a step etd4 redid in RK4 substeps."""
+    st = getattr(plant._step, "stats", None)
+    if st is None:
+        return 4 * int(round(dt / h)) * n
+    return 4 * st["steps"] + st["linearisations"] + 4 * st["substeps_redone"]
+
+
+def _open_flex(h, integrator, taus, q0, qd0, dt):
+    robot = pkm_pin.load_robot("delta_flex", max_step=h, integrator=integrator)
+    plant = robot.plant
+    plant.reset_actuated(q0, qd0)
+    qs, drift = [], 0.0
+    t0 = CLOCK()
+    for tau in taus:
+        drift = max(drift, plant.step(tau, dt).drift)
+        qs.append(plant.q.copy())
+    wall = CLOCK() - t0
+    return wall, np.array(qs), drift, robot
+
+
+def _closed_flex(h, integrator, n):
+    """The Table X 30 G cell (delta_flex scenario 2) under PIDFF with the exact velocity (the
+    reading under which the compliant loop is stable), its first n periods."""
+    from pkm_pin.control.registry import controller_for
+    from pkm_pin.control.sensors import SensorModel
+    from pkm_pin.robot import setup_friction
+    from pkm_pin.sim.closed_loop import simulate
+    from pkm_pin.studies.scenarios import get_scenario, scenario_reference
+
+    setup = robot_setup("delta_flex")
+    robot = pkm_pin.load_robot("delta_flex", friction=setup_friction(setup), max_step=h,
+                               integrator=integrator)
+    traj = scenario_reference(robot, setup, get_scenario(setup, 2), cycles=1).head(n)
+    exact = SensorModel(counts_per_rev=131072, velocity_cutoff_hz=None,
+                        velocity_estimator="exact")
+    t0 = CLOCK()
+    run = simulate(robot, controller_for(robot, "pidff"), traj, sensors=exact)
+    wall = CLOCK() - t0
+    if not run.complete:
+        raise RuntimeError(f"closed loop {integrator} {h} s stopped: {run.meta.error}")
+    return wall, run.q_tree, float(np.max(run.residual)), robot
+
+
+def compliant(taus, q0, qd0, dt, repeat, n_closed=100, etd_step=ETD_STEP):
+    """The compliant Delta plant (aluminium arms) at its setup's RK4 step and under etd4 at
+    ``etd_step``, side by side: open loop under the rigid plant's torques (``taus``) and closed
+    loop on the Table X 30 G cell; real-time factor, x floor, and the actuated joints' and arm
+    tips' largest deviation from RK4 at h/8."""
+    _flex_path()
     h = robot_setup("delta_flex").plant_max_step
-    walls = []
-    for _ in range(repeat):
-        plant = pkm_pin.load_robot("delta_flex", max_step=h).plant
-        plant.reset_actuated(q0, qd0)
-        t0 = CLOCK()
-        for tau in taus:
-            plant.step(tau, dt)
-        walls.append(CLOCK() - t0)
-    nv = plant.model.nv
-    zero = np.zeros(nv)
-    q, v = plant.q.copy(), plant.v.copy()
-    cd = per_call(lambda: pin.constraintDynamics(plant.model, plant.data, q, v, zero,
+    variants = [("rk4", h), ("etd4", etd_step)]
+    cases = {"open loop": (lambda hh, ig: _open_flex(hh, ig, taus, q0, qd0, dt), len(taus)),
+             "closed loop": (lambda hh, ig: _closed_flex(hh, ig, n_closed), n_closed)}
+    out = {"max_step_ms": h * 1e3, "reference_step_ms": h / 8 * 1e3, "rows": []}
+    for case, (fn, n) in cases.items():
+        _, q_ref, _, robot = fn(h / 8, "rk4")
+        iq, tip_ref = robot.plant._iq, arm_tips(robot, q_ref)
+        walls = {v: [] for v in variants}
+        last = {}
+        for _ in range(repeat):  # interleaved: a load touches both alike
+            for v in variants:
+                wall, q, drift, rb = fn(v[1], v[0])
+                walls[v].append(wall)
+                last[v] = (q, drift, rb)
+        for v in variants:
+            q, drift, rb = last[v]
+            wall = min(walls[v])
+            out["rows"].append({
+                "case": case, "integrator": v[0], "step_ms": v[1] * 1e3, "sim_time_s": n * dt,
+                "wall_s": wall, "realtime_factor": n * dt / wall,
+                "cd_calls": _cd_calls(rb.plant, v[1], dt, n),
+                "stats": dict(getattr(rb.plant._step, "stats", {})),
+                "joint_err_rad": float(np.abs(q[:, iq] - q_ref[:, iq]).max()),
+                "tip_err_m": float(np.abs(arm_tips(rb, q) - tip_ref).max()),
+                "max_residual_m": drift})
+    plant = pkm_pin.load_robot("delta_flex").plant
+    plant.reset_actuated(q0, qd0)
+    zero = np.zeros(plant.model.nv)
+    qq, vv = plant.q.copy(), plant.v.copy()
+    cd = per_call(lambda: pin.constraintDynamics(plant.model, plant.data, qq, vv, zero,
                                                  plant.cmodels, plant.cdatas, plant.prox), 5000)
-    wall = min(walls)
-    calls = 4 * int(round(dt / h)) * len(taus)
-    return {"max_step_ms": h * 1e3, "sim_time_s": len(taus) * dt, "wall_s": wall,
-            "realtime_factor": len(taus) * dt / wall, "cd_us": cd * 1e6, "nv": nv,
-            "x_floor": wall / (calls * cd)}
+    lin = per_call(lambda: plant.linearisation(qq, vv, np.zeros(3)), 200)
+    from pkm_pin.dynamics.integrators import phi_functions
+
+    A = etd_step * plant.linearisation(qq, vv, np.zeros(3))
+    phi = per_call(lambda: phi_functions(A), 50)
+    for r in out["rows"]:
+        r["x_floor"] = r["wall_s"] / (r["cd_calls"] * cd)
+    out.update(cd_us=cd * 1e6, linearisation_us=lin * 1e6, phi_us=phi * 1e6, nv=plant.model.nv)
+    return out
 
 
 def per_call(f, n=20000):
@@ -105,13 +200,43 @@ def per_call(f, n=20000):
     return (CLOCK() - t0) / n
 
 
+def print_compliant(c, n_open):
+    """The compliant rows, and whether etd4 is within RK4's accuracy."""
+    print(f"compliant Delta (tools/robots/delta_flex, {c['nv']} DOF), against RK4 at "
+          f"{c['reference_step_ms']:g} ms (h/8); open loop: the rigid plant's torques, "
+          f"{n_open} ms; closed loop: Table X 30 G, PIDFF, exact velocity:")
+    print(f"{'case':>11} {'integrator':>10} {'step':>9} {'cpu [s]':>8} {'x real time':>11} "
+          f"{'x floor':>7} {'cD calls':>8} {'joints [rad]':>12} {'tips [m]':>9} "
+          f"{'residual [m]':>12}")
+    for r in c["rows"]:
+        print(f"{r['case']:>11} {r['integrator']:>10} {r['step_ms']:7.4f}ms {r['wall_s']:8.3f} "
+              f"{r['realtime_factor']:11.2f} {r['x_floor']:7.2f} {r['cd_calls']:8d} "
+              f"{r['joint_err_rad']:12.2e} {r['tip_err_m']:9.2e} {r['max_residual_m']:12.1e}")
+    for case in ("open loop", "closed loop"):
+        rk, et = (r for r in c["rows"] if r["case"] == case)
+        ok = et["joint_err_rad"] <= rk["joint_err_rad"] and et["tip_err_m"] <= rk["tip_err_m"]
+        print(f"  {case}: etd4 {'within' if ok else 'NOT within'} RK4's accuracy (joints "
+              f"{et['joint_err_rad'] / rk['joint_err_rad']:.2g}x, tips "
+              f"{et['tip_err_m'] / rk['tip_err_m']:.2g}x RK4's); "
+              f"{et['realtime_factor'] / rk['realtime_factor']:.2f}x RK4's speed; "
+              f"etd4 {et['stats']}")
+    print(f"  one constraintDynamics {c['cd_us']:.1f} us, one linearisation (its derivatives) "
+          f"{c['linearisation_us']:.0f} us, one set of phi functions {c['phi_us']:.0f} us; "
+          f"bound: >= 2x real time at RK4's accuracy")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--mujoco", action="store_true",
                     help="also MuJoCo at 0.1 ms, side by side (needs the bench extra)")
     ap.add_argument("--compliant", action="store_true",
-                    help="also the compliant Delta (tools/robots/delta_flex) at its RK4 step")
+                    help="also the compliant Delta (tools/robots/delta_flex): RK4 at its setup's "
+                    "step and etd4, open and closed loop, against RK4 at h/8")
+    ap.add_argument("--etd-step", type=float, default=ETD_STEP * 1e3,
+                    help="etd4's step on the compliant Delta [ms]")
+    ap.add_argument("--compliant-only", action="store_true",
+                    help="only the compliant Delta (implies --compliant)")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
     robot = pkm_pin.load_robot("delta")
@@ -121,6 +246,15 @@ def main(argv=None):
             for k in range(n)]
     X0, Xd0, _ = cyc.sample(0.0)
     q0, qd0, _ = robot.kin.joint_motion(X0, Xd0, np.zeros(3))
+    if args.compliant_only:
+        results = {"compliant": compliant(taus[:100], q0, qd0, dt, args.repeat,
+                                          etd_step=args.etd_step * 1e-3)}
+        print_compliant(results["compliant"], 100)
+        if args.json:
+            from pkm_pin.io import atomic_write_text
+
+            atomic_write_text(args.json, json.dumps(results, indent=2) + "\n")
+        return 0
     _, q_ref, _ = run(0.125e-3, taus, q0, qd0, dt)
     results = {"sim_time_s": n * dt, "rows": [], "mujoco": []}
     # Interleaved: each repeat times every variant once, so that a load on the machine touches
@@ -149,7 +283,8 @@ def main(argv=None):
                                       "wall_s": wall, "realtime_factor": n * dt / wall,
                                       "err_vs_ref_rad": float(np.abs(q - q_ref).max())})
     if args.compliant:
-        results["compliant"] = compliant(taus[:100], q0, qd0, dt, args.repeat)
+        results["compliant"] = compliant(taus[:100], q0, qd0, dt, args.repeat,
+                                         etd_step=args.etd_step * 1e-3)
     plant = robot.plant
     qt = robot.assemble(np.array([0.02, -0.03, -0.45]))
     vt = robot.mechanism.complete_velocity(qt, np.array([1.0, -2.0, 0.5]))
@@ -176,11 +311,7 @@ def main(argv=None):
               f"{r['realtime_factor']:.1f} x real time, {r['err_vs_ref_rad']:.2e} rad from the "
               f"reference; our RK4 1 ms is {r['plant_1ms_speedup']:.2f} x as fast")
     if args.compliant:
-        c = results["compliant"]
-        print(f"compliant Delta (tools/robots/delta_flex), RK4 {c['max_step_ms']:g} ms, "
-              f"{c['sim_time_s']:g} s: {c['wall_s']:.3f} s, {c['realtime_factor']:.2f} x real "
-              f"time, {c['x_floor']:.2f} x floor ({c['cd_us']:.1f} us per constraintDynamics "
-              f"on its {c['nv']} DOF, 4 per step)")
+        print_compliant(results["compliant"], 100)
     print("floor (one call, µs): " + ", ".join(f"{k} {v:.1f}"
                                               for k, v in results["floor_us"].items()))
     print("x floor: wall time over its constraintDynamics calls alone (4 per RK4 step) at the "
