@@ -216,14 +216,14 @@ def test_friction_band_is_where_the_coulomb_tanh_turns():
 
 def test_a_rough_step_is_redone_as_rk4_substeps_to_the_bit():
     """A step the rough-spot test flags is the RK4 substeps of at most fine_step: with the test
-    always true, one 0.25 ms etd4 step of the compliant Delta equals ten 25 us RK4 steps
-    exactly (the same function on the same numbers)."""
+    always true, one 0.25 ms etd4 step of the compliant Delta equals five RK4 steps of 50 us
+    (the setup's step) exactly (the same function on the same numbers)."""
     taus, q0, qd0 = _bench_torques(1)
     a = compliant_robot(max_step=0.25e-3, integrator="etd4").plant
     a._step.rough = lambda *vs: True
-    b = compliant_robot(max_step=25e-6).plant
+    b = compliant_robot(max_step=50e-6).plant
     for p in (a, b):
         p.reset_actuated(q0, qd0)
         p.step(taus[0], 0.25e-3)
     assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
-    assert a._step.stats["redone"] == 1 and a._step.stats["substeps_redone"] == 10
+    assert a._step.stats["redone"] == 1 and a._step.stats["substeps_redone"] == 5

@@ -154,7 +154,7 @@ class ExponentialRK4:
 
     def __init__(self, linearise: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
                  rough: Callable[..., bool] | None = None, refresh: float = 5e-3,
-                 fine_step: float = 25e-6):
+                 fine_step: float = 50e-6):
         self.linearise = linearise
         self.rough = rough
         self.refresh = float(refresh)
@@ -208,7 +208,8 @@ class ExponentialRK4:
         yn = y + (self._f1 @ N0 + self._f2 @ (Na + Nb) + self._f3 @ Nc)
         if self.rough is not None and self.rough(v, v + a[n:], v + b[n:], v + c[n:], yn[n:]):
             # A feature no linearisation carries over the step (the friction's tanh turning,
-            # ~50 us at 0.05 rad/s): the step again in RK4 substeps that resolve it.
+            # ~50 us at 0.05 rad/s): the step again in RK4 substeps (by default the compliant
+            # Delta's own RK4 step, 0.05 ms).
             m = max(1, math.ceil(h / self.fine_step - 1e-9))
             self.stats["redone"] += 1
             self.stats["substeps_redone"] += m
