@@ -18,7 +18,7 @@ rigid torques above, 100 ms) and closed loop (Table X's 30 G cell, PIDFF, exact 
 100 ms), each against RK4 at h/8: real-time factor, x floor, joints' and arm tips' deviation.
 
 Usage: python tools/bench_plant.py [--repeat 3] [--mujoco] [--compliant [--etd-step MS]]
-       [--compliant-only] [--json OUT]
+       [--compliant-only [--frontier]] [--json OUT]
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ import numpy as np
 import pinocchio as pin
 
 import pkm_pin
+from pkm_pin.exceptions import DivergenceError
 from pkm_pin.reference.motion import G0, PointToPointCycle
 from pkm_pin.robot import robot_setup
 
@@ -107,8 +108,15 @@ def _cd_calls(plant, h, dt, n):
     return 4 * st["steps"] + st["linearisations"] + 4 * st["substeps_redone"]
 
 
-def _open_flex(h, integrator, taus, q0, qd0, dt):
+def _refresh(robot, refresh):
+    """etd4's linearisation interval [s] (None: its default)."""
+    if refresh is not None and hasattr(robot.plant._step, "refresh"):
+        robot.plant._step.refresh = refresh
+
+
+def _open_flex(h, integrator, taus, q0, qd0, dt, refresh=None):
     robot = pkm_pin.load_robot("delta_flex", max_step=h, integrator=integrator)
+    _refresh(robot, refresh)
     plant = robot.plant
     plant.reset_actuated(q0, qd0)
     qs, drift = [], 0.0
@@ -120,7 +128,7 @@ def _open_flex(h, integrator, taus, q0, qd0, dt):
     return wall, np.array(qs), drift, robot
 
 
-def _closed_flex(h, integrator, n):
+def _closed_flex(h, integrator, n, refresh=None, friction=True, redo=True):
     """The Table X 30 G cell (delta_flex scenario 2) under PIDFF with the exact velocity (the
     reading under which the compliant loop is stable), its first n periods."""
     from pkm_pin.control.registry import controller_for
@@ -130,8 +138,11 @@ def _closed_flex(h, integrator, n):
     from pkm_pin.studies.scenarios import get_scenario, scenario_reference
 
     setup = robot_setup("delta_flex")
-    robot = pkm_pin.load_robot("delta_flex", friction=setup_friction(setup), max_step=h,
-                               integrator=integrator)
+    robot = pkm_pin.load_robot("delta_flex", friction=setup_friction(setup) if friction else None,
+                               max_step=h, integrator=integrator)
+    _refresh(robot, refresh)
+    if not redo and hasattr(robot.plant._step, "rough"):
+        robot.plant._step.rough = None  # etd4 without its friction-band redo
     traj = scenario_reference(robot, setup, get_scenario(setup, 2), cycles=1).head(n)
     exact = SensorModel(counts_per_rev=131072, velocity_cutoff_hz=None,
                         velocity_estimator="exact")
@@ -200,6 +211,53 @@ def per_call(f, n=20000):
     return (CLOCK() - t0) / n
 
 
+def frontier(taus, q0, qd0, dt, n_closed=100):
+    """etd4 over its step and linearisation interval, open and closed loop (the cases of
+    :func:`compliant`), against RK4 at h/8: x real time (one run each) and the deviations."""
+    _flex_path()
+    h0 = robot_setup("delta_flex").plant_max_step
+    cases = {"open": lambda hh, ig, rf: _open_flex(hh, ig, taus, q0, qd0, dt, rf),
+             "closed": lambda hh, ig, rf: _closed_flex(hh, ig, n_closed, rf)}
+    n = {"open": len(taus), "closed": n_closed}
+    refs = {}
+    for c, fn in cases.items():
+        _, q, _, r = fn(h0 / 8, "rk4", None)
+        refs[c] = (q, arm_tips(r, q), r.plant._iq)
+    rows = [("rk4", h0, None)] + [("etd4", h, rf) for h in (0.125e-3, 0.25e-3, 1e-3 / 3, 0.5e-3)
+                                  for rf in (0.0, 1.25e-3, 5e-3, 20e-3)]
+    print("| integrator | step [ms] | linearised every [ms] | open loop: x real time | joints "
+          "[rad] | tips [m] | closed loop: x real time | joints [rad] | tips [m] |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for ig, h, rf in rows:
+        cells = []
+        for c, fn in cases.items():
+            try:
+                wall, q, _, r = fn(h, ig, rf)
+            except (RuntimeError, DivergenceError) as exc:
+                cells.append(f"stopped: {str(exc)[:40]} | | ")
+                continue
+            qr, tr, iq = refs[c]
+            cells.append(f"{n[c] * dt / wall:.2f} | {np.abs(q[:, iq] - qr[:, iq]).max():.1e} | "
+                         f"{np.abs(arm_tips(r, q) - tr).max():.1e}")
+        every = "—" if rf is None else ("every step" if rf == 0 else f"{rf * 1e3:g}")
+        print(f"| {ig} | {h * 1e3:.4g} | {every} | " + " | ".join(cells) + " |", flush=True)
+    print("\nOne factor at a time, closed loop (etd4 0.25 ms, linearised every 5 ms), each "
+          "against RK4 at h/8 with the same friction:")
+    print("| friction | integrator | joints [rad] | tips [m] |\n|---|---|---|---|")
+    for fric in (True, False):
+        _, qr, _, r = _closed_flex(h0 / 8, "rk4", n_closed, friction=fric)
+        tr, iq = arm_tips(r, qr), r.plant._iq
+        for label, ig, hh, redo in (("rk4 0.05 ms", "rk4", h0, True),
+                                    ("etd4, its friction-band steps redone", "etd4", 0.25e-3, True),
+                                    ("etd4, not redone", "etd4", 0.25e-3, False)):
+            if not fric and not redo:
+                continue  # no friction: nothing to redo
+            _, q, _, rb = _closed_flex(hh, ig, n_closed, 5e-3, friction=fric, redo=redo)
+            print(f"| {'setup' if fric else 'none'} | {label} | "
+                  f"{np.abs(q[:, iq] - qr[:, iq]).max():.1e} | "
+                  f"{np.abs(arm_tips(rb, q) - tr).max():.1e} |", flush=True)
+
+
 def print_compliant(c, n_open):
     """The compliant rows, and whether etd4 is within RK4's accuracy."""
     print(f"compliant Delta (tools/robots/delta_flex, {c['nv']} DOF), against RK4 at "
@@ -237,6 +295,8 @@ def main(argv=None):
                     help="etd4's step on the compliant Delta [ms]")
     ap.add_argument("--compliant-only", action="store_true",
                     help="only the compliant Delta (implies --compliant)")
+    ap.add_argument("--frontier", action="store_true",
+                    help="with --compliant-only: etd4 over its step and linearisation interval")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
     robot = pkm_pin.load_robot("delta")
@@ -246,6 +306,9 @@ def main(argv=None):
             for k in range(n)]
     X0, Xd0, _ = cyc.sample(0.0)
     q0, qd0, _ = robot.kin.joint_motion(X0, Xd0, np.zeros(3))
+    if args.compliant_only and args.frontier:
+        frontier(taus[:100], q0, qd0, dt)
+        return 0
     if args.compliant_only:
         results = {"compliant": compliant(taus[:100], q0, qd0, dt, args.repeat,
                                           etd_step=args.etd_step * 1e-3)}
