@@ -50,8 +50,8 @@ def test_phi_functions_are_the_augmented_matrix_exponential():
     state, h = 0.25 ms (h ω = 7 on its 4.4 kHz hinge modes, a norm of 2e5 before balancing),
     against scipy's expm of the block matrix [[A, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], 0],
     whose first block row is [φ₀, φ₁, φ₂, φ₃](A) (Higham, Functions of Matrices, §10.7).
-    Measured agreement <= 1.3e-12 relative to each block's largest entry; asserted 1e-10 (the
-    two algorithms' own round-off on a balanced norm ~13)."""
+    Measured agreement <= 7.2e-13 relative to each block's largest entry (1e-14 at h/2);
+    asserted 1e-10 (the two algorithms' own round-off on a balanced norm ~13, with margin)."""
     robot = compliant_robot()
     plant = robot.plant
     q = plant.static_equilibrium(robot.ik(np.array([0.02, -0.03, -0.45])))
@@ -97,9 +97,10 @@ def test_etd4_gives_the_hinge_oscillators_closed_form_and_energy(zeta):
     ratio 4.7 %, with a step of 0.25 ms (h ω = 6.9, beyond RK4's stability limit 2.8: RK4
     diverges here). The closed form y(t) = e^(-ζωt)(y₀ cos ω_d t + ζω y₀/ω_d sin ω_d t); the
     energy ½ m ẏ² + ½ k y² constant (ζ = 0) or decaying as the closed form's. On a linear system
-    etd4 is the exact flow up to its matrix functions' round-off: measured 2e-14 of y₀ over 0.1 s
-    (400 steps, 440 periods); asserted 1e-9 of y₀ (RK4 at its stable 0.05 ms is 5e-4 off the
-    phase there: this would not pass with a step-limited scheme)."""
+    etd4 is the exact flow up to its matrix functions' round-off: measured 6e-13 (undamped) and
+    2e-15 (damped) of y₀ over 0.1 s (400 steps, 440 periods); asserted 1e-9 of y₀, far above
+    that round-off and far below what a step-limited scheme makes of this mode (RK4 at its
+    stable 0.05 ms: 1.0 y₀ off undamped, 0.2 y₀ damped, after 0.1 s: it damps the mode away)."""
     m, f = 0.02, 4400.0
     w = 2 * math.pi * f
     k, c = m * w * w, 2 * zeta * m * w
