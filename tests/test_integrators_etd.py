@@ -74,6 +74,32 @@ def test_phi_functions_are_the_augmented_matrix_exponential():
         1e-10 * np.abs(ref_half).max()
 
 
+def test_spring_linearisation_is_the_hinges_part_of_the_jacobian_and_its_phi_functions():
+    """The compliant plant's etd4 linear part: ∂a/∂τ read from the KKT factorisation's inverse
+    equals computeConstraintDynamicsDerivatives' on the hinge columns (measured 8e-11 relative:
+    the proximal damping mu = 1e-8; asserted 1e-8), and the φ functions made on the 18 hinge
+    states equal the general algorithm's on the full 60 x 60 L (measured 3.6e-15; asserted
+    1e-11, the general algorithm's own accuracy on this L)."""
+    robot = compliant_robot()
+    plant = robot.plant
+    sp = plant.springs
+    q = plant.static_equilibrium(robot.ik(np.array([0.02, -0.03, -0.45])))
+    v = plant.mech.complete_velocity(q, np.array([1.0, -2.0, 0.5]), still=sp.idx_v)
+    tau = np.array([1.0, -0.5, 0.2])
+    lin = plant.spring_linearisation(q, v, tau)
+    m, d = plant.model, plant.data
+    pin.constraintDynamics(m, d, q, v, plant.joint_torque(v, tau, q), plant.cmodels,
+                           plant.cdatas, plant.prox)
+    pin.computeConstraintDynamicsDerivatives(m, d, plant.cmodels, plant.cdatas, plant.prox)
+    g = d.ddq_dtau[:, sp.idx_v]
+    assert np.abs(lin.G - g).max() <= 1e-8 * np.abs(g).max()
+    h = 0.25e-3
+    P, half = lin.phi(h)
+    Pf, Hf = phi_functions(h * lin.matrix())
+    for a, b in [*zip(P, Pf, strict=True), *zip(half, Hf, strict=True)]:
+        assert np.abs(a - b).max() <= 1e-11 * np.abs(b).max()
+
+
 def _hinge_plant(k, c, m, h, integrator="etd4"):
     """One hinge as a mass-spring-damper: a prismatic 'motor' along x (a 1 kg carriage) carrying
     a prismatic 'hinge' along y (mass m) with a spring k and damper c; no gravity, no closure.

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -93,13 +94,13 @@ def ralston3(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray,
     return qn, vn
 
 
-def phi_functions(A: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """The exponential integrators' functions φ₀ = exp, φ₁, φ₂, φ₃ of a square matrix A
-    (φ_k(z) = Σ_j z^j / (j + k)!), and φ₀, φ₁ of A/2.
+def phi_functions(A: np.ndarray, kmax: int = 3) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The exponential integrators' functions φ₀ = exp, φ₁, ..., φ_kmax of a square matrix A
+    (φ_k(z) = Σ_j z^j / (j + k)!), and the same of A/2.
 
     Balanced (a diagonal similarity: the plant's q- and v-blocks differ by ω² in scale), scaled
-    by 2^-s to a norm <= 1/2, Taylor to 14 terms there (Horner on φ₃, then φ_k = z φ_(k+1) +
-    1/k!), squared back with φ_k(2z) = 2^-k (φ₀(z) φ_k(z) + Σ_(j=1..k) φ_j(z) / (k - j)!);
+    by 2^-s to a norm <= 1, Taylor to 18 terms there (Horner on φ_kmax, then φ_k = z φ_(k+1)
+    + 1/k!), squared back with φ_k(2z) = 2^-k (φ₀(z) φ_k(z) + Σ_(j=1..k) φ_j(z) / (k - j)!);
     the last square's input is A/2's. Agrees with ``scipy.linalg.expm`` of the augmented
     block matrix to ~1e-12 relative on the compliant Delta's linearisation (tests)."""
     import scipy.linalg
@@ -108,34 +109,104 @@ def phi_functions(A: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
     bal, T = scipy.linalg.matrix_balance(A, permute=False)
     t = np.diag(T)
     nrm = float(np.abs(bal).sum(axis=1).max())
-    s = max(1, math.ceil(math.log2(nrm / 0.5))) if nrm > 0.5 else 1
+    s = max(1, math.ceil(math.log2(nrm))) if nrm > 1.0 else 1
     B = bal / 2.0**s
-    eye = np.eye(n)
-    terms = 14
-    p3 = eye / math.factorial(terms + 3)
+    terms = 18  # at norm <= 1 the next term of φ_0 is below 1/19! = 8e-18
+    diag = slice(None, None, n + 1)
+    top = np.zeros((n, n))
+    top.flat[diag] = 1.0 / math.factorial(terms + kmax)
     for j in range(terms - 1, -1, -1):
-        p3 = B @ p3 + eye / math.factorial(j + 3)
-    p2 = B @ p3 + eye / 2.0
-    p1 = B @ p2 + eye
-    P = [B @ p1 + eye, p1, p2, p3]
-    half = P[:2]
+        top = B @ top
+        top.flat[diag] += 1.0 / math.factorial(j + kmax)
+    P = [top]
+    for k in range(kmax - 1, -1, -1):
+        low = B @ P[0]
+        low.flat[diag] += 1.0 / math.factorial(k)
+        P.insert(0, low)
+    half = P
+    inv_fact = [1.0 / math.factorial(i) for i in range(kmax + 1)]
     for level in range(s):
         if level == s - 1:
-            half = P[:2]
+            half = P
         e = P[0]
-        P = [e @ e, 0.5 * (e @ P[1] + P[1]), 0.25 * (e @ P[2] + P[1] + P[2]),
-             0.125 * (e @ P[3] + 0.5 * P[1] + P[2] + P[3])]
+        new = [e @ e]
+        for k in range(1, kmax + 1):
+            acc = e @ P[k]
+            for j in range(1, k + 1):
+                acc += inv_fact[k - j] * P[j]
+            new.append(acc * 2.0**-k)
+        P = new
 
     def back(M: np.ndarray) -> np.ndarray:
         return (M * t[:, None]) / t[None, :]
     return [back(p) for p in P], [back(p) for p in half]
 
 
+@dataclass(frozen=True)
+class SpringLinearisation:
+    """The stiff linear part of a second-order system with springs and dampers on m of its
+    coordinates: y = (q, v), q' = v, v' = G (-k q[idx] - c v[idx]), G (nv x m) the response
+    of the accelerations to torques on those coordinates (∂a/∂τ). Its matrix functions come
+    from the 2m x 2m system of the sprung coordinates alone (z = q[idx], w = v[idx]:
+    (z, w)' = A (z, w), A = [[0, I], [-G[idx] k, -G[idx] c]]), because
+    φ_k(hL) = [[I/k!, h I/(k+1)!], [0, I/k!]] + [[h² G R φ_(k+2)(hA)], [h G R φ_(k+1)(hA)]] S
+    with R = [-k, -c] and S y = (q[idx], v[idx]) (the flow's two integrations of G R (z, w))."""
+
+    G: np.ndarray
+    idx: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+
+    def _parts(self):
+        nv, m = self.G.shape
+        R = np.hstack((-np.diag(self.stiffness), -np.diag(self.damping)))
+        A = np.zeros((2 * m, 2 * m))
+        A[:m, m:] = np.eye(m)
+        A[m:] = self.G[self.idx] @ R
+        return nv, m, R, A
+
+    def matrix(self) -> np.ndarray:
+        """L (2 nv x 2 nv)."""
+        nv, m, R, _ = self._parts()
+        L = np.zeros((2 * nv, 2 * nv))
+        L[:nv, nv:] = np.eye(nv)
+        GR = self.G @ R
+        L[nv:, self.idx] = GR[:, :m]
+        L[nv:, nv + self.idx] = GR[:, m:]
+        return L
+
+    def phi(self, h: float, kmax: int = 3) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """φ₀..φ_kmax of hL and of hL/2 (as :func:`phi_functions`), from the 2m x 2m system."""
+        return self._phi(h, range(kmax + 1), range(kmax + 1), kmax)
+
+    def _phi(self, h, full, half, kmax=3):
+        nv, _, R, A = self._parts()
+        Pa, Ha = phi_functions(h * A, kmax + 2)
+        GR = self.G @ R
+        cols = np.concatenate((self.idx, nv + self.idx))
+        eye = np.eye(nv)
+
+        def assemble(t, F, k):
+            M = np.zeros((2 * nv, 2 * nv))
+            M[:nv, :nv] = M[nv:, nv:] = eye / math.factorial(k)
+            M[:nv, nv:] = (t / math.factorial(k + 1)) * eye
+            M[:nv, cols] += (t * t) * (GR @ F[k + 2])
+            M[nv:, cols] += t * (GR @ F[k + 1])
+            return M
+        return ([assemble(h, Pa, k) if k in full else None for k in range(kmax + 1)],
+                [assemble(0.5 * h, Ha, k) if k in half else None for k in range(kmax + 1)])
+
+    def etd_phi(self, h: float) -> tuple[list, list]:
+        """What :class:`ExponentialRK4` uses: φ₁..φ₃ of hL, φ₀ and φ₁ of hL/2."""
+        return self._phi(h, (1, 2, 3), (0, 1))
+
+
 class ExponentialRK4:
     """Cox and Matthews' exponential Runge-Kutta of order 4 (ETDRK4, J. Comput. Phys. 176, 2002)
     on y = (q, v) for y' = F(y) = L y + N(y), N = F - L y, with L a linearisation of the plant
-    (``linearise(q, v, tau) -> (2 nv, 2 nv)``: the Jacobian of (v, a(q, v, τ))) made at the
-    step's start and kept for ``refresh`` [s] of substeps.
+    made at the step's start and kept for ``refresh`` [s] of substeps: ``linearise(q, v, tau)``
+    gives the Jacobian of (v, a(q, v, τ)) (2 nv x 2 nv) or, on a compliant plant, its springs'
+    part as a :class:`SpringLinearisation` (which ages more slowly, docs/speed.md).
 
     The linear part, the hinge springs' stiff modes above all, is integrated exactly by the
     matrix functions φ_k(hL) (:func:`phi_functions`, made once per linearisation and step
@@ -175,11 +246,15 @@ class ExponentialRK4:
                  tau: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
         if self._L is None or self._count >= self._every or h != self._h:
             if self._L is None or self._count >= self._every:
-                self._L = np.asarray(self.linearise(q, v, tau), dtype=float)
+                lin = self.linearise(q, v, tau)
+                self._lin = lin
+                self._L = lin.matrix() if isinstance(lin, SpringLinearisation) else \
+                    np.asarray(lin, dtype=float)
                 self._count = 0
                 self.stats["linearisations"] += 1
             self._every = max(1, round(self.refresh / h))
-            P, half = phi_functions(h * self._L)
+            P, half = self._lin.etd_phi(h) if isinstance(self._lin, SpringLinearisation) \
+                else phi_functions(h * self._L)
             _, p1, p2, p3 = P
             self._h = h
             self._E2, self._H = half[0], (0.5 * h) * half[1]

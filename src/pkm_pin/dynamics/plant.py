@@ -31,7 +31,7 @@ import scipy.linalg
 from ..checks import as_real_array, is_real_number, real_array, real_number
 from ..description.quantities import MAGNITUDE
 from ..exceptions import DivergenceError, KinematicsError, ParameterError
-from .integrators import INTEGRATORS
+from .integrators import INTEGRATORS, SpringLinearisation
 from .mechanism import Mechanism
 
 
@@ -238,7 +238,8 @@ class Plant:
             if not self._euclidean:
                 raise ParameterError("integrator", integrator, "needs a tree of revolute and "
                                      "prismatic joints (it integrates q + dq); use rk4")
-            self._step = self._step(self.linearisation, self._in_friction_band)
+            self._step = self._step(self.linearisation if springs is None else
+                                    self.spring_linearisation, self._in_friction_band)
 
     #: Proximal iterations of the integrator's stages when the closure rows are redundant. The
     #: residual along the left null vector n of the closure Jacobian can never be removed (it is
@@ -481,6 +482,20 @@ class Plant:
             a_v[:, self._iv] -= a_tau[:, self._iv] * (fr.viscous + fr.coulomb / fr.smoothing
                                                       / np.cosh(x) ** 2)
         return np.block([[np.zeros((nv, nv)), np.eye(nv)], [a_q, a_v]])
+
+    def spring_linearisation(self, q: np.ndarray, v: np.ndarray,
+                             tau_act: np.ndarray) -> SpringLinearisation:
+        """The hinge springs' and dampers' part of :meth:`linearisation` at (q, v): their
+        torques' response through ∂a/∂τ, read from the inverse of the KKT factorisation
+        ``constraintDynamics`` leaves (its joint block; equal to
+        ``computeConstraintDynamicsDerivatives``' ∂a/∂τ to ~1e-10 relative, at one call and
+        one inverse). What etd4 integrates exactly on a compliant plant: it ages more slowly
+        than the full Jacobian (docs/speed.md, session 7)."""
+        m, d, sp = self.model, self.data, self.springs
+        pin.constraintDynamics(m, d, q, v, self.joint_torque(v, tau_act, q), self.cmodels,
+                               self.cdatas, self.prox)
+        a_tau = d.constraint_chol.inverse()[-self._nv:, -self._nv:]
+        return SpringLinearisation(a_tau[:, sp.idx_v], sp.idx_v, sp.stiffness, sp.damping)
 
     #: the Coulomb term's tanh band, in smoothing widths: tanh(5) = 0.99991
     FRICTION_BAND = 5.0
