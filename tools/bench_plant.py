@@ -77,8 +77,8 @@ def run_mj(integrator, taus, q0, qd0, dt, timestep=1e-4):
                                    python_loop=pyloop)
 
 
-#: etd4's step on the compliant Delta (5x RK4's 0.05 ms; docs/speed.md, session 7)
-ETD_STEP = 0.25e-3
+#: etd4's step on the compliant Delta (6.7x RK4's 0.05 ms; docs/speed.md, session 7)
+ETD_STEP = 1e-3 / 3
 
 
 def _flex_path():
@@ -223,7 +223,8 @@ def frontier(taus, q0, qd0, dt, n_closed=100):
     for c, fn in cases.items():
         _, q, _, r = fn(h0 / 8, "rk4", None)
         refs[c] = (q, arm_tips(r, q), r.plant._iq)
-    rows = [("rk4", h0, None)] + [("etd4", h, rf) for h in (0.125e-3, 0.25e-3, 1e-3 / 3, 0.5e-3)
+    rows = [("rk4", h0, None)] + [("etd4", h, rf)
+                                  for h in (0.125e-3, 0.2e-3, 0.25e-3, 1e-3 / 3, 0.5e-3)
                                   for rf in (0.0, 1.25e-3, 5e-3, 20e-3)]
     print("| integrator | step [ms] | linearised every [ms] | open loop: x real time | joints "
           "[rad] | tips [m] | closed loop: x real time | joints [rad] | tips [m] |")
