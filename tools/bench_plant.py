@@ -192,11 +192,11 @@ def compliant(taus, q0, qd0, dt, repeat, n_closed=100, etd_step=ETD_STEP):
     qq, vv = plant.q.copy(), plant.v.copy()
     cd = per_call(lambda: pin.constraintDynamics(plant.model, plant.data, qq, vv, zero,
                                                  plant.cmodels, plant.cdatas, plant.prox), 5000)
-    lin = per_call(lambda: plant.linearisation(qq, vv, np.zeros(3)), 200)
-    from pkm_pin.dynamics.integrators import phi_functions
-
-    A = etd_step * plant.linearisation(qq, vv, np.zeros(3))
-    phi = per_call(lambda: phi_functions(A), 50)
+    # What etd4 makes at each linearisation of the compliant plant: the springs' part (one
+    # constraintDynamics and the KKT inverse) and its matrix functions.
+    lin = per_call(lambda: plant.spring_linearisation(qq, vv, np.zeros(3)), 200)
+    spring = plant.spring_linearisation(qq, vv, np.zeros(3))
+    phi = per_call(lambda: spring.etd_phi(etd_step), 50)
     for r in out["rows"]:
         r["x_floor"] = r["wall_s"] / (r["cd_calls"] * cd)
     out.update(cd_us=cd * 1e6, linearisation_us=lin * 1e6, phi_us=phi * 1e6, nv=plant.model.nv)
@@ -279,8 +279,8 @@ def print_compliant(c, n_open):
               f"{et['tip_err_m'] / rk['tip_err_m']:.2g}x RK4's); "
               f"{et['realtime_factor'] / rk['realtime_factor']:.2f}x RK4's speed; "
               f"etd4 {et['stats']}")
-    print(f"  one constraintDynamics {c['cd_us']:.1f} us, one linearisation (its derivatives) "
-          f"{c['linearisation_us']:.0f} us, one set of phi functions {c['phi_us']:.0f} us; "
+    print(f"  one constraintDynamics {c['cd_us']:.1f} us; one etd4 linearisation (the springs' "
+          f"part) {c['linearisation_us']:.0f} us and its phi functions {c['phi_us']:.0f} us; "
           f"bound: >= 2x real time at RK4's accuracy")
 
 
