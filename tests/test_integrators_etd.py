@@ -165,9 +165,9 @@ def test_etd4_is_fourth_order():
     whole nonlinearity, so every stage counts), against RK4 at 0.0625 ms: halving the step from
     0.5 to 0.25 ms divides the error by ~2⁴ (measured 15.95; 15.85 from 1 to 0.5 ms). Seen
     failing: a third stage without its 2N(b) - N(y) correction gives 4.2, a second stage on
-    N(y) instead of N(a) 4.2 (order 2). (On the compliant Delta, linearised at every step, the
-    ratios are 17.3, 22.9, 13.8 from 0.5 to 0.0625 ms; with one stale linearisation they are
-    not yet asymptotic there: 4.4, 112, 12.7.)"""
+    N(y) instead of N(a) 4.2 (order 2). On the compliant Delta the ratios are not yet
+    asymptotic at these steps with one fixed linearisation (measured with the full Jacobian:
+    4.4, 112, 12.7 from 0.5 to 0.0625 ms): the rigid Delta is the smooth case."""
     rigid = pkm_pin.load_robot("delta")
     dt = 1e-3
     taus = [rigid.plant.inverse_dynamics(*rigid.kin.joint_motion(*CYCLE_30G.sample((k + .5) * dt)))
