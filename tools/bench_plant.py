@@ -77,6 +77,8 @@ def run_mj(integrator, taus, q0, qd0, dt, timestep=1e-4):
                                    python_loop=pyloop)
 
 
+#: the compliant robot benchmarked (``--flex-robot``)
+FLEX = ["delta_flex"]
 #: etd4's step on the compliant Delta (6.7x RK4's 0.05 ms; docs/speed.md, session 7)
 ETD_STEP = 1e-3 / 3
 
@@ -115,7 +117,7 @@ def _refresh(robot, refresh):
 
 
 def _open_flex(h, integrator, taus, q0, qd0, dt, refresh=None):
-    robot = pkm_pin.load_robot("delta_flex", max_step=h, integrator=integrator)
+    robot = pkm_pin.load_robot(FLEX[0], max_step=h, integrator=integrator)
     _refresh(robot, refresh)
     plant = robot.plant
     plant.reset_actuated(q0, qd0)
@@ -128,23 +130,26 @@ def _open_flex(h, integrator, taus, q0, qd0, dt, refresh=None):
     return wall, np.array(qs), drift, robot
 
 
-def _closed_flex(h, integrator, n, refresh=None, friction=True, redo=True):
-    """The Table X 30 G cell (delta_flex scenario 2) under PIDFF with the exact velocity (the
-    reading under which the compliant loop is stable), its first n periods."""
+def _closed_flex(h, integrator, n, refresh=None, friction=True, redo=True, counts=None):
+    """The Table X 30 G cell (scenario 2) under PIDFF with the exact velocity (the reading
+    under which the compliant loop is stable), its first n periods. The encoder is ideal by
+    default (``counts`` None): with the setup's 2^17 counts a 1e-8 rad difference can flip one
+    count (4.8e-5 rad) at some period and kick the loop by Kp x 4.8e-5 rad (0.01 rad/s in a
+    period), which no integrator's accuracy decides (docs/speed.md, session 7)."""
     from pkm_pin.control.registry import controller_for
     from pkm_pin.control.sensors import SensorModel
     from pkm_pin.robot import setup_friction
     from pkm_pin.sim.closed_loop import simulate
     from pkm_pin.studies.scenarios import get_scenario, scenario_reference
 
-    setup = robot_setup("delta_flex")
-    robot = pkm_pin.load_robot("delta_flex", friction=setup_friction(setup) if friction else None,
+    setup = robot_setup(FLEX[0])
+    robot = pkm_pin.load_robot(FLEX[0], friction=setup_friction(setup) if friction else None,
                                max_step=h, integrator=integrator)
     _refresh(robot, refresh)
     if not redo and hasattr(robot.plant._step, "rough"):
         robot.plant._step.rough = None  # etd4 without its friction-band redo
     traj = scenario_reference(robot, setup, get_scenario(setup, 2), cycles=1).head(n)
-    exact = SensorModel(counts_per_rev=131072, velocity_cutoff_hz=None,
+    exact = SensorModel(counts_per_rev=counts, velocity_cutoff_hz=None,
                         velocity_estimator="exact")
     t0 = CLOCK()
     run = simulate(robot, controller_for(robot, "pidff"), traj, sensors=exact)
@@ -160,7 +165,7 @@ def compliant(taus, q0, qd0, dt, repeat, n_closed=100, etd_step=ETD_STEP):
     loop on the Table X 30 G cell; real-time factor, x floor, and the actuated joints' and arm
     tips' largest deviation from RK4 at h/8."""
     _flex_path()
-    h = robot_setup("delta_flex").plant_max_step
+    h = robot_setup(FLEX[0]).plant_max_step
     variants = [("rk4", h), ("etd4", etd_step)]
     cases = {"open loop": (lambda hh, ig: _open_flex(hh, ig, taus, q0, qd0, dt), len(taus)),
              "closed loop": (lambda hh, ig: _closed_flex(hh, ig, n_closed), n_closed)}
@@ -186,7 +191,7 @@ def compliant(taus, q0, qd0, dt, repeat, n_closed=100, etd_step=ETD_STEP):
                 "joint_err_rad": float(np.abs(q[:, iq] - q_ref[:, iq]).max()),
                 "tip_err_m": float(np.abs(arm_tips(rb, q) - tip_ref).max()),
                 "max_residual_m": drift})
-    plant = pkm_pin.load_robot("delta_flex").plant
+    plant = pkm_pin.load_robot(FLEX[0]).plant
     plant.reset_actuated(q0, qd0)
     zero = np.zeros(plant.model.nv)
     qq, vv = plant.q.copy(), plant.v.copy()
@@ -215,7 +220,7 @@ def frontier(taus, q0, qd0, dt, n_closed=100):
     """etd4 over its step and linearisation interval, open and closed loop (the cases of
     :func:`compliant`), against RK4 at h/8: x real time (one run each) and the deviations."""
     _flex_path()
-    h0 = robot_setup("delta_flex").plant_max_step
+    h0 = robot_setup(FLEX[0]).plant_max_step
     cases = {"open": lambda hh, ig, rf: _open_flex(hh, ig, taus, q0, qd0, dt, rf),
              "closed": lambda hh, ig, rf: _closed_flex(hh, ig, n_closed, rf)}
     n = {"open": len(taus), "closed": n_closed}
@@ -243,27 +248,28 @@ def frontier(taus, q0, qd0, dt, n_closed=100):
         every = "—" if rf is None else ("every step" if rf == 0 else f"{rf * 1e3:g}")
         print(f"| {ig} | {h * 1e3:.4g} | {every} | " + " | ".join(cells) + " |", flush=True)
     print("\nOne factor at a time, closed loop (etd4 0.25 ms, linearised every 5 ms), each "
-          "against RK4 at h/8 with the same friction:")
-    print("| friction | integrator | joints [rad] | tips [m] |\n|---|---|---|---|")
-    for fric in (True, False):
-        _, qr, _, r = _closed_flex(h0 / 8, "rk4", n_closed, friction=fric)
+          "against RK4 at h/8 with the same friction and encoder:")
+    print("| friction | encoder | integrator | joints [rad] | tips [m] |\n|---|---|---|---|---|")
+    for fric, counts in ((True, None), (False, None), (True, 131072)):
+        _, qr, _, r = _closed_flex(h0 / 8, "rk4", n_closed, friction=fric, counts=counts)
         tr, iq = arm_tips(r, qr), r.plant._iq
         for label, ig, hh, redo in (("rk4 0.05 ms", "rk4", h0, True),
                                     ("etd4, its friction-band steps redone", "etd4", 0.25e-3, True),
                                     ("etd4, not redone", "etd4", 0.25e-3, False)):
-            if not fric and not redo:
-                continue  # no friction: nothing to redo
-            _, q, _, rb = _closed_flex(hh, ig, n_closed, 5e-3, friction=fric, redo=redo)
-            print(f"| {'setup' if fric else 'none'} | {label} | "
+            if not redo and (not fric or counts):
+                continue  # no friction: nothing to redo; the encoder row: as redone
+            _, q, _, rb = _closed_flex(hh, ig, n_closed, 5e-3, friction=fric, redo=redo,
+                                       counts=counts)
+            print(f"| {'setup' if fric else 'none'} | {counts or 'ideal'} | {label} | "
                   f"{np.abs(q[:, iq] - qr[:, iq]).max():.1e} | "
                   f"{np.abs(arm_tips(rb, q) - tr).max():.1e} |", flush=True)
 
 
 def print_compliant(c, n_open):
     """The compliant rows, and whether etd4 is within RK4's accuracy."""
-    print(f"compliant Delta (tools/robots/delta_flex, {c['nv']} DOF), against RK4 at "
+    print(f"compliant Delta (tools/robots/{FLEX[0]}, {c['nv']} DOF), against RK4 at "
           f"{c['reference_step_ms']:g} ms (h/8); open loop: the rigid plant's torques, "
-          f"{n_open} ms; closed loop: Table X 30 G, PIDFF, exact velocity:")
+          f"{n_open} ms; closed loop: Table X 30 G, PIDFF, exact velocity, ideal encoder:")
     print(f"{'case':>11} {'integrator':>10} {'step':>9} {'cpu [s]':>8} {'x real time':>11} "
           f"{'x floor':>7} {'cD calls':>8} {'joints [rad]':>12} {'tips [m]':>9} "
           f"{'residual [m]':>12}")
@@ -296,10 +302,14 @@ def main(argv=None):
                     help="etd4's step on the compliant Delta [ms]")
     ap.add_argument("--compliant-only", action="store_true",
                     help="only the compliant Delta (implies --compliant)")
+    ap.add_argument("--flex-robot", default="delta_flex",
+                    choices=["delta_flex", "delta_carbon_flex"],
+                    help="the compliant robot (tools/robots)")
     ap.add_argument("--frontier", action="store_true",
                     help="with --compliant-only: etd4 over its step and linearisation interval")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
+    FLEX[0] = args.flex_robot
     robot = pkm_pin.load_robot("delta")
     cyc = PointToPointCycle(DELTA_P2P_POINTS, 30 * G0)
     dt, n = 1e-3, 1000
