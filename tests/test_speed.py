@@ -53,3 +53,117 @@ def test_cached_reference_is_the_planned_one_and_keyed_by_every_input(monkeypatc
     assert len(calls) == 3 and len(sc_mod._REFERENCES) == 4
     assert not np.array_equal(fig8.X, planned.X)
     assert not np.array_equal(other.q, planned.q)  # same path, other joints
+
+
+# -- the SPIDER4's once-a-period kinematics on Python floats (session 7) -----------------------
+
+def _poses(robot, n=150, seed=7):
+    """Joint angles and plate positions of n random poses within 8 cm of the pose where every
+    arm is 0.4 rad below the horizontal (in reach)."""
+    rng = np.random.default_rng(seed)
+    X0 = robot.kin.fk(np.full(robot.kin.n, 0.4))
+    out = []
+    while len(out) < n:
+        X = X0 + rng.uniform(-0.08, 0.08, 3)
+        try:
+            out.append((robot.kin.ik(X), X))
+        except pkm_pin.exceptions.PkmError:
+            continue
+    return out
+
+
+def _inverse_jacobian_by_the_formula(kin, q, X):
+    """J⁻¹ from the module's documented formula, on numpy arrays: rows s_i / (s_i · E_i'),
+    s_i = X + r u_i - E_i, E_i = (R + L cos q_i) u_i - L sin q_i e_z."""
+    c, s = np.cos(q)[:, None], np.sin(q)[:, None]
+    E = (kin.R + kin.L * c) * kin.u - kin.L * s * np.array([0.0, 0.0, 1.0])
+    dE = -kin.L * s * kin.u - kin.L * c * np.array([0.0, 0.0, 1.0])
+    rows = X + kin.r * kin.u - E
+    return rows / np.sum(rows * dE, axis=1)[:, None]
+
+
+def test_inverse_jacobian_on_floats_is_the_documented_formula():
+    """DeltaKinematics.inverse_jacobian (Python floats, once a SPIDER4 period) against the
+    formula on arrays. The float path repeats the arrays' element operations (bit-identical with
+    numpy 2.4 here); 1e-14 of each row's size allows another summation order of the three
+    products of s·E' (a few ulp where B = s·E' is not small; the serial test keeps
+    B >= 1e-6 L l)."""
+    for name in ("spider4", "delta"):
+        robot = pkm_pin.load_robot(name)
+        for q, X in _poses(robot):
+            got = robot.kin.inverse_jacobian(q, X)
+            want = _inverse_jacobian_by_the_formula(robot.kin, q, X)
+            scale = np.abs(want).max(axis=1, keepdims=True)
+            assert np.all(np.abs(got - want) <= 1e-14 * scale), (name, q)
+            # and the float path's elbows, which fk uses too
+            E = np.array([e for e, _, _ in robot.kin._elbows_f(q.tolist())])
+            np.testing.assert_allclose(E, robot.kin.elbows(q), rtol=0, atol=1e-15)
+
+
+def test_inverse_jacobian_raises_at_a_parallel_singularity_where_the_svd_says():
+    """Equal arm angles q and X_z = -L sin q put every s_i in the plane z = 0 (rank 2: a
+    parallel singularity); X_z offset by d moves sigma_min/sigma_max of A off 0 in proportion.
+    The float path decides by gram_ratio_bound and, below its margin, by the SVD: it must raise
+    exactly where the array path (the SVD every time) raises, with the same message."""
+    from pkm_pin.exceptions import SingularityError
+    kin = pkm_pin.load_robot("spider4").kin
+    q = np.full(4, 0.3)
+    outcomes = set()
+    for d in [0.0, *np.geomspace(1e-10, 1e-2, 33)]:
+        X = np.array([0.0, 0.0, -kin.L * np.sin(0.3) + d])
+        msgs = []
+        for x in (X, X.tolist()):  # an array: the float path; a list: the array path
+            try:
+                kin.inverse_jacobian(q, x)
+                msgs.append(None)
+            except SingularityError as exc:
+                msgs.append(str(exc))
+        assert msgs[0] == msgs[1], (d, msgs)
+        outcomes.add(msgs[0] is None)
+    assert outcomes == {True, False}  # the scan crosses the threshold
+
+
+def test_gram_ratio_bound_never_exceeds_the_squared_singular_value_ratio():
+    """gram_ratio_bound (det G / (tr G)³) must stay below (sigma_min/sigma_max)² from the SVD,
+    near-singular matrices included, else the float path would skip the SVD at a singularity:
+    wherever the ratio is below SINGULAR_TOL the bound must be below the path's 2 TOL². The
+    bound's round-off is absolute, a few eps of (tr G)³ in det G: 1e-14 allows it (TOL² is
+    1e-12)."""
+    from pkm_pin.models.kinematics import SINGULAR_TOL, gram_ratio_bound
+    rng = np.random.default_rng(11)
+    below = 0
+    for k in range(3000):
+        a = rng.normal(size=(4, 3))
+        a[:, 2] = a[:, 2] * 10.0 ** -rng.uniform(0, 9) + a[:, 0] * (k % 2)  # near rank 2
+        sv = np.linalg.svd(a, compute_uv=False)
+        ratio2 = (sv[-1] / sv[0]) ** 2
+        bound = gram_ratio_bound([tuple(r) for r in a.tolist()])
+        assert bound <= ratio2 * (1 + 1e-3) + 1e-14, (a, bound, sv)
+        if ratio2 < SINGULAR_TOL**2:
+            below += 1
+            assert not bound > 2.0 * SINGULAR_TOL**2
+    assert below > 100  # the sample reaches the singular side
+    assert gram_ratio_bound([(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)]) == 1 / 27
+
+
+def test_left_null_space_is_the_svd_null_space():
+    """left_null_space of the SPIDER4's J⁻¹ (the normalised cofactor vector) against the last
+    left singular vector of its SVD, at poses of the workspace: the same vector to round-off
+    (1e-14; the sign included, as LAPACK chose it there), Nᵀ J⁻¹ = 0 and eq. 52's I - N Nᵀ =
+    U₁U₁ᵀ; on random 4 x 3 matrices the sign-free properties."""
+    from pkm_pin.models.kinematics import left_null_space, left_singular_vectors
+    robot = pkm_pin.load_robot("spider4")
+    for q, X in _poses(robot):
+        A = robot.kin.inverse_jacobian(q, X)
+        N, U = left_null_space(A), left_singular_vectors(A)
+        np.testing.assert_allclose(N, U[:, 3:], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(np.eye(4) - N @ N.T, U[:, :3] @ U[:, :3].T, atol=1e-14)
+    rng = np.random.default_rng(12)
+    for _ in range(500):
+        a = rng.normal(size=(4, 3))
+        N = left_null_space(a)
+        U = np.linalg.svd(a)[0]
+        assert N.shape == (4, 1) and abs(np.linalg.norm(N) - 1.0) < 1e-15
+        np.testing.assert_allclose(N @ N.T, U[:, 3:] @ U[:, 3:].T, atol=1e-12)
+        assert np.abs(N.T @ a).max() <= 1e-13 * np.abs(a).max()
+    assert left_null_space(rng.normal(size=(5, 3))).shape == (5, 2)  # the SVD's, elsewhere

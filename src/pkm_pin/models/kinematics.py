@@ -57,6 +57,53 @@ def left_singular_vectors(a: np.ndarray) -> np.ndarray:
     return np.linalg.svd(a, full_matrices=True)[0]
 
 
+def gram_ratio_bound(rows: list[tuple[float, float, float]]) -> float:
+    """A lower bound of (sigma_min/sigma_max)² of the matrix with these rows (m x 3, Python
+    floats), without an SVD: with G = AᵀA (eigenvalues l1 >= l2 >= l3 = sigma_i²),
+    l3/l1 >= l1 l2 l3 / l1³ >= det G / (tr G)³. Its round-off (relative, ~eps l1³ / det G) is
+    <= 1e-4 where the bound is compared with 2 SINGULAR_TOL² (the 2 covers it). 0 for
+    non-finite rows (an SVD then decides)."""
+    g11 = g12 = g13 = g22 = g23 = g33 = 0.0
+    for s1, s2, s3 in rows:
+        g11 += s1 * s1
+        g12 += s1 * s2
+        g13 += s1 * s3
+        g22 += s2 * s2
+        g23 += s2 * s3
+        g33 += s3 * s3
+    det = (g11 * (g22 * g33 - g23 * g23) - g12 * (g12 * g33 - g23 * g13)
+           + g13 * (g12 * g23 - g22 * g13))
+    tr = g11 + g22 + g33
+    return det / tr**3 if tr > 0.0 else 0.0
+
+
+def left_null_space(a: np.ndarray) -> np.ndarray:
+    """Orthonormal basis N (m x (m - k)) of the left null space of a full-rank m x k float
+    matrix (Nᵀa = 0): the last m - k columns of :func:`left_singular_vectors`.
+
+    For m x k = 4 x 3 (the SPIDER4's J⁻¹, once a period) without the SVD: the cofactor vector
+    c_i = (-1)^i det(a without row i), normalised (Laplace: cᵀ a_j = det[a_j a] = 0). It is the
+    SVD's column to round-off; its sign, a convention either way, is the cofactor's, a smooth
+    function of a (LAPACK's sign agreed with it at every pose tried: scenarios 1 and 2 and 20000
+    random poses of the SPIDER4, docs/speed.md). Elsewhere (a zero or non-finite cofactor
+    vector, other shapes): the SVD.
+    """
+    if a.shape == (4, 3):
+        (a1, a2, a3), (b1, b2, b3), (c1, c2, c3), (d1, d2, d3) = a.tolist()
+        # 2 x 2 minors of the pairs of rows, columns (2, 3), (1, 3), (1, 2)
+        bc = (b2 * c3 - b3 * c2, b1 * c3 - b3 * c1, b1 * c2 - b2 * c1)
+        cd = (c2 * d3 - c3 * d2, c1 * d3 - c3 * d1, c1 * d2 - c2 * d1)
+        ab = (a2 * b3 - a3 * b2, a1 * b3 - a3 * b1, a1 * b2 - a2 * b1)
+        n0 = b1 * cd[0] - b2 * cd[1] + b3 * cd[2]  # det(b, c, d)
+        n1 = -(a1 * cd[0] - a2 * cd[1] + a3 * cd[2])  # -det(a, c, d)
+        n2 = d1 * ab[0] - d2 * ab[1] + d3 * ab[2]  # det(a, b, d) = det(d, a, b)
+        n3 = -(a1 * bc[0] - a2 * bc[1] + a3 * bc[2])  # -det(a, b, c)
+        norm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+        if norm > 0.0 and math.isfinite(norm):
+            return np.array([[n0 / norm], [n1 / norm], [n2 / norm], [n3 / norm]])
+    return left_singular_vectors(a)[:, a.shape[1]:]
+
+
 def singular_values(a: np.ndarray) -> np.ndarray:
     """``np.linalg.svd(a, compute_uv=False)``, the same LAPACK call without its Python around."""
     if _SVD_VALUES is not None:
@@ -96,6 +143,10 @@ class DeltaKinematics:
         self.r = params.plate_radius
         self.L = params.arm_length
         self.l = params.forearm_length
+        # The legs' unit vectors and e_z as Python floats, for the once-a-period paths (fk,
+        # inverse_jacobian) written on floats: numpy costs ~1 us an operation on 3-vectors.
+        self._u_f = [tuple(row) for row in self.u.tolist()]
+        self._ez_f = tuple(self.ez.tolist())
 
     # -- leg geometry -------------------------------------------------------------------------
     def elbows(self, q: np.ndarray) -> np.ndarray:
@@ -126,7 +177,8 @@ class DeltaKinematics:
             raise KinematicsError(f"q = {q!r}: needs {self.n} finite joint angles [rad] (real "
                                   "numbers)")
         q = real.reshape(-1)
-        if q.shape != (self.n,) or not np.all(np.isfinite(q)):
+        # The sum is finite only if every element is (the element test when it overflows).
+        if q.shape != (self.n,) or (not math.isfinite(q.sum()) and not np.all(np.isfinite(q))):
             raise KinematicsError(f"q = {q!r}: needs {self.n} finite joint angles [rad]")
         return q
 
@@ -141,6 +193,20 @@ class DeltaKinematics:
             # Far beyond any reach; squaring it would overflow.
             raise KinematicsError(f"X = {X.tolist()} m is unreachable: beyond {MAX_COORDINATE:g} m")
         return X
+
+    def _elbows_f(self, q: list[float]) -> list[tuple]:
+        """Per leg, on Python floats: the elbow E_i, cos q_i and sin q_i — the element
+        operations of :meth:`elbows` (``(R + L cos q) u - (L sin q) e_z``) in the same order, so
+        the same numbers (math.cos/sin: the libm numpy's float64 cos/sin call on this build;
+        tests/test_speed.py checks the results bit for bit)."""
+        R, L = self.R, self.L
+        e1, e2, e3 = self._ez_f
+        out = []
+        for qi, (u1, u2, u3) in zip(q, self._u_f, strict=True):
+            c, s = math.cos(qi), math.sin(qi)
+            a, b = R + L * c, L * s
+            out.append(((a * u1 - b * e1, a * u2 - b * e2, a * u3 - b * e3), c, s))
+        return out
 
     # -- inverse kinematics -------------------------------------------------------------------
     def ik(self, X: np.ndarray) -> np.ndarray:
@@ -214,9 +280,12 @@ class DeltaKinematics:
             SingularityError: the three sphere centres are collinear.
         """
         q = self._check_q(q)
-        C = self.elbows(q) - self.r * self.u  # virtual sphere centres
-        # The closed form on Python floats: numpy costs ~1 us per operation on 3-vectors.
-        (a1, a2, a3), (b1, b2, b3), (c1, c2, c3) = C[:3].tolist()
+        # The virtual sphere centres E_i - r u_i and the closed form on Python floats (numpy
+        # costs ~1 us per operation on 3-vectors): the element operations of elbows(q) - r u.
+        r = self.r
+        centres = [(E1 - r * u1, E2 - r * u2, E3 - r * u3) for ((E1, E2, E3), _, _), (u1, u2, u3)
+                   in zip(self._elbows_f(q.tolist()), self._u_f, strict=True)]
+        (a1, a2, a3), (b1, b2, b3), (c1, c2, c3) = centres[:3]
         e1, e2, e3 = b1 - a1, b2 - a2, b3 - a3
         d = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
         e1, e2, e3 = e1 / d, e2 / d, e3 / d
@@ -245,7 +314,6 @@ class DeltaKinematics:
             # Gauss-Newton on the n sphere equations (normal equations of the n x 3 system), on
             # Python floats as above.
             x1, x2, x3 = X.tolist()
-            centres = C.tolist()
             l2 = self.l**2
             for _ in range(20):
                 n11 = n12 = n13 = n22 = n23 = n33 = g1 = g2 = g3 = 0.0
@@ -325,9 +393,44 @@ class DeltaKinematics:
         return Ainv * B[None, :]
 
     def inverse_jacobian(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
-        """J⁻¹ (n x 3) with q̇ = J⁻¹ Ẋ [rad/m], defined for any n."""
-        _, _, s, B, _, _, _ = self._context(q, X, pinv=False)
-        return s / B[:, None]
+        """J⁻¹ (n x 3) with q̇ = J⁻¹ Ẋ [rad/m], defined for any n.
+
+        Raises:
+            SingularityError: at a parallel or serial singularity (as :meth:`jacobian`).
+        """
+        q = self._check_q(q)
+        X = self.fk(q) if X is None else X
+        if type(X) is not np.ndarray or X.shape != (3,) or X.dtype != np.float64:
+            _, _, s, B, _, _, _ = self._context(q, X, pinv=False)
+            return s / B[:, None]
+        # Once a period in the SPIDER4's closed loop: on Python floats, the element operations
+        # of _AB's arrays in the same order (s = X + r u - E, E' = -(L sin q) u - (L cos q) e_z,
+        # B = s·E'), so the same J⁻¹ (to the bit here; tests/test_speed.py bounds it).
+        x1, x2, x3 = X.tolist()
+        r, L, mL = self.r, self.L, -self.L
+        e1, e2, e3 = self._ez_f
+        rows, B = [], []
+        for ((E1, E2, E3), c, sn), (u1, u2, u3) in zip(self._elbows_f(q.tolist()), self._u_f,
+                                                       strict=True):
+            s1, s2, s3 = x1 + r * u1 - E1, x2 + r * u2 - E2, x3 + r * u3 - E3
+            a, b = mL * sn, L * c
+            rows.append((s1, s2, s3))
+            # s·E' summed as numpy 2.4's einsum sums 3 terms here ((1st + 3rd) + 2nd): the same
+            # bits; any order is within 1 ulp.
+            B.append(s1 * (a * u1 - b * e1) + s3 * (a * u3 - b * e3) + s2 * (a * u2 - b * e2))
+        # The parallel-singularity test needs sigma_min/sigma_max of A = [s_i] (an SVD) only
+        # where it could be below SINGULAR_TOL (see gram_ratio_bound).
+        if not gram_ratio_bound(rows) > 2.0 * SINGULAR_TOL**2:
+            sv = singular_values(np.array(rows))
+            if sv[-1] / sv[0] < SINGULAR_TOL:
+                raise SingularityError("Jacobian (parallel singularity)", sv[-1] / sv[0],
+                                       SINGULAR_TOL, f"q = {q.tolist()} rad")
+        serial = min(abs(b) for b in B) / (L * self.l)
+        if serial < SINGULAR_TOL:
+            raise SingularityError("Jacobian (serial singularity)", serial, SINGULAR_TOL,
+                                   f"q = {q.tolist()} rad")
+        return np.array([(s1 / b, s2 / b, s3 / b) for (s1, s2, s3), b in zip(rows, B,
+                                                                               strict=True)])
 
     def jacobian_and_jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None
                           ) -> tuple[np.ndarray, np.ndarray]:

@@ -23,7 +23,7 @@ from ..control.base import (
 )
 from ..control.sensors import SensorModel, Sensors
 from ..exceptions import DivergenceError, ParameterError
-from ..models.kinematics import MEASURED_FK_TOL, left_singular_vectors
+from ..models.kinematics import MEASURED_FK_TOL, left_null_space
 from ..models.simplified import SimplifiedModel
 from ..reference.trajectory import Trajectory
 from ..robot import Robot
@@ -149,12 +149,11 @@ def simulate(robot: Robot, controller, traj: Trajectory,
         if redundant:
             X_m = X_meas[k] = robot.kin.fk(q_m, tol=MEASURED_FK_TOL)
             Jinv = robot.kin.inverse_jacobian(q_m, X_m)
-            # One SVD of J⁻¹ (n x 3) serves both: its last n - 3 left singular vectors span the
-            # null space of Aᵀ, its first 3 U₁ give eq. 52's (J_mᵀ)⁺ J_mᵀ = U₁U₁ᵀ.
-            U_m = left_singular_vectors(Jinv)
+            # One orthonormal basis N of the null space of J⁻¹ᵀ = Aᵀ (n x (n - 3); for 4 x 3
+            # its cofactor vector, no SVD) serves both: eq. 52's (J_mᵀ)⁺ J_mᵀ = I - N Nᵀ.
+            N = left_null_space(Jinv)
             if project_redundancy:
-                U1 = U_m[:, :robot.kin.dof]
-                tau = U1 @ (U1.T @ tau)
+                tau = tau - N @ (N.T @ tau)
         tau = np.minimum(np.maximum(tau, -lim), lim)  # np.clip's values, ~4 us less a period
         if reading.delay:
             tau, tau_prev = (tau if tau_prev is None else tau_prev), tau
@@ -163,7 +162,6 @@ def simulate(robot: Robot, controller, traj: Trajectory,
         if redundant:
             # The applied torque's internal part (null space of Aᵀ at the measured pose) and
             # the rod forces it alone causes (the closure forces are affine in the torque).
-            N = U_m[:, robot.kin.dof:]
             c = N.T @ tau
             rec["tau_internal"][k] = c
             rec["rod_force_internal"][k] = rod - robot.rod_forces(plant.q, plant.v, tau - N @ c)
