@@ -167,3 +167,42 @@ def test_left_null_space_is_the_svd_null_space():
         np.testing.assert_allclose(N @ N.T, U[:, 3:] @ U[:, 3:].T, atol=1e-12)
         assert np.abs(N.T @ a).max() <= 1e-13 * np.abs(a).max()
     assert left_null_space(rng.normal(size=(5, 3))).shape == (5, 2)  # the SVD's, elsewhere
+
+
+def test_rod_forces_internal_part_from_one_solve_is_the_difference_of_two():
+    """Robot.rod_forces(q, v, τ, internal) gives the rod forces and the part the torque
+    `internal` alone causes, from one solve (back-substitutions through its factorisation),
+    against two solves rod_forces(τ) - rod_forces(τ - internal), at a state with a 30 N m
+    internal torque (eq. 52 off). The rod forces are the same solve: bit-identical. The
+    change agrees to round-off off the hyperstatic direction n of the 24 x 26 closure
+    Jacobian (it lies in the rods' axial rows): measured 1.5e-13 N of 18 N, bound 1e-10 of the
+    change (one proximal iteration instead of three is 2.6e-6 N off); along n both carry the
+    solver's iterations x (n·γ)/mu of round-off, held to the NOISY bound of
+    tools/bench_identity.py (1e-7 of the rod forces)."""
+    import pinocchio as pin
+
+    from pkm_pin.models.kinematics import left_null_space
+    from pkm_pin.robot import setup_friction
+    robot = pkm_pin.load_robot("spider4", friction=setup_friction(robot_setup("spider4")))
+    plant = robot.plant
+    X = np.array([0.05, -0.03, -0.90])
+    q_act = robot.kin.ik(X)
+    qd = robot.kin.inverse_jacobian(q_act, X) @ np.array([0.2, -0.1, 0.3])
+    plant.reset_actuated(q_act, qd)
+    q, v = plant.q, plant.v
+    N = left_null_space(robot.kin.inverse_jacobian(q_act, X))
+    tau = plant.inverse_dynamics(q_act, qd, np.zeros(4)) + 30.0 * N[:, 0]
+    t_int = N @ (N.T @ tau)
+    rod, change = robot.rod_forces(q, v, tau, t_int)
+    rod_alone = robot.rod_forces(q, v, tau)
+    assert np.array_equal(rod, rod_alone)
+    two = rod_alone - robot.rod_forces(q, v, tau - t_int)
+    assert np.abs(two).max() > 5.0  # a real internal part (17.7 N measured)
+    robot.rod_forces(q, v, tau)  # the constraint Jacobian at this state, in λ's frames
+    Jc = pin.getConstraintsJacobian(plant.model, plant.data, plant.cmodels, plant.cdatas)
+    n = np.linalg.svd(Jc)[0][:, -1]
+    assert np.linalg.norm(n[2::3]) > 1 - 1e-12  # the hyperstatic direction: axial rows only
+    nz = n[2::3]
+    diff = change - two
+    assert np.abs(diff - nz * (nz @ diff)).max() <= 1e-10 * np.abs(two).max()
+    assert abs(nz @ diff) <= 1e-7 * np.abs(rod).max()

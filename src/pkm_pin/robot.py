@@ -102,10 +102,19 @@ class Robot:
         """Tree configuration for actuated angles q [rad] (through the forward kinematics)."""
         return self.layout.from_q(q)
 
-    def rod_forces(self, q_tree: np.ndarray, v_tree: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def rod_forces(self, q_tree: np.ndarray, v_tree: np.ndarray, tau: np.ndarray,
+                   internal: np.ndarray | None = None):
         """Axial force of each rod [N] (tension > 0), in closure order, at the tree state under
-        the actuator torques τ [N m]: the closure force on the rod end along the rod's axis."""
-        return -self.plant.closure_forces(q_tree, v_tree, tau)[:, 2]
+        the actuator torques τ [N m]: the closure force on the rod end along the rod's axis.
+
+        With ``internal`` (a part of τ [N m], e.g. its internal-force part), also the rod forces
+        that part alone causes, ``rod_forces(τ) - rod_forces(τ - internal)``, from the same
+        solve (:meth:`~pkm_pin.dynamics.plant.Plant.closure_force_component`): a pair."""
+        plant = self.plant
+        if internal is None:
+            return -plant.closure_force_component(q_tree, v_tree, tau, 2)
+        rod, change = plant.closure_force_component(q_tree, v_tree, tau, 2, internal)
+        return -rod, -change
 
     def internal_basis(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
         """Orthonormal basis (n x r) of the null space of Aᵀ (A = ∂q/∂X = J⁻¹, n x 3) at q [rad],

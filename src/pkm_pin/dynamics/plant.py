@@ -385,21 +385,31 @@ class Plant:
         return self.v[self._iv].copy()
 
     # -- dynamics ---------------------------------------------------------------------------------
+    def _friction_floats(self) -> tuple[list[float], list[float], float]:
+        """The friction's viscous and Coulomb coefficients per actuated joint and its smoothing,
+        as Python floats, made once per Friction object (they are immutable)."""
+        fr = self.friction
+        cached = self.__dict__.get("_friction_cache")
+        if cached is None or cached[0] is not fr:
+            n = len(self._iv)
+            visc, coul = fr.viscous.tolist(), fr.coulomb.tolist()
+            visc = visc * n if len(visc) == 1 else visc
+            coul = coul * n if len(coul) == 1 else coul
+            cached = self._friction_cache = (fr, visc, coul, fr.smoothing)
+        return cached[1:]
+
     def joint_torque(self, v: np.ndarray, tau_act: np.ndarray,
                      q: np.ndarray | None = None) -> np.ndarray:
         """Tree torque vector: actuator torques plus actuated-joint friction plus the springs
         (which need ``q``) [N m]."""
         # S τ written as a scatter (S is a selection: the same numbers, no 26 x 4 product).
         tau = np.zeros(self._nv)
-        fr = self.friction
-        if fr is None:
+        if self.friction is None:
             tau[self._iv] = tau_act
         else:
             # Friction.torque on Python floats (a few actuators: numpy costs ~1 us an operation)
-            n = len(self._iv)
-            visc, coul = fr.viscous.tolist(), fr.coulomb.tolist()
-            visc, coul = visc * n if len(visc) == 1 else visc, coul * n if len(coul) == 1 else coul
-            s, th = fr.smoothing, math.tanh
+            visc, coul, s = self._friction_floats()
+            th = math.tanh
             tau[self._iv] = [t - (b * x + c * th(x / s)) for t, x, b, c in
                              zip(np.asarray(tau_act, dtype=float).tolist(),
                                  v[self._iv].tolist(), visc, coul, strict=True)]
@@ -443,10 +453,8 @@ class Plant:
             def acc(q, v, tau):
                 return cd(m, d, q, v, buf, cms, cds, prox)
             return acc
-        n = len(iv)
-        visc, coul = fr.viscous.tolist(), fr.coulomb.tolist()
-        visc, coul = visc * n if len(visc) == 1 else visc, coul * n if len(coul) == 1 else coul
-        s, th = fr.smoothing, math.tanh
+        visc, coul, s = self._friction_floats()
+        th = math.tanh
         held = list(zip(np.asarray(tau_act, dtype=float).tolist(), visc, coul, strict=True))
 
         def acc(q, v, tau):
@@ -463,12 +471,45 @@ class Plant:
         (the SPIDER4) 3 proximal iterations instead of 10, the same forces but for their
         hyperstatic component along the left null vector n of the closure Jacobian, which is
         iterations x (n·γ)/mu of round-off n·γ either way (docs/speed.md)."""
-        a = self._stage_acceleration(q, v, tau_act)
-        # Kept for the next step's first stage, which solves the same problem when (q, v) is the
-        # plant's state and τ the torque it is stepped with (a closed loop records its rod forces
-        # there, then steps).
-        self._memo = [*self._memo[-1:], (_key(q), _key(v), _key(tau_act), a)]
+        self._solve_closure(q, v, tau_act)
         return np.array(self.data.lambda_c, dtype=float).reshape(-1, 3)
+
+    def closure_force_component(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray,
+                                axis: int, dtau_act: np.ndarray | None = None):
+        """Component ``axis`` (0, 1, 2) of each closure force of :meth:`closure_forces`, in
+        frame1's axes, shape (k,) [N]: the same numbers, without the (k, 3) array (point
+        closures only: the multipliers are 3 a closure).
+
+        With ``dtau_act`` [N m], also the change of these components when the actuator torques
+        change by dtau_act at the same state, as a pair (components, change). The solve is
+        affine in the torque (friction and springs depend on the state only), so the change is
+        the same proximal iterations on the torque change alone, through the factorisation the
+        solve just made (a back-substitution an iteration instead of a second solve): the
+        difference of the two solves but for round-off, which along the hyperstatic direction
+        of redundant rows is amplified by iterations/mu in both (docs/speed.md).
+        """
+        if not 0 <= axis < 3 or len(self.data.lambda_c) != 3 * len(self.cmodels):
+            raise ParameterError("axis", axis, "needs 0, 1 or 2 and point (3d) closures only")
+        self._solve_closure(q, v, tau_act)
+        comp = self.data.lambda_c[axis::3].copy()  # lambda_c is a view of the solver's
+        if dtau_act is None:
+            return comp
+        chol = self.data.constraint_chol
+        nc, mu = chol.constraintDim(), self._prox_stage.mu
+        rhs = np.zeros(nc + self._nv)
+        rhs[nc:][self._iv] = dtau_act
+        x = chol.solve(rhs)
+        for _ in range(self._prox_stage.iter - 1):  # the iterations the solve made
+            rhs[:nc] = x[:nc] * -mu  # the solver's head: the previous λ (= -x) times mu
+            x = chol.solve(rhs)
+        return comp, -x[axis:nc:3]  # λ = -x
+
+    def _solve_closure(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> None:
+        """The closure forces' solve (in self.data.lambda_c), kept for the next step's first
+        stage, which solves the same problem when (q, v) is the plant's state and τ the torque
+        it is stepped with (a closed loop records its rod forces there, then steps)."""
+        a = self._stage_acceleration(q, v, tau_act)
+        self._memo = [*self._memo[-1:], (_key(q), _key(v), _key(tau_act), a)]
 
     def internal_force_basis(self, q_act: np.ndarray) -> np.ndarray:
         """Orthonormal basis (n x r) of the actuator torques that move nothing (r = n - DOF):

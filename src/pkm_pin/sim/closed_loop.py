@@ -157,14 +157,16 @@ def simulate(robot: Robot, controller, traj: Trajectory,
         tau = np.minimum(np.maximum(tau, -lim), lim)  # np.clip's values, ~4 us less a period
         if reading.delay:
             tau, tau_prev = (tau if tau_prev is None else tau_prev), tau
-        rod = robot.rod_forces(plant.q, plant.v, tau)
-        rec["rod_force"][k] = rod
         if redundant:
             # The applied torque's internal part (null space of Aᵀ at the measured pose) and
-            # the rod forces it alone causes (the closure forces are affine in the torque).
+            # the rod forces it alone causes (the closure forces are affine in the torque: from
+            # the same solve, Robot.rod_forces).
             c = N.T @ tau
             rec["tau_internal"][k] = c
-            rec["rod_force_internal"][k] = rod - robot.rod_forces(plant.q, plant.v, tau - N @ c)
+            rec["rod_force"][k], rec["rod_force_internal"][k] = robot.rod_forces(
+                plant.q, plant.v, tau, N @ c)
+        else:
+            rec["rod_force"][k] = robot.rod_forces(plant.q, plant.v, tau)
         rec["q"][k], rec["qd"][k], rec["q_meas"][k], rec["qd_meas"][k] = q_true, qd_true, q_m, qd_m
         rec["tau"][k] = tau
         rec["q_tree"][k] = plant.q
