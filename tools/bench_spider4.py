@@ -5,12 +5,12 @@ Drives the SPIDER4 plant open loop with its own minimum-norm inverse-dynamics to
 scenario 1's path (Fig. 7 at F2540 mm/min), held per 0.4 ms period (2.5 kHz ZOH), and reports
 for each RK4 step: the real-time factor, the closure drift, the deviation of the joints from a
 reference integration at h = 0.1 ms (h/4); then the per-step cost of the closed loop (PIDFF,
-eq. 52, rod forces recorded), with RK4 and Ralston's RK3, its largest closure residual and its
+eq. 52, rod forces recorded), with RK4, Ralston's RK3 and RK2, its largest closure residual and its
 joints' distance from the same closed loop with the plant at h = 0.1 ms; and the floor: one
 ``pin.constraintDynamics`` call on the 24 closure rows. Each figure is also given as a ratio to
 its floor, its constraintDynamics calls alone at the floor's cost per call (RK4: 4 per step,
-RK3: 3, RK2: 2; the closed loop adds 2 per step for its rod forces, the first stage reusing
-one of them).
+RK3: 3, RK2: 2; the closed loop adds 2 per step for its rod forces before session 7, 1 since
+(the internal part from the same solve), the first stage reusing one of them).
 The variants are timed interleaved, best of the repeats, so that a load touches them alike.
 
 Usage: python tools/bench_spider4.py [--seconds 2] [--repeat 3]
@@ -73,12 +73,15 @@ def main(argv=None):
     reuse = 1 if hasattr(robot.plant, "_memo") else 0
     # Since session 6 the rod forces are solved with the stages' settings (3 iterations).
     rod_us = cd_us if "_stage_acceleration" in inspect.getsource(
-        type(robot.plant).closure_forces) else cd_full_us
+        type(robot.plant).closure_forces) or hasattr(type(robot.plant), "_solve_closure") \
+        else cd_full_us
+    # Since session 7 the rod forces' internal part comes from the same solve: 1 a period.
+    rod_solves = 1 if "internal" in inspect.signature(type(robot).rod_forces).parameters else 2
     _, q_ref, _ = run(0.1e-3, taus, q0, qd0, dt)
     known = INTEGRATORS.names()  # the same script times the code before issue 23 (no ralston3)
     plant_rows = [(i, h) for i, h in (("rk4", 0.4e-3), ("rk4", 0.2e-3), ("ralston3", 0.4e-3),
                                       ("rk2", 0.4e-3), ("rk2", 0.2e-3)) if i in known]
-    loop_rows = [i for i in ("rk4", "ralston3") if i in known]
+    loop_rows = [i for i in ("rk4", "ralston3", "rk2") if i in known]
     walls = {v: [] for v in plant_rows + loop_rows}
     tr = plan.discretize(dt).head(n)
     for _ in range(args.repeat):
@@ -101,7 +104,7 @@ def main(argv=None):
     for integrator in loop_rows:
         wall = min(walls[integrator])
         _, r = closed_loop(setup, tr, integrator)
-        floor = n * 1e-6 * (2 * rod_us + (STAGES[integrator] - reuse) * cd_us)
+        floor = n * 1e-6 * (rod_solves * rod_us + (STAGES[integrator] - reuse) * cd_us)
         print(f"closed loop (PIDFF, eq. 52, rod forces), {integrator} 0.4 ms: "
               f"{1e6 * wall / n:.0f} us per 0.4 ms step, {n * dt / wall:.2f} x real time, "
               f"{wall / floor:.2f} x floor; residual <= "
@@ -110,8 +113,9 @@ def main(argv=None):
     print(f"floor: pin.constraintDynamics on 24 rows {cd_us:.1f} us per call as the stages "
           f"solve it, {cd_full_us:.1f} with all iterations; the rod forces at {rod_us:.1f}; "
           "x floor: over "
-          f"the calls alone (plant: RK4 4 per step, RK3 3, RK2 2; closed loop: 2 for the rod "
-          f"forces, the stages less the first one{' (reused)' if reuse else ' (not reused)'})")
+          f"the calls alone (plant: RK4 4 per step, RK3 3, RK2 2; closed loop: {rod_solves} for "
+          f"the rod forces, the stages less the first one"
+          f"{' (reused)' if reuse else ' (not reused)'})")
     return 0
 
 

@@ -15,6 +15,7 @@ a parallel (type II) singularity, a zero B_ii a serial (type I) one of leg i.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -194,11 +195,15 @@ class DeltaKinematics:
             raise KinematicsError(f"X = {X.tolist()} m is unreachable: beyond {MAX_COORDINATE:g} m")
         return X
 
-    def _elbows_f(self, q: list[float]) -> list[tuple]:
+    def _elbows_f(self, q: list[float]) -> tuple[tuple, ...]:
         """Per leg, on Python floats: the elbow E_i, cos q_i and sin q_i — the element
         operations of :meth:`elbows` (``(R + L cos q) u - (L sin q) e_z``) in the same order, so
         the same numbers (math.cos/sin: the libm numpy's float64 cos/sin call on this build;
         tests/test_speed.py checks the results bit for bit)."""
+        key = struct.pack(f"{len(q)}d", *q)  # the exact values (a closed loop period asks
+        last = self.__dict__.get("_elbows_last")  # twice at the same q: fk, then J⁻¹)
+        if last is not None and last[0] == key:
+            return last[1]
         R, L = self.R, self.L
         e1, e2, e3 = self._ez_f
         out = []
@@ -206,6 +211,8 @@ class DeltaKinematics:
             c, s = math.cos(qi), math.sin(qi)
             a, b = R + L * c, L * s
             out.append(((a * u1 - b * e1, a * u2 - b * e2, a * u3 - b * e3), c, s))
+        out = tuple(out)  # shared by the callers: immutable
+        self._elbows_last = (key, out)
         return out
 
     # -- inverse kinematics -------------------------------------------------------------------
