@@ -206,3 +206,44 @@ def test_rod_forces_internal_part_from_one_solve_is_the_difference_of_two():
     diff = change - two
     assert np.abs(diff - nz * (nz @ diff)).max() <= 1e-10 * np.abs(two).max()
     assert abs(nz @ diff) <= 1e-7 * np.abs(rod).max()
+
+
+def test_jacobian_and_jdot_and_gravity_on_floats_are_the_documented_formulas():
+    """CT-ST-SMC's model, online once a period: DeltaKinematics.jacobian_and_jdot and
+    SimplifiedModel._gravity, whose element work runs on Python floats, against the formulas on
+    arrays: J = A⁺ diag(B), J̇ = A⁺(diag(Ḃ) - ṡ J) with ṡ_i = Ẋ - E_i' q̇_i,
+    Ḃ = ṡ·E' + (s·E'') q̇ (E'' = -L cos q u + L sin q e_z), and
+    G = -(m_arm dcom + split m_fa E')ᵀ g - m_tp Jᵀ g (dcom = arm_com (-sin q u - cos q e_z)).
+    Bound 1e-13 of each array's size: np.linalg.pinv and the code's SVD product differ by
+    round-off times A's condition (~10 here); the float paths repeat the array operations."""
+    from pkm_pin.models.kinematics import reduced_svd
+    for name in ("spider4", "delta"):
+        robot = pkm_pin.load_robot(name)
+        kin, sm = robot.kin, robot.simplified
+        p = robot.params
+        rng = np.random.default_rng(13)
+        ez = np.array([0.0, 0.0, 1.0])
+        for q, X in _poses(robot, n=60):
+            qd = rng.normal(size=kin.n)
+            J, Jd = kin.jacobian_and_jdot(q, qd, X)
+            c, s = np.cos(q)[:, None], np.sin(q)[:, None]
+            E = (kin.R + kin.L * c) * kin.u - kin.L * s * ez
+            d1 = -kin.L * s * kin.u - kin.L * c * ez
+            d2 = -kin.L * c * kin.u + kin.L * s * ez
+            A = X + kin.r * kin.u - E
+            B = np.sum(A * d1, axis=1)
+            Ap = np.linalg.pinv(A)
+            J_ref = Ap * B[None, :]
+            sdot = (J_ref @ qd)[None, :] - d1 * qd[:, None]
+            Bdot = np.sum(sdot * d1, axis=1) + np.sum(A * d2, axis=1) * qd
+            Jd_ref = Ap @ (np.diag(Bdot) - sdot @ J_ref)
+            assert np.abs(J - J_ref).max() <= 1e-13 * np.abs(J_ref).max(), name
+            assert np.abs(Jd - Jd_ref).max() <= 1e-13 * np.abs(Jd_ref).max(), name
+            dcom = p.arm_com * (-s * kin.u - c * ez)
+            G_ref = -(p.arm_mass * dcom + sm.split * p.forearm_mass * d1) @ sm.g \
+                - sm.m_tp * J_ref.T @ sm.g
+            G = sm._gravity(q, J)
+            assert np.abs(G - G_ref).max() <= 1e-13 * np.abs(G_ref).max(), name
+            for got, want in zip(reduced_svd(A), np.linalg.svd(A, full_matrices=False),
+                                 strict=True):
+                assert np.array_equal(got, want)  # the same LAPACK call

@@ -15,8 +15,8 @@ first ``--seconds`` of reference (0: the whole run). Then
 
 and the wall time on 2 cores is total / 2 (perfect balance: Dask's ~2 ms a task and the last
 case's tail are left out). The floor is the ``constraintDynamics`` calls alone: 4 per step
-(1 for the rod forces, reused by the first RK4 stage, and 3 stages; the SPIDER4 adds 1 for its
-rod forces' internal part), at the cost of one call measured here.
+(1 for the rod forces, reused by the first RK4 stage, and 3 stages; before session 7 the SPIDER4
+added 1 for its rod forces' internal part), at the cost of one call measured here.
 
 Usage: python tools/bench_reproduce.py ROBOT [--every 20] [--seconds 0] [--workers 2]
 """
@@ -24,6 +24,7 @@ Usage: python tools/bench_reproduce.py ROBOT [--every 20] [--seconds 0] [--worke
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 import time
 
@@ -144,7 +145,10 @@ def main(argv=None):
     for _ in range(3000):
         pin.constraintDynamics(p.model, p.data, q, v, tau, p.cmodels, p.cdatas, prox)
     cd = (CLOCK() - t0) / 3000
-    calls = 4 + (robot.n > robot.kin.dof)
+    # The SPIDER4's rod forces' internal part: a second solve before session 7, from the same
+    # solve since (Robot.rod_forces(..., internal)).
+    second = "internal" not in inspect.signature(type(robot).rod_forces).parameters
+    calls = 4 + (robot.n > robot.kin.dof and second)
     print(f"pkm-pin reproduce {args.robot}: {len(steps)} cases computed ({len(cases)} rows), "
           f"{len(refs)} distinct references, {all_steps} steps; sampled {n_run} cases "
           f"(every {args.every}th{'' if args.seconds <= 0 else f', first {args.seconds:g} s'})")

@@ -43,9 +43,9 @@ REACH_TOL = 1e-12
 try:  # numpy's own SVD kernels, without np.linalg.svd's ~7 us of Python around a 4 x 3 matrix
     from numpy.linalg import _umath_linalg as _npla
 
-    _SVD_FULL, _SVD_VALUES = _npla.svd_f, _npla.svd
+    _SVD_FULL, _SVD_REDUCED, _SVD_VALUES = _npla.svd_f, _npla.svd_s, _npla.svd
 except (ImportError, AttributeError):  # another numpy: np.linalg.svd below
-    _SVD_FULL = _SVD_VALUES = None
+    _SVD_FULL = _SVD_REDUCED = _SVD_VALUES = None
 
 
 def left_singular_vectors(a: np.ndarray) -> np.ndarray:
@@ -103,6 +103,16 @@ def left_null_space(a: np.ndarray) -> np.ndarray:
         if norm > 0.0 and math.isfinite(norm):
             return np.array([[n0 / norm], [n1 / norm], [n2 / norm], [n3 / norm]])
     return left_singular_vectors(a)[:, a.shape[1]:]
+
+
+def reduced_svd(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``np.linalg.svd(a, full_matrices=False)`` of a small float matrix, the same LAPACK call
+    (bit for bit) without its Python around; raises LinAlgError where that does."""
+    if _SVD_REDUCED is not None:
+        u, sv, vt = _SVD_REDUCED(a, signature="d->ddd")
+        if np.isfinite(sv).all():
+            return u, sv, vt
+    return np.linalg.svd(a, full_matrices=False)
 
 
 def singular_values(a: np.ndarray) -> np.ndarray:
@@ -355,10 +365,35 @@ class DeltaKinematics:
 
     # -- first and second order -----------------------------------------------------------------
     def _AB(self, q: np.ndarray, X: np.ndarray):
+        """s = X + r u - E, B = s·E', E' and E'' at (q, X) (arrays)."""
+        if type(X) is np.ndarray and X.shape == (3,) and X.dtype == np.float64:
+            rows, B, d1, d2 = self._AB_f(q, X)
+            return np.array(rows), np.array(B), np.array(d1), np.array(d2)
         s = X + self.r * self.u - self.elbows(q)
         d1, d2 = self.elbow_derivatives(q)
         B = np.einsum("ij,ij->i", s, d1)
         return s, B, d1, d2
+
+    def _AB_f(self, q: np.ndarray, X: np.ndarray) -> tuple[list, list, list, list]:
+        """:meth:`_AB` on Python floats (rows as tuples): the element operations of the array
+        forms in their order, so the same numbers (to the bit with numpy 2.4 here: s·E' summed
+        as its einsum sums 3 terms, (1st + 3rd) + 2nd; tests/test_speed.py)."""
+        x1, x2, x3 = X.tolist()
+        r, L, mL = self.r, self.L, -self.L
+        e1, e2, e3 = self._ez_f
+        rows, B, d1s, d2s = [], [], [], []
+        for ((E1, E2, E3), c, sn), (u1, u2, u3) in zip(self._elbows_f(q.tolist()), self._u_f,
+                                                       strict=True):
+            s1, s2, s3 = x1 + r * u1 - E1, x2 + r * u2 - E2, x3 + r * u3 - E3
+            # E' = -(L sin q) u - (L cos q) e_z, E'' = -(L cos q) u + (L sin q) e_z
+            a, b = mL * sn, L * c
+            d1 = (a * u1 - b * e1, a * u2 - b * e2, a * u3 - b * e3)
+            a2, b2 = mL * c, L * sn
+            d2s.append((a2 * u1 + b2 * e1, a2 * u2 + b2 * e2, a2 * u3 + b2 * e3))
+            rows.append((s1, s2, s3))
+            d1s.append(d1)
+            B.append(s1 * d1[0] + s3 * d1[2] + s2 * d1[1])
+        return rows, B, d1s, d2s
 
     def singularity_measures(self, q: np.ndarray, X: np.ndarray | None = None
                              ) -> SingularityMeasures:
@@ -377,7 +412,7 @@ class DeltaKinematics:
         X = self.fk(q) if X is None else X
         s, B, d1, d2 = self._AB(q, X)
         if pinv:
-            U, sv, Vt = np.linalg.svd(s, full_matrices=False)
+            U, sv, Vt = reduced_svd(s)
         else:
             sv = singular_values(s)
         if sv[-1] / sv[0] < SINGULAR_TOL:
@@ -413,18 +448,8 @@ class DeltaKinematics:
         # Once a period in the SPIDER4's closed loop: on Python floats, the element operations
         # of _AB's arrays in the same order (s = X + r u - E, E' = -(L sin q) u - (L cos q) e_z,
         # B = s·E'), so the same J⁻¹ (to the bit here; tests/test_speed.py bounds it).
-        x1, x2, x3 = X.tolist()
-        r, L, mL = self.r, self.L, -self.L
-        e1, e2, e3 = self._ez_f
-        rows, B = [], []
-        for ((E1, E2, E3), c, sn), (u1, u2, u3) in zip(self._elbows_f(q.tolist()), self._u_f,
-                                                       strict=True):
-            s1, s2, s3 = x1 + r * u1 - E1, x2 + r * u2 - E2, x3 + r * u3 - E3
-            a, b = mL * sn, L * c
-            rows.append((s1, s2, s3))
-            # s·E' summed as numpy 2.4's einsum sums 3 terms here ((1st + 3rd) + 2nd): the same
-            # bits; any order is within 1 ulp.
-            B.append(s1 * (a * u1 - b * e1) + s3 * (a * u3 - b * e3) + s2 * (a * u2 - b * e2))
+        rows, B, _, _ = self._AB_f(q, X)
+        L = self.L
         # The parallel-singularity test needs sigma_min/sigma_max of A = [s_i] (an SVD) only
         # where it could be below SINGULAR_TOL (see gram_ratio_bound).
         if not gram_ratio_bound(rows) > 2.0 * SINGULAR_TOL**2:
@@ -446,8 +471,20 @@ class DeltaKinematics:
         qd = np.asarray(qd, dtype=float)
         J = Ainv * B[None, :]
         Xd = J @ qd
-        sdot = Xd[None, :] - d1 * qd[:, None]
-        Bdot = np.einsum("ij,ij->i", sdot, d1) + np.einsum("ij,ij->i", s, d2) * qd
+        if qd.shape == (self.n,):
+            # ṡ_i = Ẋ - E_i' q̇_i and Ḃ = ṡ·E' + (s·E'') q̇ on Python floats, the element
+            # operations of the array forms (below) in their order: the same numbers.
+            y1, y2, y3 = Xd.tolist()
+            sdot, Bdot = [], []
+            for (s1, s2, s3), (a1, a2, a3), (b1, b2, b3), w in zip(
+                    s.tolist(), d1.tolist(), d2.tolist(), qd.tolist(), strict=True):
+                t1, t2, t3 = y1 - a1 * w, y2 - a2 * w, y3 - a3 * w
+                sdot.append((t1, t2, t3))
+                Bdot.append(t1 * a1 + t3 * a3 + t2 * a2 + (s1 * b1 + s3 * b3 + s2 * b2) * w)
+            sdot, Bdot = np.array(sdot), np.array(Bdot)
+        else:
+            sdot = Xd[None, :] - d1 * qd[:, None]
+            Bdot = np.einsum("ij,ij->i", sdot, d1) + np.einsum("ij,ij->i", s, d2) * qd
         return J, Ainv @ (np.diag(Bdot) - sdot @ J)
 
     def jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
