@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 import pkm_pin
 from pkm_pin.robot import robot_setup
@@ -247,3 +248,55 @@ def test_jacobian_and_jdot_and_gravity_on_floats_are_the_documented_formulas():
             for got, want in zip(reduced_svd(A), np.linalg.svd(A, full_matrices=False),
                                  strict=True):
                 assert np.array_equal(got, want)  # the same LAPACK call
+
+
+def test_laws_on_floats_are_their_array_formulas_to_the_bit():
+    """PIDFF (without anti-windup) and the super-twisting laws take a Python-float path for
+    float64 joint vectors; given lists they take the array path (the laws' formulas on numpy
+    arrays). Along 300 periods of noisy measurements around scenario 1 of the SPIDER4 (the
+    sliding variable s crosses 0, s = 0 exactly included) both must give the same torques
+    and internal states to the bit: the float paths repeat the same element operations."""
+    from pkm_pin.control import controller_for
+    from pkm_pin.control.base import ControlContext, JointReference
+    from pkm_pin.studies.scenarios import scenario_plan
+    robot = pkm_pin.load_robot("spider4")
+    setup = robot.setup
+    dt = setup.control_period
+    tr = scenario_plan(robot, setup, setup.scenarios[1]).discretize(dt).head(300)
+    tr.to_joint_space(robot)
+    ctx = ControlContext(robot, robot.simplified, JointReference(tr.q, tr.qd, tr.qdd, t=tr.t,
+                                                                 X=tr.X), dt, torque_limit=3100.0)
+    rng = np.random.default_rng(21)
+    for name in ("pidff", "ff-st-smc", "ct-st-smc"):
+        a, b = controller_for(robot, name), controller_for(robot, name)
+        a.reset(ctx)
+        b.reset(ctx)
+        for k in range(300):
+            q = tr.q[k] + rng.normal(size=4) * 1e-5
+            qd = tr.qd[k] + rng.normal(size=4) * 1e-3
+            if k == 7:  # s = ed + Λ e = 0 exactly on joint 0 (e = 0, ed = 0)
+                q[0], qd[0] = tr.q[k][0], tr.qd[k][0]
+            ta, tb = a.torque(k, q, qd), b.torque(k, q.tolist(), qd.tolist())
+            assert np.array_equal(ta, tb), (name, k)
+            for attr in ("integral", "w", "_inc"):
+                if hasattr(a, attr):
+                    assert np.array_equal(getattr(a, attr), getattr(b, attr)), (name, attr, k)
+
+
+def test_fk_memo_is_keyed_by_the_angles_and_the_tolerance():
+    """DeltaKinematics.fk keeps its last result: the same angles and tolerance give the same
+    numbers as a fresh computation, the caller's copy cannot change it, and another tolerance
+    is another question (angles 1 mrad inconsistent pass at 1e-2 m and must still be refused
+    at the default 1e-9 m)."""
+    from pkm_pin.exceptions import KinematicsError
+    kin = pkm_pin.load_robot("spider4").kin
+    fresh = pkm_pin.load_robot("spider4").kin
+    q = np.array([0.4, 0.42, 0.38, 0.41])
+    q = kin.ik(kin.fk(q, tol=1e-2))
+    X1 = kin.fk(q)
+    X1[:] = 0.0  # the caller's array
+    assert np.array_equal(kin.fk(q), fresh._fk(q, 1e-9))
+    bad = q + np.array([0.0, 0.0, 0.0, 1e-3])
+    assert np.array_equal(kin.fk(bad, tol=1e-2), fresh._fk(bad, 1e-2))
+    with pytest.raises(KinematicsError, match="inconsistent"):
+        kin.fk(bad)

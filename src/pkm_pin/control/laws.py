@@ -30,6 +30,7 @@ forward Euler at the controller period.
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -61,6 +62,8 @@ class PIDFF(Controller):
         self.integral = np.zeros(self.model.kin.n)
 
     def torque(self, k, q, qd):
+        if self.anti_windup == "off" and _floats_ok(self, q, qd):
+            return self._torque_floats(k, q, qd)
         e = self.ref.q[k] - q
         ed = self.ref.qd[k] - qd
         inc = e * self.dt
@@ -73,6 +76,38 @@ class PIDFF(Controller):
             out = self.ff[k] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * self.integral
         return out
 
+    def _torque_floats(self, k, q, qd):
+        """:meth:`torque` without anti-windup on Python floats (a few joints: numpy costs ~1 us
+        an operation): the same element operations in the same order, the same numbers."""
+        g, dt = self.g, self.dt
+        integral = self.integral.tolist()
+        out = []
+        for i, (qr, x, qdr, xd, f, kp, kd, ki) in enumerate(zip(
+                self.ref.q[k].tolist(), q.tolist(), self.ref.qd[k].tolist(), qd.tolist(),
+                self.ff[k].tolist(), g["Kp"].tolist(), g["Kd"].tolist(), g["Ki"].tolist(),
+                strict=True)):
+            e = qr - x
+            integral[i] += e * dt
+            out.append(f + kp * e + kd * (qdr - xd) + ki * integral[i])
+        self.integral[:] = integral
+        return np.array(out)
+
+
+def _floats_ok(ctl, q, qd) -> bool:
+    """Whether a law may take its Python-float path: float64 joint vectors of the robot's size
+    (anything else takes the array path, with numpy's broadcasting and errors)."""
+    n = len(ctl.integral) if hasattr(ctl, "integral") else len(ctl.w)
+    return type(q) is np.ndarray and type(qd) is np.ndarray and q.dtype == qd.dtype == _F64 \
+        and q.shape == qd.shape == (n,)
+
+
+_F64 = np.dtype(np.float64)
+
+
+def _sign(x: float) -> float:
+    """np.sign of a float: 1.0, -1.0, 0.0 for either zero, NaN for NaN."""
+    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else x if x != x else 0.0
+
 
 class _SuperTwisting(Controller):
     gains_type = STSMCGains
@@ -82,6 +117,8 @@ class _SuperTwisting(Controller):
         self.w = np.zeros(self.model.kin.n)
 
     def _st(self, k, q, qd):
+        if _floats_ok(self, q, qd):
+            return self._st_floats(k, q, qd)
         e = self.ref.q[k] - q
         ed = self.ref.qd[k] - qd
         s = ed + self.g["Lambda"] * e
@@ -90,6 +127,25 @@ class _SuperTwisting(Controller):
         self._inc = self.dt * self.g["K3"] * sg
         self.w = self.w + self._inc
         return u, ed
+
+    def _st_floats(self, k, q, qd):
+        """:meth:`_st` on Python floats: the same element operations in the same order."""
+        g, dt = self.g, self.dt
+        u, ed, inc, w = [], [], [], []
+        for qr, x, qdr, xd, lam, k1, k2, k3, wi in zip(
+                self.ref.q[k].tolist(), q.tolist(), self.ref.qd[k].tolist(), qd.tolist(),
+                g["Lambda"].tolist(), g["K1"].tolist(), g["K2"].tolist(), g["K3"].tolist(),
+                self.w.tolist(), strict=True):
+            e, d = qr - x, qdr - xd
+            s = d + lam * e
+            sg = _sign(s)
+            u.append(k1 * s + k2 * math.sqrt(abs(s)) * sg + wi)
+            ed.append(d)
+            step = dt * k3 * sg
+            inc.append(step)
+            w.append(wi + step)
+        self._inc, self.w = np.array(inc), np.array(w)
+        return np.array(u), np.array(ed)
 
     def _clamp(self, out: np.ndarray) -> None:
         """Anti-windup: undo this period's increment of w where the output winds up."""

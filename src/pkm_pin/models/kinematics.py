@@ -297,6 +297,18 @@ class DeltaKinematics:
             SingularityError: the three sphere centres are collinear.
         """
         q = self._check_q(q)
+        # The last result, for the very same angles and tolerance (a closed loop with CT-ST-SMC
+        # asks twice a period: the controller's model, then the measured pose).
+        key = (q.tobytes(), tol)
+        last = self.__dict__.get("_fk_last")
+        if last is not None and last[0] == key:
+            return last[1].copy()
+        X = self._fk(q, tol)
+        self._fk_last = (key, X.copy())
+        return X
+
+    def _fk(self, q: np.ndarray, tol: float) -> np.ndarray:
+        """:meth:`fk` of checked angles q (no memo)."""
         # The virtual sphere centres E_i - r u_i and the closed form on Python floats (numpy
         # costs ~1 us per operation on 3-vectors): the element operations of elbows(q) - r u.
         r = self.r
