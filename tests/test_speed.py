@@ -250,12 +250,12 @@ def test_jacobian_and_jdot_and_gravity_on_floats_are_the_documented_formulas():
                 assert np.array_equal(got, want)  # the same LAPACK call
 
 
-def test_laws_on_floats_are_their_array_formulas_to_the_bit():
-    """PIDFF (without anti-windup) and the super-twisting laws take a Python-float path for
-    float64 joint vectors; given lists they take the array path (the laws' formulas on numpy
-    arrays). Along 300 periods of noisy measurements around scenario 1 of the SPIDER4 (the
-    sliding variable s crosses 0, s = 0 exactly included) both must give the same torques
-    and internal states to the bit: the float paths repeat the same element operations."""
+def test_pidff_on_floats_is_its_array_formula_to_the_bit():
+    """PIDFF without anti-windup takes a Python-float path for float64 joint vectors; given
+    lists it takes the array path (the law's formula on numpy arrays). Along 300 periods of
+    noisy measurements around scenario 1 of the SPIDER4 (an error exactly 0 included) both
+    must give the same torques and integral to the bit: the float path repeats the same
+    element operations. (The super-twisting laws, array path only, are checked alike.)"""
     from pkm_pin.control import controller_for
     from pkm_pin.control.base import ControlContext, JointReference
     from pkm_pin.studies.scenarios import scenario_plan
@@ -274,7 +274,7 @@ def test_laws_on_floats_are_their_array_formulas_to_the_bit():
         for k in range(300):
             q = tr.q[k] + rng.normal(size=4) * 1e-5
             qd = tr.qd[k] + rng.normal(size=4) * 1e-3
-            if k == 7:  # s = ed + Λ e = 0 exactly on joint 0 (e = 0, ed = 0)
+            if k == 7:  # e = 0 and ed = 0 exactly on joint 0 (s = 0 for the ST laws)
                 q[0], qd[0] = tr.q[k][0], tr.qd[k][0]
             ta, tb = a.torque(k, q, qd), b.torque(k, q.tolist(), qd.tolist())
             assert np.array_equal(ta, tb), (name, k)

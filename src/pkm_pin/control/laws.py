@@ -30,7 +30,6 @@ forward Euler at the controller period.
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import numpy as np
@@ -96,17 +95,12 @@ class PIDFF(Controller):
 def _floats_ok(ctl, q, qd) -> bool:
     """Whether a law may take its Python-float path: float64 joint vectors of the robot's size
     (anything else takes the array path, with numpy's broadcasting and errors)."""
-    n = len(ctl.integral) if hasattr(ctl, "integral") else len(ctl.w)
+    n = len(ctl.integral)
     return type(q) is np.ndarray and type(qd) is np.ndarray and q.dtype == qd.dtype == _F64 \
         and q.shape == qd.shape == (n,)
 
 
 _F64 = np.dtype(np.float64)
-
-
-def _sign(x: float) -> float:
-    """np.sign of a float: 1.0, -1.0, 0.0 for either zero, NaN for NaN."""
-    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else x if x != x else 0.0
 
 
 class _SuperTwisting(Controller):
@@ -117,8 +111,6 @@ class _SuperTwisting(Controller):
         self.w = np.zeros(self.model.kin.n)
 
     def _st(self, k, q, qd):
-        if _floats_ok(self, q, qd):
-            return self._st_floats(k, q, qd)
         e = self.ref.q[k] - q
         ed = self.ref.qd[k] - qd
         s = ed + self.g["Lambda"] * e
@@ -128,27 +120,10 @@ class _SuperTwisting(Controller):
         self.w = self.w + self._inc
         return u, ed
 
-    def _st_floats(self, k, q, qd):
-        """:meth:`_st` on Python floats: the same element operations in the same order."""
-        g, dt = self.g, self.dt
-        u, ed, inc, w = [], [], [], []
-        for qr, x, qdr, xd, lam, k1, k2, k3, wi in zip(
-                self.ref.q[k].tolist(), q.tolist(), self.ref.qd[k].tolist(), qd.tolist(),
-                g["Lambda"].tolist(), g["K1"].tolist(), g["K2"].tolist(), g["K3"].tolist(),
-                self.w.tolist(), strict=True):
-            e, d = qr - x, qdr - xd
-            s = d + lam * e
-            sg = _sign(s)
-            u.append(k1 * s + k2 * math.sqrt(abs(s)) * sg + wi)
-            ed.append(d)
-            step = dt * k3 * sg
-            inc.append(step)
-            w.append(wi + step)
-        self._inc, self.w = np.array(inc), np.array(w)
-        return np.array(u), np.array(ed)
-
     def _clamp(self, out: np.ndarray) -> None:
         """Anti-windup: undo this period's increment of w where the output winds up."""
+        if self.anti_windup == "off":  # nothing winds up (_windup's all-False mask, ~4 us)
+            return
         wound = self._windup(out, self._inc)
         if np.any(wound):
             self.w[wound] -= self._inc[wound]
