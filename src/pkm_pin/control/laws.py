@@ -61,6 +61,8 @@ class PIDFF(Controller):
         self.integral = np.zeros(self.model.kin.n)
 
     def torque(self, k, q, qd):
+        if self.anti_windup == "off" and _floats_ok(self, q, qd):
+            return self._torque_floats(k, q, qd)
         e = self.ref.q[k] - q
         ed = self.ref.qd[k] - qd
         inc = e * self.dt
@@ -72,6 +74,33 @@ class PIDFF(Controller):
             self.integral[wound] -= inc[wound]
             out = self.ff[k] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * self.integral
         return out
+
+    def _torque_floats(self, k, q, qd):
+        """:meth:`torque` without anti-windup on Python floats (a few joints: numpy costs ~1 us
+        an operation): the same element operations in the same order, the same numbers."""
+        g, dt = self.g, self.dt
+        integral = self.integral.tolist()
+        out = []
+        for i, (qr, x, qdr, xd, f, kp, kd, ki) in enumerate(zip(
+                self.ref.q[k].tolist(), q.tolist(), self.ref.qd[k].tolist(), qd.tolist(),
+                self.ff[k].tolist(), g["Kp"].tolist(), g["Kd"].tolist(), g["Ki"].tolist(),
+                strict=True)):
+            e = qr - x
+            integral[i] += e * dt
+            out.append(f + kp * e + kd * (qdr - xd) + ki * integral[i])
+        self.integral[:] = integral
+        return np.array(out)
+
+
+def _floats_ok(ctl, q, qd) -> bool:
+    """Whether a law may take its Python-float path: float64 joint vectors of the robot's size
+    (anything else takes the array path, with numpy's broadcasting and errors)."""
+    n = len(ctl.integral)
+    return type(q) is np.ndarray and type(qd) is np.ndarray and q.dtype == qd.dtype == _F64 \
+        and q.shape == qd.shape == (n,)
+
+
+_F64 = np.dtype(np.float64)
 
 
 class _SuperTwisting(Controller):
@@ -93,6 +122,8 @@ class _SuperTwisting(Controller):
 
     def _clamp(self, out: np.ndarray) -> None:
         """Anti-windup: undo this period's increment of w where the output winds up."""
+        if self.anti_windup == "off":  # nothing winds up (_windup's all-False mask, ~4 us)
+            return
         wound = self._windup(out, self._inc)
         if np.any(wound):
             self.w[wound] -= self._inc[wound]
