@@ -15,6 +15,7 @@ a parallel (type II) singularity, a zero B_ii a serial (type I) one of leg i.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,9 +43,9 @@ REACH_TOL = 1e-12
 try:  # numpy's own SVD kernels, without np.linalg.svd's ~7 us of Python around a 4 x 3 matrix
     from numpy.linalg import _umath_linalg as _npla
 
-    _SVD_FULL, _SVD_VALUES = _npla.svd_f, _npla.svd
+    _SVD_FULL, _SVD_REDUCED, _SVD_VALUES = _npla.svd_f, _npla.svd_s, _npla.svd
 except (ImportError, AttributeError):  # another numpy: np.linalg.svd below
-    _SVD_FULL = _SVD_VALUES = None
+    _SVD_FULL = _SVD_REDUCED = _SVD_VALUES = None
 
 
 def left_singular_vectors(a: np.ndarray) -> np.ndarray:
@@ -55,6 +56,63 @@ def left_singular_vectors(a: np.ndarray) -> np.ndarray:
         if np.isfinite(u).all():
             return u
     return np.linalg.svd(a, full_matrices=True)[0]
+
+
+def gram_ratio_bound(rows: list[tuple[float, float, float]]) -> float:
+    """A lower bound of (sigma_min/sigma_max)² of the matrix with these rows (m x 3, Python
+    floats), without an SVD: with G = AᵀA (eigenvalues l1 >= l2 >= l3 = sigma_i²),
+    l3/l1 >= l1 l2 l3 / l1³ >= det G / (tr G)³. Its round-off (relative, ~eps l1³ / det G) is
+    <= 1e-4 where the bound is compared with 2 SINGULAR_TOL² (the 2 covers it). 0 for
+    non-finite rows (an SVD then decides)."""
+    g11 = g12 = g13 = g22 = g23 = g33 = 0.0
+    for s1, s2, s3 in rows:
+        g11 += s1 * s1
+        g12 += s1 * s2
+        g13 += s1 * s3
+        g22 += s2 * s2
+        g23 += s2 * s3
+        g33 += s3 * s3
+    det = (g11 * (g22 * g33 - g23 * g23) - g12 * (g12 * g33 - g23 * g13)
+           + g13 * (g12 * g23 - g22 * g13))
+    tr = g11 + g22 + g33
+    return det / tr**3 if tr > 0.0 else 0.0
+
+
+def left_null_space(a: np.ndarray) -> np.ndarray:
+    """Orthonormal basis N (m x (m - k)) of the left null space of a full-rank m x k float
+    matrix (Nᵀa = 0): the last m - k columns of :func:`left_singular_vectors`.
+
+    For m x k = 4 x 3 (the SPIDER4's J⁻¹, once a period) without the SVD: the cofactor vector
+    c_i = (-1)^i det(a without row i), normalised (Laplace: cᵀ a_j = det[a_j a] = 0). It is the
+    SVD's column to round-off; its sign, a convention either way, is the cofactor's, a smooth
+    function of a (LAPACK's sign agreed with it at every pose tried: scenarios 1 and 2 and 20000
+    random poses of the SPIDER4, docs/speed.md). Elsewhere (a zero or non-finite cofactor
+    vector, other shapes): the SVD.
+    """
+    if a.shape == (4, 3):
+        (a1, a2, a3), (b1, b2, b3), (c1, c2, c3), (d1, d2, d3) = a.tolist()
+        # 2 x 2 minors of the pairs of rows, columns (2, 3), (1, 3), (1, 2)
+        bc = (b2 * c3 - b3 * c2, b1 * c3 - b3 * c1, b1 * c2 - b2 * c1)
+        cd = (c2 * d3 - c3 * d2, c1 * d3 - c3 * d1, c1 * d2 - c2 * d1)
+        ab = (a2 * b3 - a3 * b2, a1 * b3 - a3 * b1, a1 * b2 - a2 * b1)
+        n0 = b1 * cd[0] - b2 * cd[1] + b3 * cd[2]  # det(b, c, d)
+        n1 = -(a1 * cd[0] - a2 * cd[1] + a3 * cd[2])  # -det(a, c, d)
+        n2 = d1 * ab[0] - d2 * ab[1] + d3 * ab[2]  # det(a, b, d) = det(d, a, b)
+        n3 = -(a1 * bc[0] - a2 * bc[1] + a3 * bc[2])  # -det(a, b, c)
+        norm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+        if norm > 0.0 and math.isfinite(norm):
+            return np.array([[n0 / norm], [n1 / norm], [n2 / norm], [n3 / norm]])
+    return left_singular_vectors(a)[:, a.shape[1]:]
+
+
+def reduced_svd(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``np.linalg.svd(a, full_matrices=False)`` of a small float matrix, the same LAPACK call
+    (bit for bit) without its Python around; raises LinAlgError where that does."""
+    if _SVD_REDUCED is not None:
+        u, sv, vt = _SVD_REDUCED(a, signature="d->ddd")
+        if np.isfinite(sv).all():
+            return u, sv, vt
+    return np.linalg.svd(a, full_matrices=False)
 
 
 def singular_values(a: np.ndarray) -> np.ndarray:
@@ -96,6 +154,10 @@ class DeltaKinematics:
         self.r = params.plate_radius
         self.L = params.arm_length
         self.l = params.forearm_length
+        # The legs' unit vectors and e_z as Python floats, for the once-a-period paths (fk,
+        # inverse_jacobian) written on floats: numpy costs ~1 us an operation on 3-vectors.
+        self._u_f = [tuple(row) for row in self.u.tolist()]
+        self._ez_f = tuple(self.ez.tolist())
 
     # -- leg geometry -------------------------------------------------------------------------
     def elbows(self, q: np.ndarray) -> np.ndarray:
@@ -126,7 +188,8 @@ class DeltaKinematics:
             raise KinematicsError(f"q = {q!r}: needs {self.n} finite joint angles [rad] (real "
                                   "numbers)")
         q = real.reshape(-1)
-        if q.shape != (self.n,) or not np.all(np.isfinite(q)):
+        # The sum is finite only if every element is (the element test when it overflows).
+        if q.shape != (self.n,) or (not math.isfinite(q.sum()) and not np.all(np.isfinite(q))):
             raise KinematicsError(f"q = {q!r}: needs {self.n} finite joint angles [rad]")
         return q
 
@@ -141,6 +204,26 @@ class DeltaKinematics:
             # Far beyond any reach; squaring it would overflow.
             raise KinematicsError(f"X = {X.tolist()} m is unreachable: beyond {MAX_COORDINATE:g} m")
         return X
+
+    def _elbows_f(self, q: list[float]) -> tuple[tuple, ...]:
+        """Per leg, on Python floats: the elbow E_i, cos q_i and sin q_i — the element
+        operations of :meth:`elbows` (``(R + L cos q) u - (L sin q) e_z``) in the same order, so
+        the same numbers (math.cos/sin: the libm numpy's float64 cos/sin call on this build;
+        tests/test_speed.py checks the results bit for bit)."""
+        key = struct.pack(f"{len(q)}d", *q)  # the exact values (a closed loop period asks
+        last = self.__dict__.get("_elbows_last")  # twice at the same q: fk, then J⁻¹)
+        if last is not None and last[0] == key:
+            return last[1]
+        R, L = self.R, self.L
+        e1, e2, e3 = self._ez_f
+        out = []
+        for qi, (u1, u2, u3) in zip(q, self._u_f, strict=True):
+            c, s = math.cos(qi), math.sin(qi)
+            a, b = R + L * c, L * s
+            out.append(((a * u1 - b * e1, a * u2 - b * e2, a * u3 - b * e3), c, s))
+        out = tuple(out)  # shared by the callers: immutable
+        self._elbows_last = (key, out)
+        return out
 
     # -- inverse kinematics -------------------------------------------------------------------
     def ik(self, X: np.ndarray) -> np.ndarray:
@@ -214,9 +297,12 @@ class DeltaKinematics:
             SingularityError: the three sphere centres are collinear.
         """
         q = self._check_q(q)
-        C = self.elbows(q) - self.r * self.u  # virtual sphere centres
-        # The closed form on Python floats: numpy costs ~1 us per operation on 3-vectors.
-        (a1, a2, a3), (b1, b2, b3), (c1, c2, c3) = C[:3].tolist()
+        # The virtual sphere centres E_i - r u_i and the closed form on Python floats (numpy
+        # costs ~1 us per operation on 3-vectors): the element operations of elbows(q) - r u.
+        r = self.r
+        centres = [(E1 - r * u1, E2 - r * u2, E3 - r * u3) for ((E1, E2, E3), _, _), (u1, u2, u3)
+                   in zip(self._elbows_f(q.tolist()), self._u_f, strict=True)]
+        (a1, a2, a3), (b1, b2, b3), (c1, c2, c3) = centres[:3]
         e1, e2, e3 = b1 - a1, b2 - a2, b3 - a3
         d = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
         e1, e2, e3 = e1 / d, e2 / d, e3 / d
@@ -245,7 +331,6 @@ class DeltaKinematics:
             # Gauss-Newton on the n sphere equations (normal equations of the n x 3 system), on
             # Python floats as above.
             x1, x2, x3 = X.tolist()
-            centres = C.tolist()
             l2 = self.l**2
             for _ in range(20):
                 n11 = n12 = n13 = n22 = n23 = n33 = g1 = g2 = g3 = 0.0
@@ -280,10 +365,35 @@ class DeltaKinematics:
 
     # -- first and second order -----------------------------------------------------------------
     def _AB(self, q: np.ndarray, X: np.ndarray):
+        """s = X + r u - E, B = s·E', E' and E'' at (q, X) (arrays)."""
+        if type(X) is np.ndarray and X.shape == (3,) and X.dtype == np.float64:
+            rows, B, d1, d2 = self._AB_f(q, X)
+            return np.array(rows), np.array(B), np.array(d1), np.array(d2)
         s = X + self.r * self.u - self.elbows(q)
         d1, d2 = self.elbow_derivatives(q)
         B = np.einsum("ij,ij->i", s, d1)
         return s, B, d1, d2
+
+    def _AB_f(self, q: np.ndarray, X: np.ndarray) -> tuple[list, list, list, list]:
+        """:meth:`_AB` on Python floats (rows as tuples): the element operations of the array
+        forms in their order, so the same numbers (to the bit with numpy 2.4 here: s·E' summed
+        as its einsum sums 3 terms, (1st + 3rd) + 2nd; tests/test_speed.py)."""
+        x1, x2, x3 = X.tolist()
+        r, L, mL = self.r, self.L, -self.L
+        e1, e2, e3 = self._ez_f
+        rows, B, d1s, d2s = [], [], [], []
+        for ((E1, E2, E3), c, sn), (u1, u2, u3) in zip(self._elbows_f(q.tolist()), self._u_f,
+                                                       strict=True):
+            s1, s2, s3 = x1 + r * u1 - E1, x2 + r * u2 - E2, x3 + r * u3 - E3
+            # E' = -(L sin q) u - (L cos q) e_z, E'' = -(L cos q) u + (L sin q) e_z
+            a, b = mL * sn, L * c
+            d1 = (a * u1 - b * e1, a * u2 - b * e2, a * u3 - b * e3)
+            a2, b2 = mL * c, L * sn
+            d2s.append((a2 * u1 + b2 * e1, a2 * u2 + b2 * e2, a2 * u3 + b2 * e3))
+            rows.append((s1, s2, s3))
+            d1s.append(d1)
+            B.append(s1 * d1[0] + s3 * d1[2] + s2 * d1[1])
+        return rows, B, d1s, d2s
 
     def singularity_measures(self, q: np.ndarray, X: np.ndarray | None = None
                              ) -> SingularityMeasures:
@@ -302,7 +412,7 @@ class DeltaKinematics:
         X = self.fk(q) if X is None else X
         s, B, d1, d2 = self._AB(q, X)
         if pinv:
-            U, sv, Vt = np.linalg.svd(s, full_matrices=False)
+            U, sv, Vt = reduced_svd(s)
         else:
             sv = singular_values(s)
         if sv[-1] / sv[0] < SINGULAR_TOL:
@@ -325,9 +435,34 @@ class DeltaKinematics:
         return Ainv * B[None, :]
 
     def inverse_jacobian(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
-        """J⁻¹ (n x 3) with q̇ = J⁻¹ Ẋ [rad/m], defined for any n."""
-        _, _, s, B, _, _, _ = self._context(q, X, pinv=False)
-        return s / B[:, None]
+        """J⁻¹ (n x 3) with q̇ = J⁻¹ Ẋ [rad/m], defined for any n.
+
+        Raises:
+            SingularityError: at a parallel or serial singularity (as :meth:`jacobian`).
+        """
+        q = self._check_q(q)
+        X = self.fk(q) if X is None else X
+        if type(X) is not np.ndarray or X.shape != (3,) or X.dtype != np.float64:
+            _, _, s, B, _, _, _ = self._context(q, X, pinv=False)
+            return s / B[:, None]
+        # Once a period in the SPIDER4's closed loop: on Python floats, the element operations
+        # of _AB's arrays in the same order (s = X + r u - E, E' = -(L sin q) u - (L cos q) e_z,
+        # B = s·E'), so the same J⁻¹ (to the bit here; tests/test_speed.py bounds it).
+        rows, B, _, _ = self._AB_f(q, X)
+        L = self.L
+        # The parallel-singularity test needs sigma_min/sigma_max of A = [s_i] (an SVD) only
+        # where it could be below SINGULAR_TOL (see gram_ratio_bound).
+        if not gram_ratio_bound(rows) > 2.0 * SINGULAR_TOL**2:
+            sv = singular_values(np.array(rows))
+            if sv[-1] / sv[0] < SINGULAR_TOL:
+                raise SingularityError("Jacobian (parallel singularity)", sv[-1] / sv[0],
+                                       SINGULAR_TOL, f"q = {q.tolist()} rad")
+        serial = min(abs(b) for b in B) / (L * self.l)
+        if serial < SINGULAR_TOL:
+            raise SingularityError("Jacobian (serial singularity)", serial, SINGULAR_TOL,
+                                   f"q = {q.tolist()} rad")
+        return np.array([(s1 / b, s2 / b, s3 / b) for (s1, s2, s3), b in zip(rows, B,
+                                                                               strict=True)])
 
     def jacobian_and_jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None
                           ) -> tuple[np.ndarray, np.ndarray]:
@@ -336,8 +471,20 @@ class DeltaKinematics:
         qd = np.asarray(qd, dtype=float)
         J = Ainv * B[None, :]
         Xd = J @ qd
-        sdot = Xd[None, :] - d1 * qd[:, None]
-        Bdot = np.einsum("ij,ij->i", sdot, d1) + np.einsum("ij,ij->i", s, d2) * qd
+        if qd.shape == (self.n,):
+            # ṡ_i = Ẋ - E_i' q̇_i and Ḃ = ṡ·E' + (s·E'') q̇ on Python floats, the element
+            # operations of the array forms (below) in their order: the same numbers.
+            y1, y2, y3 = Xd.tolist()
+            sdot, Bdot = [], []
+            for (s1, s2, s3), (a1, a2, a3), (b1, b2, b3), w in zip(
+                    s.tolist(), d1.tolist(), d2.tolist(), qd.tolist(), strict=True):
+                t1, t2, t3 = y1 - a1 * w, y2 - a2 * w, y3 - a3 * w
+                sdot.append((t1, t2, t3))
+                Bdot.append(t1 * a1 + t3 * a3 + t2 * a2 + (s1 * b1 + s3 * b3 + s2 * b2) * w)
+            sdot, Bdot = np.array(sdot), np.array(Bdot)
+        else:
+            sdot = Xd[None, :] - d1 * qd[:, None]
+            Bdot = np.einsum("ij,ij->i", sdot, d1) + np.einsum("ij,ij->i", s, d2) * qd
         return J, Ainv @ (np.diag(Bdot) - sdot @ J)
 
     def jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
