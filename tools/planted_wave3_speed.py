@@ -215,3 +215,48 @@ for label, f in (("friction", fr), ("none", None)):
 
 #: What a user sees of each feature (every bug of the feature changes its output).
 PROBES = {"spider4 kinematics": _KIN, "eq. 52 null vector": _EQ52, "rod forces": _RODS, "etd4": _ETD4}
+
+#: For every bug, the test that catches it: (new, file, function). new: written in
+#: tests/test_contracts_wave3_speed.py for a bug the before measurement missed; otherwise the
+#: existing test that caught it first there (docs/planted_wave3_speed.json's "by").
+CATCHERS: dict[str, tuple[bool, str, str]] = {
+    "the elbows' cache keyed on float32 q (a nearby q gets the old elbows)":
+        (True, 'tests/test_contracts_wave3_speed.py', 'test_fk_and_inverse_jacobian_at_a_nearby_q_are_a_fresh_kinematics_answer'),
+    "a NaN or infinite joint angle is let through (the element test's not dropped)":
+        (True, 'tests/test_contracts_wave3_speed.py', 'test_a_non_finite_joint_angle_is_refused_as_not_finite'),
+    'the serial-singularity measure of J⁻¹ takes the largest abs(B_i), not the smallest':
+        (True, 'tests/test_contracts_wave3_speed.py', 'test_inverse_jacobian_refuses_a_serial_singular_pose'),
+    'the SVD runs only where det G/(tr G)^3 says the pose is far (the not dropped)':
+        (False, 'tests/test_speed.py', 'test_inverse_jacobian_raises_at_a_parallel_singularity_where_the_svd_says'),
+    'gram_ratio_bound divides det G by (tr G)^2, not (tr G)^3 (not a lower bound)':
+        (False, 'tests/test_speed.py', 'test_gram_ratio_bound_never_exceeds_the_squared_singular_value_ratio'),
+    'the third cofactor gets the alternating sign twice (N is not null)':
+        (False, 'tests/test_speed.py', 'test_left_null_space_is_the_svd_null_space'),
+    "the null vector's sign flipped against the documented cofactor/LAPACK convention":
+        (False, 'tests/test_speed.py', 'test_left_null_space_is_the_svd_null_space'),
+    'eq. 52 keeps the internal part N Nᵀ Γ instead of removing it':
+        (False, 'tests/test_spider4.py', 'test_projection_removes_the_internal_torque_in_closed_loop'),
+    'the SVD fallback of left_null_space keeps one column too many (off by one)':
+        (False, 'tests/test_speed.py', 'test_left_null_space_is_the_svd_null_space'),
+    "the rod force's sign flipped (compression > 0 against the documented tension > 0)":
+        (False, 'tests/test_speed.py', 'test_rod_forces_internal_part_from_one_solve_is_the_difference_of_two'),
+    "the internal part's rod forces keep lambda's sign (the minus left out of the pair)":
+        (False, 'tests/test_speed.py', 'test_rod_forces_internal_part_from_one_solve_is_the_difference_of_two'),
+    "closure_force_component accepts axis 3 (reads the next closure's x)":
+        (True, 'tests/test_contracts_wave3_speed.py', 'test_closure_force_component_refuses_axis_3_and_is_a_column_of_closure_forces'),
+    'the closed loop hands the internal coordinates c, not the torque N c, to the rod solve':
+        (True, 'tests/test_contracts_wave3_speed.py', 'test_closed_loop_rod_force_internal_is_the_internal_torques_rod_forces'),
+    "the linearisation interval's default 50 ms, not the documented 5 ms":
+        (True, 'tests/test_contracts_wave3_speed.py', 'test_load_robot_selects_etd4_and_it_linearises_every_5_ms'),
+    'the friction band is abs(v) < smoothing, not the documented 5 smoothing widths':
+        (False, 'tests/test_integrators_etd.py', 'test_friction_band_is_where_the_coulomb_tanh_turns'),
+    'Plant.reset does not reset etd4 (the old linearisation and counters carry over)':
+        (False, 'tests/test_integrators_etd.py', 'test_etd4_keeps_the_compliant_delta_closed_and_is_deterministic'),
+    "the Coulomb friction's slope in the linearisation multiplied by the smoothing, not divided":
+        (True, 'tests/test_contracts_wave3_speed.py', 'test_linearisation_friction_slope_matches_finite_differences'),
+    'load_robot refuses integrator= (treated as a keyword it sets itself)':
+        (False, 'tests/test_integrators_etd.py', 'test_etd4_is_fourth_order'),
+}
+
+#: None: every bug is caught.
+UNCAUGHT: dict[str, str] = {}
