@@ -334,3 +334,30 @@ def test_linearisation_friction_slope_matches_finite_differences():
         # the Coulomb slope's O(1) share
         assert np.abs(an[iv] - fd[iv]).max() < 1e-5 * max(1.0, np.abs(fd[iv]).max()), j
     assert math.isfinite(float(L.sum()))
+
+
+# -- a real inconsistency the review found: two signs of one null vector ------------------------
+#: A SPIDER4 pose inside the workspace analysis's default grid (twice the setup box about its
+#: centre) where LAPACK's left singular vector of J⁻¹ has the opposite sign of the cofactor
+#: vector (330 of 18948 such poses in that grid, none of 20000 inside the box)
+OUTSIDE = np.array([0.32793241, -0.56358479, -0.68012443])
+
+
+def test_internal_basis_is_the_basis_the_run_records_tau_internal_in(spider4):
+    """Robot.internal_basis (the explorer adds its prestress along it) and the closed loop's
+    tau_internal (the cofactor vector since session 7) must share one sign: a prestress of
+    +25 N m added along internal_basis reads back as +25 N m at every pose, here one where the
+    SVD's sign is the other (it read -25 before the fix)."""
+    q = spider4.ik(OUTSIDE)
+    Jinv = spider4.kin.inverse_jacobian(q, OUTSIDE)
+    c = np.array([(-1) ** i * np.linalg.det(np.delete(Jinv, i, axis=0)) for i in range(4)])
+    N = spider4.internal_basis(q, OUTSIDE)
+    assert N[:, 0] @ c > 0  # the cofactor's sign (by hand from the minors)
+    tau = spider4.plant.inverse_dynamics(q, np.zeros(4), np.zeros(4)) + 25.0 * N[:, 0]
+    ideal = SensorModel(counts_per_rev=None, velocity_cutoff_hz=None,
+                        velocity_estimator="exact")
+    run = simulate(spider4, _Constant(tau), _hold(spider4, OUTSIDE, n=2), sensors=ideal,
+                   project_redundancy=False)
+    # 1e-6 N m: the minimum-norm torque's own internal part (round-off) and the FK at the
+    # measured angles (1e-4 m tolerance, exact here with an ideal encoder)
+    assert run.tau_internal[0, 0] == pytest.approx(25.0, abs=1e-6)

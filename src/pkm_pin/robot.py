@@ -22,7 +22,7 @@ from .dynamics.mechanism import Mechanism
 from .dynamics.plant import Friction, Plant, Springs
 from .exceptions import ClosureFileError, KinematicsError, ParameterError, UnknownArgumentError
 from .models.beam import TubeArm, hinge_damping, hinge_stiffness
-from .models.kinematics import SINGULAR_TOL, DeltaKinematics
+from .models.kinematics import SINGULAR_TOL, DeltaKinematics, left_null_space
 from .models.simplified import SimplifiedModel
 from .models.tree import TreeLayout, build_tree, flex_joint_indices
 
@@ -118,10 +118,10 @@ class Robot:
 
     def internal_basis(self, q: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
         """Orthonormal basis (n x r) of the null space of Aᵀ (A = ∂q/∂X = J⁻¹, n x 3) at q [rad],
-        from the analytic kinematics; r = n - 3 (0 for the Delta)."""
-        Jinv = self.kin.inverse_jacobian(q, X)
-        U, _, _ = np.linalg.svd(Jinv, full_matrices=True)
-        return U[:, Jinv.shape[1]:]
+        from the analytic kinematics; r = n - 3 (0 for the Delta). The basis, sign included, the
+        closed loop records ``tau_internal`` in (:func:`~pkm_pin.models.kinematics.left_null_space`:
+        for the SPIDER4 the cofactor vector, whose sign LAPACK's does not always share)."""
+        return left_null_space(self.kin.inverse_jacobian(q, X))
 
     def plate_pose(self, q_tree: np.ndarray) -> pin.SE3:
         """Placement of the plate frame in the base frame for a tree configuration."""
