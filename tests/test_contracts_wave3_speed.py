@@ -361,3 +361,25 @@ def test_internal_basis_is_the_basis_the_run_records_tau_internal_in(spider4):
     # 1e-6 N m: the minimum-norm torque's own internal part (round-off) and the FK at the
     # measured angles (1e-4 m tolerance, exact here with an ideal encoder)
     assert run.tau_internal[0, 0] == pytest.approx(25.0, abs=1e-6)
+
+
+def test_linearisation_of_a_fast_joint_has_no_overflow_and_keeps_the_viscous_slope():
+    """At 40 rad/s = 800 smoothing widths cosh(800) overflows a float: the linearisation (and
+    an etd4 step) must not warn, and the friction's slope there is the viscous coefficient
+    alone (the Coulomb part c/s / cosh(800)² ~ 1e-693 by hand): the same column as a plant
+    without the Coulomb term."""
+    import warnings
+
+    p = load_robot("delta", friction=FR, integrator="etd4", max_step=0.5e-3).plant
+    p.reset_actuated(np.array([0.5, 0.6, 0.7]), np.array([40.0, -0.2, 0.3]))
+    q, v, tau = p.q.copy(), p.v.copy(), np.zeros(3)
+    viscous = Friction(viscous=FR.viscous, coulomb=np.zeros(3), smoothing=FR.smoothing)
+    L0 = load_robot("delta", friction=viscous).plant.linearisation(q, v, tau)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        L = p.linearisation(q, v, tau)
+        p.step(tau, 1e-3)
+    nv, j = p.model.nv, p._iv[0]
+    # 1e-9 of the block's scale: the two plants' solves differ by the Coulomb torque's
+    # -c tanh(800) = -c in the held torque (round-off of the factorisation, not the slope)
+    assert np.abs(L[nv:, nv + j] - L0[nv:, nv + j]).max() < 1e-9 * np.abs(L0[nv:, nv:]).max()

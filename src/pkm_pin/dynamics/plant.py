@@ -486,7 +486,9 @@ class Plant:
             a_q[:, sp.idx_q] -= a_tau[:, sp.idx_v] * sp.stiffness
             a_v[:, sp.idx_v] -= a_tau[:, sp.idx_v] * sp.damping
         if fr is not None:  # τ_f = -(b v + c tanh(v / s)) on the actuated joints
-            x = v[self._iv] / fr.smoothing
+            # abs(x) capped at 350 (cosh² 1e303, the slope 4e-304 c/s: zero beside the
+            # viscous term): cosh overflows past 710 (35 rad/s at the setups' 0.05 rad/s)
+            x = np.minimum(np.abs(v[self._iv] / fr.smoothing), 350.0)
             a_v[:, self._iv] -= a_tau[:, self._iv] * (fr.viscous + fr.coulomb / fr.smoothing
                                                       / np.cosh(x) ** 2)
         return np.block([[np.zeros((nv, nv)), np.eye(nv)], [a_q, a_v]])
