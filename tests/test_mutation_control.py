@@ -447,3 +447,98 @@ def test_controller_settings_are_checked_with_their_messages():
         assert err.value.allowed == "must be a finite number > 0 [rad/s²] or None"
     assert SensorModel(counts_per_rev=None, velocity_cutoff_hz=None,
                        observer_accel_std=0.5).observer_accel_std == 0.5
+
+
+# --- session 7: the survivors of the seed-6 sample with test_own_controller.py selected -------
+
+def test_sensor_model_from_setup_names_an_unknown_estimator_argument():
+    # from_setup's docstring: an unknown velocity_estimator argument names the argument and
+    # lists the estimators; the kind ("velocity estimator") is what the user looks up.
+    from pkm_pin.exceptions import UnknownNameError
+
+    with pytest.raises(UnknownNameError) as ei:
+        SensorModel.from_setup(robot_setup("delta"), velocity_estimator="kalman")
+    assert ei.value.kind == "velocity estimator"
+    assert _message(ei).startswith("unknown velocity estimator 'kalman' in argument "
+                                   "velocity_estimator of SensorModel.from_setup")
+    assert "'lowpass-difference'" in _message(ei)
+
+
+def test_motor_side_gains_of_a_law_without_exponents_say_what_is_missing(monkeypatch):
+    # [gains] side = "motor" needs the law's MOTOR_TO_JOINT exponents (registry.setup_gains'
+    # docstring); a law without them is refused naming the key, the law and what it lacks.
+    from pkm_pin.control.laws import PIDFF
+
+    monkeypatch.setattr(PIDFF, "MOTOR_TO_JOINT", None)
+    setup = dataclasses.replace(robot_setup("delta"), gains_side="motor", gear_ratio=10.0)
+    with pytest.raises(ParameterError) as ei:
+        setup_gains(_stub_robot(setup), "pidff")
+    e = ei.value
+    assert (e.key, e.value, e.source) == ("gains.side", "motor", setup.file)
+    assert "pidff" in e.allowed and "MOTOR_TO_JOINT" in e.allowed
+
+
+def test_setup_gains_overrides_replace_a_known_gain_and_refuse_an_unknown_one():
+    # delta.setup.toml [gains.pidff]: Kp 720, Kd 2, Ki 3600 (joint side); an override replaces
+    # the one gain it names and leaves the others at the file's values.
+    robot = _stub_robot(robot_setup("delta"))
+    g = setup_gains(robot, "pidff", {"Kp": 7.0})
+    assert (float(np.max(g.Kp)), float(np.max(g.Kd)), float(np.max(g.Ki))) == (7.0, 2.0, 3600.0)
+    assert float(np.min(g.Kp)) == 7.0
+    with pytest.raises(ParameterError) as ei:
+        setup_gains(robot, "pidff", {"Kq": 7.0})
+    assert (ei.value.key, ei.value.value) == ("gains.pidff.Kq", 7.0)
+    assert ei.value.allowed == "unknown gain: pidff takes ['Kp', 'Kd', 'Ki']"
+
+
+def test_a_backslash_file_path_controller_is_refused_with_the_advice():
+    # control/imported.py: a file path (with / or \) is never imported; the message says to put
+    # the file's folder on PYTHONPATH (a Windows-style path included).
+    from pkm_pin.control.imported import load_controller_class
+
+    with pytest.raises(ParameterError) as ei:
+        load_controller_class("ctl\\my_ctl:PD")
+    assert ei.value.key == "controller"
+    assert "put the file's folder on PYTHONPATH" in ei.value.allowed
+
+
+def test_a_controller_of_a_module_without_a_file_loads(monkeypatch):
+    # A module built in memory has no __file__ (no source to hash): its class still loads and
+    # its cache key is the documented "no-source-file".
+    import sys
+
+    from pkm_pin.control import imported
+
+    mod = types.ModuleType("pkm_pin_test_in_memory_ctl")
+
+    class Zero:
+        def reset(self, ctx):
+            pass
+
+        def torque(self, k, q, qd):
+            return np.zeros(3)
+
+    Zero.__module__ = mod.__name__
+    mod.Zero = Zero
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    monkeypatch.setattr(imported, "_IMPORTED", {})
+    assert imported.load_controller_class(f"{mod.__name__}:Zero") is Zero
+    assert imported.controller_source_hash(f"{mod.__name__}:Zero") == "no-source-file"
+
+
+def test_imported_gains_messages_name_key_value_and_file():
+    # check_gains: the key is gains."<spec>"[.<gain>] unless given, the value is the one read,
+    # and the file (source) is named, for both refusals.
+    from pkm_pin.control.imported import check_gains
+
+    with pytest.raises(ParameterError) as ei:
+        check_gains("my_ctl:PD", [1.0, 2.0], source="study.toml")
+    assert (ei.value.key, ei.value.value, ei.value.source) == (
+        'gains."my_ctl:PD"', [1.0, 2.0], "study.toml")
+    with pytest.raises(ParameterError) as ei:
+        check_gains("my_ctl:PD", {"1kp": 2.0}, source="study.toml")
+    assert (ei.value.key, ei.value.value, ei.value.source) == (
+        'gains."my_ctl:PD".1kp', 2.0, "study.toml")
+    assert ei.value.allowed == ("a gain's name must be a Python identifier (it is a keyword "
+                                "argument of the class)")
+    assert check_gains("my_ctl:PD", {"kp": 2, "kd": [1, 2.5]}) == {"kp": 2.0, "kd": [1.0, 2.5]}
