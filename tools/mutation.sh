@@ -41,12 +41,15 @@ tests_for() {
         # A selection is pytest arguments, one per setup.cfg line: "--deselect NODEID" drops a
         # test. control: test_own_controller.py (control/imported.py) without its study on two
         # Dask workers, which cannot import mutmut's trampoline; sim: test_closed_loop_robots.py
-        # (sim/generic_loop.py). Both were missing until session 7 (docs/mutation.md).
-        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py tests/test_compliance.py tests/test_mutation_dynamics.py tests/test_speed.py tests/test_contracts_physics.py" ;;
+        # (sim/generic_loop.py). Both were missing until session 7 (docs/mutation.md), as were
+        # dynamics' test_third_party/test_closed_loop_robots (the generic Mechanism, 6d closures;
+        # not the browser replay) and reference's test_gcode_corpus (not the tool's own run,
+        # 8 s) and test_gcode_fuzz_ngc (not the 20 s deep O-block nesting).
+        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py tests/test_compliance.py tests/test_mutation_dynamics.py tests/test_speed.py tests/test_contracts_physics.py tests/test_third_party.py tests/test_closed_loop_robots.py --deselect tests/test_closed_loop_robots.py::test_check_replay_of_a_collection_robot_renders_in_a_browser" ;;
         models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py tests/test_spider4.py tests/test_robots.py tests/test_urdf.py tests/test_compliance.py tests/test_reading.py tests/test_mutation_models.py" ;;
         control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py tests/test_reading.py tests/test_mutation_control.py tests/test_gearbox.py tests/test_contracts_wave2.py tests/test_own_controller.py --deselect tests/test_own_controller.py::test_docs_controller_runs_in_a_study_on_two_workers" ;;
         sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py tests/test_hardening.py tests/test_reading.py tests/test_mutation_sim.py tests/test_contracts_wiring.py tests/test_closed_loop_robots.py" ;;
-        reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_gcode_fuzz.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py tests/test_mutation_reference.py tests/test_gcode_words.py tests/test_gcode_linuxcnc.py tests/test_gcode_cycles.py tests/test_gcode_ngc.py tests/test_gcode_cutter_comp.py tests/test_contracts_gcode.py tests/test_contracts_wave2.py" ;;
+        reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_gcode_fuzz.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py tests/test_mutation_reference.py tests/test_gcode_words.py tests/test_gcode_linuxcnc.py tests/test_gcode_cycles.py tests/test_gcode_ngc.py tests/test_gcode_cutter_comp.py tests/test_contracts_gcode.py tests/test_contracts_wave2.py tests/test_gcode_corpus.py --deselect tests/test_gcode_corpus.py::test_the_tool_reports_a_change_and_exits_1 tests/test_gcode_fuzz_ngc.py --deselect tests/test_gcode_fuzz_ngc.py::test_deeply_nested_o_blocks_run" ;;
         *) echo "unknown target '$1': one of dynamics models control sim reference, or a module" \
                "under src/pkm_pin of them (e.g. control/laws.py)" >&2; return 2 ;;
     esac
