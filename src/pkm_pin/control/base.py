@@ -218,12 +218,13 @@ def reset_controller(controller: Any, ctx: ControlContext) -> None:
         raise ControllerError(controller_label(controller), "reset(ctx)", exc) from None
 
 
-def controller_torque(controller: Any, k: int, q, qd, t: float):
-    """``controller.torque(k, q, qd)`` at sample k (time t [s]), as it returns it; an
-    exception of the controller's own code (e.g. a gain list of the wrong length) becomes one
-    :class:`~pkm_pin.exceptions.ControllerError` line naming the call and the time."""
+def controller_torque(controller: Any, k: int, q, qd, t: float) -> np.ndarray:
+    """``controller.torque(k, q, qd)`` at sample k (time t [s]) as a float array [N m]; an
+    exception of the controller's own code (e.g. a gain list of the wrong length), or a torque
+    that is not numbers, becomes one :class:`~pkm_pin.exceptions.ControllerError` line naming
+    the call and the time."""
     try:
-        return controller.torque(k, q, qd)
+        return np.asarray(controller.torque(k, q, qd), dtype=float)
     except PkmError:
         raise
     except Exception as exc:

@@ -89,7 +89,7 @@ def track(robot, controller, t: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray,
     for k in range(N):
         q, qd = plant.q_act, plant.qd_act
         rec_q[k], rec_res[k] = q, robot.mechanism.residual_norm(plant.q)
-        tau = np.asarray(controller_torque(controller, k, q, qd, t[k]), dtype=float)
+        tau = controller_torque(controller, k, q, qd, t[k])
         if tau.shape != (n,):
             raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
                                  tau.shape,
