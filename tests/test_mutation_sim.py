@@ -539,3 +539,120 @@ def test_simulate_without_sensors_needs_the_setup_file(delta_params):
     with pytest.raises(ParameterError) as err:
         simulate(bare, controller_for(delta, "pidff"), tr)
     assert err.value.allowed.startswith("the default sensor model needs the robot's setup file")
+
+
+# -- session 7: the survivors of the seed-6 sample with test_closed_loop_robots.py selected ------
+
+class _Raises:
+    """A user's controller (a plain class outside pkm_pin) whose reset or torque raises."""
+
+    def __init__(self, where):
+        self.where = where
+
+    def reset(self, ctx):
+        if self.where == "reset":
+            raise RuntimeError("boom in reset")
+
+    def torque(self, k, q, qd):
+        if self.where == "torque":
+            raise ValueError("boom in torque")
+        return ["x"] + ["0"] * (len(q) - 1)  # not numbers: the third refusal
+
+
+def _delta_head(n=5):
+    import pkm_pin
+    from pkm_pin.reference.trajectory import pick_and_place
+
+    robot = pkm_pin.load_robot("delta")
+    return robot, pick_and_place(2.5, 1.5, robot.setup).discretize(1e-3, robot).head(n)
+
+
+@pytest.mark.parametrize("where, call, why", [
+    ("reset", "reset(ctx)", "RuntimeError: boom in reset"),
+    ("torque", "torque(0, q, qd) at t = 0.000000 s", "ValueError: boom in torque"),
+    ("strings", "torque(0, q, qd) at t = 0.000000 s",
+     "ValueError: could not convert string to float: 'x'")])
+def test_simulate_names_the_user_controller_that_raises(where, call, why):
+    # ControllerError's contract (exceptions.py): one line "controller <name> (<module>:<Class>):
+    # <call> raised <type>: <message>"; the time is the first sample's, 0 s.
+    from pkm_pin.exceptions import ControllerError
+    from pkm_pin.sim.closed_loop import simulate
+
+    robot, tr = _delta_head()
+    with pytest.raises(ControllerError) as err:
+        simulate(robot, _Raises(where), tr)
+    who = f"_Raises ({_Raises.__module__}:_Raises)"
+    assert (err.value.who, err.value.call) == (who, call)
+    assert str(err.value) == f"controller {who}: {call} raised {why}"
+
+
+def test_simulate_of_a_time_shifted_reference_is_the_same_loop():
+    # The loop runs at the period t[1] - t[0] and indexes samples: a reference that starts at
+    # 0.5 s instead of 0 gives the same states sample for sample (nothing depends on t itself).
+    from pkm_pin.control import controller_for
+    from pkm_pin.sim.closed_loop import simulate
+
+    robot, tr = _delta_head(30)
+    shifted = dataclasses.replace(tr, t=tr.t + 0.5)
+    a = simulate(robot, controller_for(robot, "pidff"), tr)
+    b = simulate(robot, controller_for(robot, "pidff"), shifted)
+    assert b.complete
+    np.testing.assert_array_equal(b.t, tr.t + 0.5)
+    # 0.5 + k ms is not exactly representable: the period differs from 1 ms by ~1e-16 s, which
+    # moves the states by round-off only (measured: 5.6e-17 rad at most; 1e-12 rad is room).
+    np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-12)
+
+
+def test_simulate_records_its_wall_time():
+    # Run.wall_time_s: the run's measured duration; nan is the "not measured" default.
+    from pkm_pin.control import controller_for
+    from pkm_pin.sim.closed_loop import simulate
+
+    robot, tr = _delta_head()
+    run = simulate(robot, controller_for(robot, "pidff"), tr)
+    assert np.isfinite(run.wall_time_s) and run.wall_time_s > 0
+
+
+def test_run_load_names_the_unknown_entries(tiny_run, tmp_path):
+    # A run file with a member the format does not hold is refused naming that member.
+    path = tiny_run.save(tmp_path / "r.npz")
+    with zipfile.ZipFile(path, "a") as zf:
+        zf.writestr("junk.npy", b"")
+    with pytest.raises(RunFileError) as err:
+        type(tiny_run).load(path)
+    assert "unknown entries ['junk']" in str(err.value)
+
+
+def test_run_plot_passes_the_legend_label_on(tiny_run, monkeypatch):
+    # Run.plot is plot_run(self, path, others, label): the user's label reaches the figure.
+    import pkm_pin.ui.plots as plots
+
+    seen = []
+    monkeypatch.setattr(plots, "plot_run", lambda *args: seen.append(args) or "figs")
+    assert tiny_run.plot("p.png", [tiny_run], "mine") == "figs"
+    assert seen == [(tiny_run, "p.png", [tiny_run], "mine")]
+
+
+def test_generic_track_refuses_an_uneven_period_and_names_a_non_numeric_torque():
+    # sim/generic_loop.track: t must be evenly spaced (key reference.t); a torque that is not
+    # numbers is one ControllerError line, as in simulate().
+    from pkm_pin.exceptions import ControllerError
+    from pkm_pin.robot import load_closed_loop
+    from pkm_pin.sim.generic_loop import track
+
+    robot = load_closed_loop(pkm_pin_urdf() / "collection" / "gepetto" / "5bar_linkage_iso3d"
+                             / "robot.urdf")
+    z = np.zeros((4, robot.n))
+    with pytest.raises(ParameterError) as err:
+        track(robot, _Raises("strings"), np.array([0.0, 1e-3, 3e-3, 4e-3]), z, z, z)
+    assert (err.value.key, err.value.value) == ("reference.t", "not evenly spaced")
+    with pytest.raises(ControllerError) as err:
+        track(robot, _Raises("strings"), np.arange(4) * 1e-3, z, z, z)
+    assert str(err.value).endswith("torque(0, q, qd) at t = 0.000000 s raised ValueError: "
+                                   "could not convert string to float: 'x'")
+
+
+def pkm_pin_urdf():
+    from pathlib import Path
+
+    return Path(__file__).resolve().parent.parent / "urdf"
