@@ -4,6 +4,7 @@ studies, and the cache key that follows the controller's source file."""
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -117,7 +118,9 @@ def _docs_controller() -> str:
 @pytest.fixture
 def user_dir(tmp_path, monkeypatch):
     """A working directory with my_ctl.py from the docs (the module imported afresh)."""
-    mod = f"my_ctl_{tmp_path.name.replace('-', '_')}"  # one module per test: no stale import
+    # One module per test and per pytest session (tmp_path's name repeats across sessions in one
+    # process, e.g. mutmut's stats run then its forked mutant runs: a stale import).
+    mod = f"my_ctl_{tmp_path.name.replace('-', '_')}_{zlib.crc32(str(tmp_path).encode()):08x}"
     (tmp_path / f"{mod}.py").write_text(_docs_controller() + "\n", encoding="utf-8")
     monkeypatch.chdir(tmp_path)
     monkeypatch.syspath_prepend(str(tmp_path))
