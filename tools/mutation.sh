@@ -218,10 +218,28 @@ print("\n".join(sorted(names[:int(sys.argv[1])])))' "$MUTATION_SAMPLE" "${MUTATI
         unset PYTHONPATH  # mutmut itself puts mutants/src first on sys.path
         status=0
         start=$(date +%s)
-        if [ -n "${MUTATION_TIMEOUT:-}" ]; then
-            timeout "$MUTATION_TIMEOUT" "$MUTMUT" run --max-children "$JOBS" "${run_args[@]}" >progress.log 2>&1 || status=$?
-        else
-            "$MUTMUT" run --max-children "$JOBS" "${run_args[@]}" >progress.log 2>&1 || status=$?
+        run_mutmut() {
+            if [ -n "${MUTATION_TIMEOUT:-}" ]; then
+                timeout "$MUTATION_TIMEOUT" "$MUTMUT" run --max-children "$JOBS" "$@" || return $?
+            else
+                "$MUTMUT" run --max-children "$JOBS" "$@" || return $?
+            fi
+        }
+        run_mutmut "${run_args[@]}" >progress.log 2>&1 || status=$?
+        if [ -n "${MUTATION_RECHECK:-}" ] && [ "$status" -eq 0 ]; then
+            # mutmut 3.10 resets every verdict of the functions an edited test file covers (it
+            # hashes the test files): those come back "not checked" from the run above. Run
+            # them again (of the sample, if any), so a recheck keeps the killed ones it had.
+            [ -f sample.txt ] || : > sample.txt
+            mapfile -t reset_args < <("$MUTMUT" results --all true 2>/dev/null | awk -F': ' '
+                BEGIN { while ((getline line < "sample.txt") > 0) if (line != "") {
+                            sample[line] = 1; sampled = 1 } }
+                { name = $1; sub(/^ +/, "", name) }
+                $NF == "not checked" && (!sampled || (name in sample)) { print name }')
+            if [ ${#reset_args[@]} -gt 0 ]; then
+                echo "== ${#reset_args[@]} verdicts reset by mutmut for the edited test files: run again"
+                run_mutmut "${reset_args[@]}" >>progress.log 2>&1 || status=$?
+            fi
         fi
         minutes=$(( ($(date +%s) - start + 30) / 60 ))
         [ "$status" -eq 0 ] || echo "(mutmut run stopped with status $status; 124: MUTATION_TIMEOUT)"
