@@ -150,8 +150,14 @@ for target in "${targets[@]}"; do
         done
         [ ${#stale[@]} -eq 0 ] || echo "== ${#stale[@]} current test(s) fail on the snapshot's" \
             "unmutated source (written for later code), deselected: ${stale[*]}"
-        mapfile -t run_args < <(cd "$work" && "$MUTMUT" results --all true 2>/dev/null \
-            | sed -n -E 's/^ *([^ :]+): (survived|no tests)$/\1/p')
+        # Survivors, "no tests", and "not checked" of the sample (an earlier recheck's mutants
+        # whose verdicts mutmut reset, see below).
+        [ -f "$work/sample.txt" ] || : > "$work/sample.txt"
+        mapfile -t run_args < <(cd "$work" && "$MUTMUT" results --all true 2>/dev/null | awk -F': ' '
+            BEGIN { while ((getline line < "sample.txt") > 0) if (line != "") {
+                        sample[line] = 1; sampled = 1 } }
+            { name = $1; sub(/^ +/, "", name) }
+            $NF == "survived" || $NF == "no tests" || ($NF == "not checked" && sampled && (name in sample)) { print name }')
         echo "== rechecking ${#run_args[@]} survivors of the run in $work with the current tests"
         [ ${#run_args[@]} -gt 0 ] || continue
     else
