@@ -998,3 +998,92 @@ def test_retiming_on_a_coarse_grid_shrinks_until_the_exact_check_holds(delta, mo
     # just under the target (0.9960, measured); giving away more (0.9855 if the shrink
     # overshoots and the grid's check pulls it back) is a slower law than the limit allows.
     assert rep.peaks["torque"] > 0.993
+
+
+# -- session 7: the survivors of a fresh seed-7 sample of reference -----------------------------
+
+_NGC_START = "G21 G90 G0 X-999 Y0 Z0\nF1000\n"  # two lines: the tested line is line 3
+
+
+def _ngc_error(text) -> GCodeError:
+    from pkm_pin.reference.gcode.interpreter import _parse
+
+    with pytest.raises(GCodeError) as err:
+        _parse(text, "t.ngc", None, None, 1.0)
+    return err.value
+
+
+def test_trajectory_check_names_the_singularity_quantity(delta):
+    # σ_min/σ_max <= 1 for any matrix: a bound of 2 fails at the first sample (t = 0).
+    from pkm_pin.exceptions import TrajectoryInfeasible
+    from pkm_pin.reference.trajectory import pick_and_place
+
+    tr = pick_and_place(2.5, 1.5, delta.setup).discretize(1e-3, delta).head(5)
+    with pytest.raises(TrajectoryInfeasible) as err:
+        tr.check(delta, parallel_min=2.0)
+    e = err.value
+    assert (e.t, e.quantity, e.limit) == (0.0, "singularity (parallel measure)", 2.0)
+    assert 0.0 < e.value <= 1.0
+
+
+def test_a_g30_parameter_without_the_g30_position_names_it():
+    # #5181-#5183 read the G30 position: without g30_position (strict machine) the message says
+    # which machine datum is missing and how to give it, at the parameter's column (5).
+    e = _ngc_error(_NGC_START + "G1 X#5181\n")
+    assert (e.line, e.column, e.text) == (3, 5, "#5181")
+    assert "#5181 reads the G30 position, which is not given (pass g30_position" in str(e)
+
+
+def test_ngc_o_word_errors_say_what_and_where():
+    # A non-integer O number names "an O-word number"; a subroutine defined twice is located at
+    # its second definition (line 5) and names the first (line 3).
+    e = _ngc_error(_NGC_START + "o[1.5] sub\no[1.5] endsub\nM2\n")
+    assert e.line == 3 and "an O-word number must be an integer" in str(e)
+    e = _ngc_error(_NGC_START + "o100 sub\no100 endsub\no100 sub\no100 endsub\nG1 X1\nM2\n")
+    assert (e.line, e.column) == (5, 1)
+    assert "subroutine o100 defined twice (first at line 3)" in str(e)
+
+
+def test_a_tool_table_word_given_twice_is_located_at_the_second():
+    # "T1 P1 P2": P1 at column 4, P2 at column 7; the error shows the offending word.
+    from pkm_pin.reference.gcode.tooltable import parse_tool_table
+
+    with pytest.raises(GCodeError) as err:
+        parse_tool_table("T1 P1 P2\n", "t.tbl")
+    e = err.value
+    assert (e.file, e.line, e.column, e.text) == ("t.tbl", 1, 7, "P2")
+    assert str(e) == "t.tbl:1:7: multiple P words on one line (the first at column 4): 'P2'"
+
+
+def test_a_ccw_arc_of_less_than_a_radian_is_that_arc():
+    # G3 from (10, 0) about the origin to (10 cos 45°, 10 sin 45°) mm: a 45° (0.785 rad) arc,
+    # never 45° + 360°. Every sample stays in the first octant (0 <= atan2(y, x) <= 45°, y >= 0)
+    # and the plan's end is the programmed point.
+    r = 10.0 / 2.0 ** 0.5
+    text = f"G21 G90 G17\nG0 X10 Y0 Z0\nG3 X{r:.17g} Y{r:.17g} I-10 J0 F600\n"
+    plan = plan_text(text, LIMITS)
+    X = plan.sample_many(np.linspace(0.0, plan.duration, 20_001))[0]
+    assert X[:, 1].min() >= -1e-12
+    assert np.arctan2(X[:, 1], X[:, 0]).max() <= np.pi / 4 + 1e-9
+    np.testing.assert_allclose(X[-1], [r * 1e-3, r * 1e-3, 0.0], atol=1e-12)
+
+
+def test_an_arc_ending_at_its_centre_is_a_located_degenerate_arc():
+    # Start 0.01 mm from the centre, end on it: the end radius 0 is within LinuxCNC's 0.0283 mm
+    # tolerance, but no spiral has a zero radius: one located GCodeError, not a traceback.
+    with pytest.raises(GCodeError) as err:
+        plan_text("G21 G90 G17\nG0 X0 Y0 Z0\nG2 X0.01 Y0 I0.01 J0 F100\n", LIMITS)
+    e = err.value
+    assert (e.line, e.column, e.text) == (3, 4, "X0.01")
+    assert "degenerate arc: " in str(e) and "needs radii > 0" in str(e)
+
+
+def test_an_arc_cruises_at_half_the_acceleration_as_centripetal():
+    # plan_chunk's budget split: centripetal v² κ <= a/2. A 10 mm semicircle at 1 m/s feed,
+    # a = 20 m/s², a jerk (1e6 m/s³) too large to bind: the cruise is sqrt(a r / 2) =
+    # sqrt(0.5 * 20 * 0.01) = 0.31623 m/s (the plateau is exact: 1e-9 relative).
+    lim = MachineLimits(1.0, 20.0, 1e6)
+    plan = plan_text("G21 G90 G17\nG0 X0 Y0 Z0\nG2 X20 Y0 I10 J0 F60000\n", lim)
+    Xd = plan.sample_many(np.linspace(0.0, plan.duration, 200_001))[1]
+    assert np.linalg.norm(Xd, axis=1).max() == pytest.approx(np.sqrt(0.5 * 20.0 * 0.01),
+                                                              rel=1e-9)
