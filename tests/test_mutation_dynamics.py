@@ -565,3 +565,37 @@ def test_rigid_plant_energy_is_kinetic_plus_potential(delta):
     M = delta.mechanism.mass_matrix(plant.q)
     potential = delta.mechanism.energy(plant.q, np.zeros(delta.mechanism.model.nv))[1]
     assert plant.energy() == pytest.approx(0.5 * plant.v @ M @ plant.v + potential, rel=1e-14)
+
+
+# -- session 7: the survivors of a fresh seed-7 sample of dynamics --------------------------------
+
+def test_angle_errors_take_each_6d_closures_own_rows():
+    # Mechanism._angle_errors: per closure, the norm of the orientation rows (the last 3 of its
+    # 6) of the stacked residual. digit_like_2legs_6D has six 6d closures: with r = 0, 1, ..., 35
+    # closure k's orientation rows are 6k + 3 .. 6k + 5.
+    from pathlib import Path
+
+    from pkm_pin.robot import load_closed_loop
+
+    urdf = Path(__file__).resolve().parent.parent / "urdf" / "collection" / "gepetto"
+    mech = load_closed_loop(urdf / "digit_like_2legs_6D" / "robot.urdf").mechanism
+    assert tuple(mech.closure_rows) == (6,) * 6
+    r = np.arange(36.0)
+    want = [np.sqrt(sum(float(6 * k + j) ** 2 for j in (3, 4, 5))) for k in range(6)]
+    np.testing.assert_allclose(mech._angle_errors(r), want, rtol=1e-15)
+
+
+def test_project_position_with_an_empty_fixed_list_moves_every_joint(delta):
+    # fixed: the indices of v that must not move; an empty list fixes none, as None does.
+    mech = delta.mechanism
+    q = delta.plant.q.copy()
+    q[mech.idx_q_act] += 0.01  # open the loops a little
+    np.testing.assert_array_equal(mech.project_position(q, fixed=[]),
+                                  mech.project_position(q, fixed=None))
+
+
+def test_reset_actuated_names_the_joint_angles_it_needs(delta):
+    with pytest.raises(ParameterError) as err:
+        delta.plant.reset_actuated(np.zeros(2))
+    assert str(err.value) == ("parameter 'q_act' = [0.0, 0.0]: needs 3 finite real joint angles "
+                              "[rad] of magnitude at most 1000")
