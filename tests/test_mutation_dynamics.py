@@ -599,3 +599,14 @@ def test_reset_actuated_names_the_joint_angles_it_needs(delta):
         delta.plant.reset_actuated(np.zeros(2))
     assert str(err.value) == ("parameter 'q_act' = [0.0, 0.0]: needs 3 finite real joint angles "
                               "[rad] of magnitude at most 1000")
+
+
+def test_reset_names_the_tree_coordinates_it_needs(delta):
+    # The Delta's tree has 21 coordinates; a NaN among them is refused naming what q holds.
+    q = delta.plant.q.copy()
+    q[0] = np.nan
+    with pytest.raises(ParameterError) as err:
+        delta.plant.reset(q)
+    assert err.value.key == "q"
+    assert err.value.allowed == ("needs 21 finite real tree coordinates [rad, m] of magnitude "
+                                 "at most 1000")
