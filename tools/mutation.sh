@@ -38,11 +38,18 @@ tests_for() {
         # Validation branches are tested in test_hardening/test_robots: without them every
         # check of an input is a "survivor" (control scored 62 % with the behaviour tests only).
         # test_mutation_<package>.py: the tests written against the survivors (issue 15).
-        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py tests/test_compliance.py tests/test_mutation_dynamics.py tests/test_speed.py tests/test_contracts_physics.py" ;;
+        # A selection is pytest arguments, one per setup.cfg line: "--deselect NODEID" drops a
+        # test. control: test_own_controller.py (control/imported.py) without its study on two
+        # Dask workers, which cannot import mutmut's trampoline; sim: test_closed_loop_robots.py
+        # (sim/generic_loop.py). Both were missing until session 7 (docs/mutation.md), as were
+        # dynamics' test_third_party/test_closed_loop_robots (the generic Mechanism, 6d closures;
+        # not the browser replay) and reference's test_gcode_corpus (not the tool's own run,
+        # 8 s) and test_gcode_fuzz_ngc (not the 20 s deep O-block nesting).
+        dynamics*)  echo "tests/test_plant.py tests/test_behaviour.py tests/test_spider4.py tests/test_hardening.py tests/test_compliance.py tests/test_mutation_dynamics.py tests/test_speed.py tests/test_contracts_physics.py tests/test_third_party.py tests/test_closed_loop_robots.py --deselect tests/test_closed_loop_robots.py::test_check_replay_of_a_collection_robot_renders_in_a_browser" ;;
         models*)    echo "tests/test_simplified.py tests/test_kinematics.py tests/test_behaviour.py tests/test_spider4.py tests/test_robots.py tests/test_urdf.py tests/test_compliance.py tests/test_reading.py tests/test_mutation_models.py" ;;
-        control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py tests/test_reading.py tests/test_mutation_control.py tests/test_gearbox.py tests/test_contracts_wave2.py" ;;
-        sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py tests/test_hardening.py tests/test_reading.py tests/test_mutation_sim.py tests/test_contracts_wiring.py" ;;
-        reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_gcode_fuzz.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py tests/test_mutation_reference.py tests/test_gcode_words.py tests/test_gcode_linuxcnc.py tests/test_gcode_cycles.py tests/test_gcode_ngc.py tests/test_gcode_cutter_comp.py tests/test_contracts_gcode.py tests/test_contracts_wave2.py" ;;
+        control*)   echo "tests/test_controllers.py tests/test_behaviour.py tests/test_hardening.py tests/test_robots.py tests/test_reading.py tests/test_mutation_control.py tests/test_gearbox.py tests/test_contracts_wave2.py tests/test_own_controller.py --deselect tests/test_own_controller.py::test_docs_controller_runs_in_a_study_on_two_workers" ;;
+        sim*)       echo "tests/test_controllers.py tests/test_behaviour.py tests/test_runs_fuzz.py tests/test_hardening.py tests/test_reading.py tests/test_mutation_sim.py tests/test_contracts_wiring.py tests/test_closed_loop_robots.py" ;;
+        reference*) echo "tests/test_gcode.py tests/test_gcode_cam.py tests/test_gcode_fuzz.py tests/test_trajectory.py tests/test_retiming.py tests/test_behaviour.py tests/test_mutation_reference.py tests/test_gcode_words.py tests/test_gcode_linuxcnc.py tests/test_gcode_cycles.py tests/test_gcode_ngc.py tests/test_gcode_cutter_comp.py tests/test_contracts_gcode.py tests/test_contracts_wave2.py tests/test_gcode_corpus.py --deselect tests/test_gcode_corpus.py::test_the_tool_reports_a_change_and_exits_1 tests/test_gcode_fuzz_ngc.py --deselect tests/test_gcode_fuzz_ngc.py::test_deeply_nested_o_blocks_run" ;;
         *) echo "unknown target '$1': one of dynamics models control sim reference, or a module" \
                "under src/pkm_pin of them (e.g. control/laws.py)" >&2; return 2 ;;
     esac
@@ -143,8 +150,14 @@ for target in "${targets[@]}"; do
         done
         [ ${#stale[@]} -eq 0 ] || echo "== ${#stale[@]} current test(s) fail on the snapshot's" \
             "unmutated source (written for later code), deselected: ${stale[*]}"
-        mapfile -t run_args < <(cd "$work" && "$MUTMUT" results --all true 2>/dev/null \
-            | sed -n -E 's/^ *([^ :]+): (survived|no tests)$/\1/p')
+        # Survivors, "no tests", and "not checked" of the sample (an earlier recheck's mutants
+        # whose verdicts mutmut reset, see below).
+        [ -f "$work/sample.txt" ] || : > "$work/sample.txt"
+        mapfile -t run_args < <(cd "$work" && "$MUTMUT" results --all true 2>/dev/null | awk -F': ' '
+            BEGIN { while ((getline line < "sample.txt") > 0) if (line != "") {
+                        sample[line] = 1; sampled = 1 } }
+            { name = $1; sub(/^ +/, "", name) }
+            $NF == "survived" || $NF == "no tests" || ($NF == "not checked" && sampled && (name in sample)) { print name }')
         echo "== rechecking ${#run_args[@]} survivors of the run in $work with the current tests"
         [ ${#run_args[@]} -gt 0 ] || continue
     else
@@ -211,10 +224,28 @@ print("\n".join(sorted(names[:int(sys.argv[1])])))' "$MUTATION_SAMPLE" "${MUTATI
         unset PYTHONPATH  # mutmut itself puts mutants/src first on sys.path
         status=0
         start=$(date +%s)
-        if [ -n "${MUTATION_TIMEOUT:-}" ]; then
-            timeout "$MUTATION_TIMEOUT" "$MUTMUT" run --max-children "$JOBS" "${run_args[@]}" >progress.log 2>&1 || status=$?
-        else
-            "$MUTMUT" run --max-children "$JOBS" "${run_args[@]}" >progress.log 2>&1 || status=$?
+        run_mutmut() {
+            if [ -n "${MUTATION_TIMEOUT:-}" ]; then
+                timeout "$MUTATION_TIMEOUT" "$MUTMUT" run --max-children "$JOBS" "$@" || return $?
+            else
+                "$MUTMUT" run --max-children "$JOBS" "$@" || return $?
+            fi
+        }
+        run_mutmut "${run_args[@]}" >progress.log 2>&1 || status=$?
+        if [ -n "${MUTATION_RECHECK:-}" ] && [ "$status" -eq 0 ]; then
+            # mutmut 3.10 resets every verdict of the functions an edited test file covers (it
+            # hashes the test files): those come back "not checked" from the run above. Run
+            # them again (of the sample, if any), so a recheck keeps the killed ones it had.
+            [ -f sample.txt ] || : > sample.txt
+            mapfile -t reset_args < <("$MUTMUT" results --all true 2>/dev/null | awk -F': ' '
+                BEGIN { while ((getline line < "sample.txt") > 0) if (line != "") {
+                            sample[line] = 1; sampled = 1 } }
+                { name = $1; sub(/^ +/, "", name) }
+                $NF == "not checked" && (!sampled || (name in sample)) { print name }')
+            if [ ${#reset_args[@]} -gt 0 ]; then
+                echo "== ${#reset_args[@]} verdicts reset by mutmut for the edited test files: run again"
+                run_mutmut "${reset_args[@]}" >>progress.log 2>&1 || status=$?
+            fi
         fi
         minutes=$(( ($(date +%s) - start + 30) / 60 ))
         [ "$status" -eq 0 ] || echo "(mutmut run stopped with status $status; 124: MUTATION_TIMEOUT)"

@@ -37,6 +37,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..checks import as_real_array
 from ..exceptions import ControllerError, ParameterError, PkmError
 from ..models.simplified import SimplifiedModel
 from .gains import Gains
@@ -218,17 +219,28 @@ def reset_controller(controller: Any, ctx: ControlContext) -> None:
         raise ControllerError(controller_label(controller), "reset(ctx)", exc) from None
 
 
-def controller_torque(controller: Any, k: int, q, qd, t: float):
-    """``controller.torque(k, q, qd)`` at sample k (time t [s]), as it returns it; an
-    exception of the controller's own code (e.g. a gain list of the wrong length) becomes one
-    :class:`~pkm_pin.exceptions.ControllerError` line naming the call and the time."""
+def controller_torque(controller: Any, k: int, q, qd, t: float) -> np.ndarray:
+    """``controller.torque(k, q, qd)`` at sample k (time t [s]) as a float array of q's shape
+    [N m]. An exception of the controller's own code (e.g. a gain list of the wrong length)
+    becomes one :class:`~pkm_pin.exceptions.ControllerError` line naming the call and the time;
+    a torque that is not an array of ``len(q)`` real numbers (None entries, strings, the wrong
+    length) one :class:`~pkm_pin.exceptions.ParameterError` line naming the controller, the call
+    and the value. (numpy would turn None into NaN and a string into a ValueError from inside
+    the loop.)"""
     try:
-        return controller.torque(k, q, qd)
+        out = controller.torque(k, q, qd)
     except PkmError:
         raise
     except Exception as exc:
         raise ControllerError(controller_label(controller),
                               f"torque({k}, q, qd) at t = {t:.6f} s", exc) from None
+    tau = as_real_array(out)
+    n = len(q)
+    if tau is None or tau.shape != (n,):
+        raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
+                             repr(out)[:80] if tau is None else tau.shape,
+                             f"must return an array of shape ({n},) of real numbers [N m]")
+    return tau
 
 
 def gains_dict(controller: Any) -> dict:
