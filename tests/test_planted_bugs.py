@@ -99,3 +99,14 @@ def test_each_wave3_bug_in_the_suite_is_caught_by_its_catching_test(tmp_path, pa
         print(f"{r['seconds']:6.1f} s  {r['bug']}")
     bad = [(r["bug"], r["node"], r["result"]) for r in rows if r["result"] != "caught"]
     assert not bad, bad
+
+
+def test_the_wave3_page_shows_what_its_json_records_give():
+    # docs/planted_wave3.md's tables are generated (tools/planted_wave3_page.py) from each
+    # area's before/after records and CATCHERS: the page is what its generator gives now.
+    spec = importlib.util.spec_from_file_location("planted_wave3_page",
+                                                  TOOL.parent / "planted_wave3_page.py")
+    page = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(page)
+    assert page.render(page.PAGE.read_text(encoding="utf-8")) == \
+        page.PAGE.read_text(encoding="utf-8"), "run python tools/planted_wave3_page.py"
