@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
-"""Profile of the SPIDER4 closed loop (PIDFF, eq. 52, rod forces recorded) on the first seconds
-of scenario 1: the top entries by own time, cProfile on the process clock (run on demand).
+"""Profile of a closed loop (default: the SPIDER4, PIDFF, eq. 52, rod forces recorded) on the
+first seconds of scenario 1: the top entries by own time, cProfile on the process clock (run on
+demand).
 
-Usage: python tools/bench_profile.py [--seconds 0.4] [--top 10]
+Usage: python tools/bench_profile.py [--robot spider4] [--controller pidff] [--seconds 0.4]
+                                     [--top 10]
 """
 
 from __future__ import annotations
@@ -27,14 +29,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=0.4)
     ap.add_argument("--top", type=int, default=10)
+    ap.add_argument("--robot", default="spider4")
+    ap.add_argument("--controller", default="pidff")
     args = ap.parse_args(argv)
-    setup = pkm_pin.load_robot("spider4").setup
-    robot = pkm_pin.load_robot("spider4", friction=setup_friction(setup))
+    setup = pkm_pin.load_robot(args.robot).setup
+    robot = pkm_pin.load_robot(args.robot, friction=setup_friction(setup))
     dt = setup.control_period
     n = int(round(args.seconds / dt))
     tr = scenario_plan(robot, setup, setup.scenarios[1]).discretize(dt).head(n)
     tr.to_joint_space(robot)
-    ctl = controller_for(robot, "pidff")
+    ctl = controller_for(robot, args.controller)
     pr = cProfile.Profile(timer=time.process_time)
     pr.enable()
     pkm_pin.simulate(robot, ctl, tr)
