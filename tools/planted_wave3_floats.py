@@ -209,3 +209,48 @@ for ctl_name in ("ff-st-smc", "ct-st-smc"):
 '''
 
 PROBES = {_CT: _CT_PROBE, _PID: _PID_PROBE, _FK: _FK_PROBE, _AW: _AW_PROBE}
+
+
+#: The one test that catches each bug: ``True``: a test of tests/test_contracts_wave3_floats.py,
+#: written after the before measurement (docs/planted_wave3_floats.json) for a missed bug;
+#: ``False``: the existing test that caught it first in that measurement.
+CATCHERS: dict[str, tuple[bool, str, str]] = {
+    "E'' on floats: the (L sin q) e_z term subtracted, not added (J̇ wrong)":
+        (False, 'tests/test_kinematics.py', 'test_jdot_against_finite_differences'),
+    "E'' on floats: cos and sin swapped (copied from E''s line)":
+        (False, 'tests/test_kinematics.py', 'test_jdot_against_finite_differences'),
+    "B = s·E' on floats sums s2 times E'_z (index typo)":
+        (False, 'tests/test_kinematics.py', 'test_jacobian_against_finite_differences'),
+    "Ḃ on floats: the (s·E'') term not multiplied by q̇ (a unit slip)":
+        (False, 'tests/test_kinematics.py', 'test_jdot_against_finite_differences'),
+    'G on floats: the elbow masses not scaled by split (the whole forearm at the elbow)':
+        (False, 'tests/test_simplified.py', 'test_gravity_is_the_gradient_of_the_potential'),
+    "the reduced SVD bound to numpy's full-matrices kernel (svd_f for svd_s)":
+        (False, 'tests/test_kinematics.py', 'test_four_legs_kinematics'),
+    "PIDFF on floats: Ki uses the integral before this period's update (order swapped)":
+        (False, 'tests/test_controllers.py', 'test_feedforward_is_precomputed_from_the_reference'),
+    'PIDFF on floats: the integral sums e, not e dt (period left out)':
+        (False, 'tests/test_controllers.py', 'test_feedforward_is_precomputed_from_the_reference'),
+    'PIDFF on floats: the derivative error is q̇ - q̇_d (sign)':
+        (False, 'tests/test_controllers.py', 'test_feedforward_is_precomputed_from_the_reference'),
+    'PIDFF on floats: Kp and Kd swapped in the zip':
+        (False, 'tests/test_controllers.py', 'test_feedforward_is_precomputed_from_the_reference'),
+    'PIDFF takes the float path (no anti-windup) even with anti_windup = clamp':
+        (False, 'tests/test_mutation_control.py', 'test_pidff_clamped_output_is_the_law_with_the_undone_integral'),
+    "fk's memo keyed on the angles alone (a strict tol answered from a loose one)":
+        (False, 'tests/test_speed.py', 'test_fk_memo_is_keyed_by_the_angles_and_the_tolerance'),
+    "fk returns the memo's own array (a caller's edit changes later answers)":
+        (True, 'tests/test_contracts_wave3_floats.py', 'test_fk_hands_out_a_fresh_array_every_call'),
+    'fk keeps the array it returns (no copy into the memo)':
+        (False, 'tests/test_speed.py', 'test_fk_memo_is_keyed_by_the_angles_and_the_tolerance'),
+    "the elbows' memo packs q as float32 (nearby angles share elbows)":
+        (True, 'tests/test_contracts_wave3_floats.py', 'test_fk_tells_apart_angles_closer_than_float32'),
+    "the early return tests 'clamp' (branch swapped: clamp never clamps)":
+        (False, 'tests/test_mutation_control.py', 'test_super_twisting_clamp_freezes_w_while_saturated'),
+    "anti-windup adds this period's increment again instead of undoing it":
+        (False, 'tests/test_mutation_control.py', 'test_super_twisting_clamp_freezes_w_while_saturated'),
+    'anti-windup undoes only when every joint winds up (all for any)':
+        (True, 'tests/test_contracts_wave3_floats.py', 'test_ff_st_smc_clamp_freezes_each_saturated_joint_alone'),
+    "FF-ST-SMC's anti-windup tests the ST term, not the output with the feedforward":
+        (True, 'tests/test_contracts_wave3_floats.py', 'test_ff_st_smc_clamp_freezes_each_saturated_joint_alone'),
+}
