@@ -79,9 +79,11 @@ BUGS = [
      "tau = np.minimum(np.maximum(tau, -lim), lim)",
      "tau = tau",
      ["tests/test_behaviour.py::test_saturation_clips_the_controller_output"]),
+    # Planted in the Python-float path PIDFF takes without anti-windup (session 7), the one the
+    # test and every default run go through; the array path's twin is what anti-windup runs.
     ("PIDFF Ki halved", "control/laws.py",
-     'out = self.ff[k] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * self.integral\n        wound',
-     'out = self.ff[k] + g["Kp"] * e + g["Kd"] * ed + 0.5 * g["Ki"] * self.integral\n        wound',
+     "out.append(f + kp * e + kd * (qdr - xd) + ki * integral[i])",
+     "out.append(f + kp * e + kd * (qdr - xd) + 0.5 * ki * integral[i])",
      ["tests/test_behaviour.py::test_pidff_law_at_nonzero_error"]),
     ("RMSE divided by N - 1", "sim/runs.py",
      "rmse_T_mm=float(np.sqrt(np.mean(np.sum(ex**2, axis=1))) * 1e3),",
