@@ -110,3 +110,18 @@ def test_the_wave3_page_shows_what_its_json_records_give():
     spec.loader.exec_module(page)
     assert page.render(page.PAGE.read_text(encoding="utf-8")) == \
         page.PAGE.read_text(encoding="utf-8"), "run python tools/planted_wave3_page.py"
+
+
+def test_every_planted_bug_still_finds_its_line():
+    # A bug whose line the code no longer has is planted nowhere and silently measures nothing
+    # (two first-wave review bugs went stale that way when session 7 moved the rod forces):
+    # every wave's old text is in its file exactly once (planted_bugs._target's rule).
+    tool = _tool()
+    src = TOOL.parent.parent / "src"
+    bugs = ([(b[0], b[1], b[2]) for b in tool.BUGS]
+            + [(b[1], b[2], b[3]) for b in tool.REVIEW_BUGS]
+            + [(b[1], b[2], b[3]) for b in tool.WAVE2_BUGS]
+            + [(b[1], b[2], b[3]) for b in tool.wave3()[0]])
+    stale = [(bug, why) for bug, rel, old in bugs
+             for path, why in [tool._target(src, rel, old)] if path is None]
+    assert not stale, stale

@@ -263,9 +263,9 @@ REVIEW_BUGS = [
      "lo_shift, hi_shift = box_low - rep.path_high, box_high - rep.path_low"),
     # -- 7. SPIDER4 internal forces and eq. 52 -------------------------------------------------
     ("internal forces", "rod force sign flipped (compression reported > 0)",
-     "robot.py",
-     "return -self.plant.closure_forces(q_tree, v_tree, tau)[:, 2]",
-     "return self.plant.closure_forces(q_tree, v_tree, tau)[:, 2]"),
+     "robot.py",  # session 7: the component read from the solve (closure_force_component)
+     "return -plant.closure_force_component(q_tree, v_tree, tau, 2)",
+     "return plant.closure_force_component(q_tree, v_tree, tau, 2)"),
     ("internal forces", "eq. 52 applied at the desired pose, not the measured one",
      "sim/closed_loop.py",
      "Jinv = robot.kin.inverse_jacobian(q_m, X_m)",
@@ -276,9 +276,11 @@ REVIEW_BUGS = [
      "return np.eye(JT.shape[1]) - np.linalg.pinv(JT) @ JT"),
     ("internal forces", "internal rod forces as the forces under N c alone (gravity and "
      "inertia counted as internal)",
-     "sim/closed_loop.py",
-     'rec["rod_force_internal"][k] = rod - robot.rod_forces(plant.q, plant.v, tau - N @ c)',
-     'rec["rod_force_internal"][k] = robot.rod_forces(plant.q, plant.v, N @ c)'),
+     "sim/closed_loop.py",  # session 7: the internal part comes from the same solve
+     'rec["rod_force"][k], rec["rod_force_internal"][k] = robot.rod_forces(\n'
+     '                plant.q, plant.v, tau, N @ c)',
+     'rec["rod_force"][k] = robot.rod_forces(plant.q, plant.v, tau)\n'
+     '            rec["rod_force_internal"][k] = robot.rod_forces(plant.q, plant.v, N @ c)'),
     ("internal forces", "internal_rod_force_rms computed on the total rod force",
      "sim/runs.py",
      "internal_rod_force_rms=float(np.sqrt(np.mean(self.rod_force_internal**2))),",
