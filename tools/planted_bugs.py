@@ -175,9 +175,9 @@ REVIEW_BUGS = [
      "accel: float = 100 * 9.81,",
      "accel: float = 100.0,"),
     ("retiming", "dwell measured start to start (the move's duration counted as dwell)",
-     "reference/retiming.py",
-     "dwells = [b.t0 - a.t1 for a, b in zip(plan.pieces, plan.pieces[1:], strict=False)]",
-     "dwells = [b.t0 - a.t0 for a, b in zip(plan.pieces, plan.pieces[1:], strict=False)]"),
+     "reference/retiming.py",  # the line as it is since each piece keeps its own dwell
+     "gaps = [b.t0 - a.t1 for a, b in itertools.pairwise(old)] + [0.0]",
+     "gaps = [b.t0 - a.t0 for a, b in itertools.pairwise(old)] + [0.0]"),
     # -- 4. the CAM G-code words and blending --------------------------------------------------
     ("gcode", "G92 ignores the active G43 tool length",
      "reference/gcode.py",
