@@ -56,7 +56,7 @@ def _inputs(spec):
         cycles = None
     else:
         sc, cycles = sc_mod.get_scenario(setup, spec.scenario), spec.cycles
-    plant = {} if setup.plant_max_step is None else {"max_step": setup.plant_max_step}
+    plant = sc_mod.plant_options(setup)
     robot = load_robot(spec.robot, payload=sc.payload, friction=setup_friction(setup),
                        setup=setup, params=params, **plant)
     return robot, setup, sc, cycles, reading

@@ -170,6 +170,9 @@ class RobotSetup:
         scene_offset: translation of the robot in the replay [m]; camera_position [m].
         plant_max_step: the plant integrator's largest step [s] (``[plant] max_step``, optional:
             a stiff plant needs a shorter one than the default 1 ms), or None.
+        plant_integrator: the plant's integrator (``[plant] integrator``, optional: a name of
+            :data:`~pkm_pin.dynamics.integrators.INTEGRATORS`, e.g. "etd4" for the compliant
+            arms' stiff hinges), or None (the plant's default, "rk4").
         file: the file it was read from.
     """
 
@@ -209,6 +212,7 @@ class RobotSetup:
     scene_offset: np.ndarray
     camera_position: np.ndarray
     plant_max_step: float | None = None
+    plant_integrator: str | None = None
     file: str | None = field(default=None, compare=False)
     #: The side of the gearbox the file's gains act on: "joint" (as the arm) or "motor".
     gains_side: str = "joint"
@@ -605,11 +609,17 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
 
     rp = _section(data, "replay", source)
     _unknown_keys(rp, "replay", ("scene_offset", "camera_position"), source)
-    plant_max_step = None
+    plant_max_step = plant_integrator = None
     if "plant" in data:
         pl = _section(data, "plant", source)
-        _unknown_keys(pl, "plant", ("max_step",), source)
-        plant_max_step = _q(pl, "plant", "max_step", "time", None, "positive", source)
+        _unknown_keys(pl, "plant", ("max_step", "integrator"), source)
+        if "max_step" in pl:
+            plant_max_step = _q(pl, "plant", "max_step", "time", None, "positive", source)
+        if "integrator" in pl:  # its name is checked against the registry where the plant is
+            plant_integrator = pl["integrator"]  # built (studies.scenarios: a higher layer)
+            if not isinstance(plant_integrator, str) or not plant_integrator.strip():
+                raise ParameterError("plant.integrator", plant_integrator,
+                                     "must be an integrator's name (a string)", source)
     return RobotSetup(
         name=name,
         control_period=_q(ctl, "control", "period", "time", None, "positive", source),
@@ -651,6 +661,7 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
         scene_offset=_q(rp, "replay", "scene_offset", "length", 3, "any", source),
         camera_position=_q(rp, "replay", "camera_position", "length", 3, "any", source),
         plant_max_step=plant_max_step,
+        plant_integrator=plant_integrator,
         file=None if source == "<dict>" else source,
     )
 

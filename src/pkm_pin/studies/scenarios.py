@@ -24,6 +24,7 @@ import numpy as np
 from ..control.registry import controller_for
 from ..control.sensors import SensorModel
 from ..description.setup import RobotSetup, Scenario
+from ..dynamics.integrators import INTEGRATORS
 from ..exceptions import ParameterError, PkmError, TrajectoryError
 from ..io import atomic_write_text
 from ..models.simplified import SimplifiedModel
@@ -223,13 +224,28 @@ def _cached_reference(robot_name: str, robot, setup: RobotSetup, sc: Scenario,
     return traj
 
 
+def plant_options(setup) -> dict:
+    """The plant's settings of a setup file's ``[plant]`` section, as ``load_robot`` keywords:
+    ``max_step`` [s] and ``integrator`` (checked against the registry here, the first layer
+    that knows it: a one-line error naming the file, the key and the names allowed)."""
+    plant: dict = {}
+    if setup.plant_max_step is not None:
+        plant["max_step"] = setup.plant_max_step
+    if setup.plant_integrator is not None:
+        if setup.plant_integrator not in INTEGRATORS:
+            raise ParameterError("plant.integrator", setup.plant_integrator,
+                                 f"one of {', '.join(INTEGRATORS.names())}", setup.file)
+        plant["integrator"] = setup.plant_integrator
+    return plant
+
+
 def _run(robot_name: str, controller: str, sc: Scenario, cycles: int | None,
          sensors: SensorModel | None, progress: Progress | None, record: bool,
          reading: Reading | None = None, gains: dict | None = None,
          overrides: dict | None = None, traj: Trajectory | None = None) -> Run:
     reading = Reading() if reading is None else reading
     setup, params, gains = _case_files(robot_name, controller, gains, overrides)
-    plant = {} if setup.plant_max_step is None else {"max_step": setup.plant_max_step}
+    plant = plant_options(setup)
     robot = load_robot(robot_name, payload=sc.payload, friction=setup_friction(setup),
                        setup=setup, params=params, **plant)
     model = SimplifiedModel(robot.params, robot.kin, split=reading.split_value(setup.model_split),
