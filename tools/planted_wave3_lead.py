@@ -123,3 +123,24 @@ for c in cases:
 '''
 
 PROBES = {"plant integrator key": _PLANT, "torque refusal": _TORQUE}
+
+_NEW = "tests/test_contracts_wave3_lead.py"
+#: For every bug, the one test that catches it: (written after the first measurement?, file, test).
+CATCHERS = {
+    "[plant] max_step looked up in the whole document, not the section (a setup's max_step ignored)":
+        (True, _NEW, "test_plant_max_step_alone_is_read_from_the_plant_section"),
+    "integrator left out of [plant]'s allowed keys (the documented key refused as unknown)":
+        (False, "tests/test_integrators_etd.py", "test_setup_files_plant_integrator_is_the_runs_integrator"),
+    "the string check's or written and (a number is a traceback, an empty name reaches the registry)":
+        (False, "tests/test_integrators_etd.py", "test_an_unknown_plant_integrator_is_one_line_naming_the_file_and_key"),
+    "an unregistered integrator's refusal does not name the setup file":
+        (False, "tests/test_integrators_etd.py", "test_an_unknown_plant_integrator_is_one_line_naming_the_file_and_key"),
+    "only TypeError/ValueError of a controller become a ControllerError (an IndexError, the gain list of the wrong length, is a traceback)":
+        (True, _NEW, "test_a_controllers_index_error_is_one_line_with_the_time_of_its_sample"),
+    "the torque's ControllerError names the run name only, not the user's module:Class":
+        (False, "tests/test_own_controller.py", "test_a_controller_that_raises_is_one_line_naming_its_class"),
+    "the torque's ControllerError prints the sample index as the time in s":
+        (True, _NEW, "test_a_controllers_index_error_is_one_line_with_the_time_of_its_sample"),
+    "a torque of bools is taken as real numbers (True -> 1 N m)":
+        (False, "tests/test_hardening_api.py", "test_kinematics_arguments_that_are_not_real_numbers_name_the_parameter"),
+}

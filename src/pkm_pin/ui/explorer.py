@@ -26,7 +26,7 @@ from ..robot import load_robot, robot_setup, setup_friction
 from ..sim.closed_loop import simulate
 from ..sim.reading import LEVELS, Reading
 from ..sim.runs import Run
-from ..studies.scenarios import hold_feedforward, scenario_reference
+from ..studies.scenarios import hold_feedforward, plant_options, scenario_reference
 from .plots import plot_torques, plot_tracking
 
 HINT = 'Static figures: pip install ".[notebooks]" (ipywidgets) and run this notebook for sliders.'
@@ -75,8 +75,9 @@ class DeltaExplorer:
     # -- the model -------------------------------------------------------------------------
     def _robot(self, payload: float):
         if payload not in self._robots:
-            self._robots[payload] = load_robot(self.robot_name, payload=payload,
-                                               friction=setup_friction(self.setup))
+            self._robots[payload] = load_robot(self.robot_name, payload=payload,  # [plant] too
+                                               friction=setup_friction(self.setup),
+                                               **plant_options(self.setup))
         return self._robots[payload]
 
     def _default_gains(self, controller: str) -> dict[str, float]:
@@ -379,7 +380,8 @@ class Spider4Explorer:
     def __init__(self, controller: str = "pidff", scenario: int = 2, seconds: float = 0.3):
         from ..studies.scenarios import scenario_plan
 
-        self.robot = load_robot("spider4", friction=setup_friction(robot_setup("spider4")))
+        setup = robot_setup("spider4")
+        self.robot = load_robot("spider4", friction=setup_friction(setup), **plant_options(setup))
         self.setup = self.robot.setup
         self.settings = {"controller": controller, "scenario": scenario,
                          "seconds": float(seconds), "prestress": 0.0, "eq52": False,
