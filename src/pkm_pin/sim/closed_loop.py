@@ -12,11 +12,9 @@ import pinocchio as pin
 import scipy
 
 from .._version import __version__
-from ..checks import as_real_array
 from ..control.base import (
     ControlContext,
     JointReference,
-    controller_label,
     controller_name,
     controller_torque,
     gains_dict,
@@ -139,12 +137,8 @@ def simulate(robot: Robot, controller, traj: Trajectory,
     for k in range(n_samples):
         q_true, qd_true = plant.q_act, plant.qd_act
         q_m, qd_m = sens.measure(q_true, qd_true)
+        # (n,) real numbers, or one line naming the controller (controller_torque)
         tau = controller_torque(controller, k, q_m, qd_m, traj.t[k])
-        real = as_real_array(tau)  # None, strings, objects: one line too, not a traceback
-        if real is None or real.shape != (n,):
-            raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
-                                 repr(tau)[:80] if real is None else real.shape,
-                                 f"must return an array of shape ({n},) of real numbers [N m]")
         if not np.isfinite(tau).all():
             error = (f"controller {name} returned a non-finite torque "
                      f"{np.asarray(tau).tolist()} N m at t = {traj.t[k]:.6f} s")

@@ -15,11 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import as_real_array
 from ..control.base import (
     ControlContext,
     JointReference,
-    controller_label,
     controller_name,
     controller_torque,
     reset_controller,
@@ -90,12 +88,8 @@ def track(robot, controller, t: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray,
     for k in range(N):
         q, qd = plant.q_act, plant.qd_act
         rec_q[k], rec_res[k] = q, robot.mechanism.residual_norm(plant.q)
-        out = controller_torque(controller, k, q, qd, t[k])
-        tau = as_real_array(out)  # None, strings, objects: one line too, not a traceback
-        if tau is None or tau.shape != (n,):
-            raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
-                                 repr(out)[:80] if tau is None else tau.shape,
-                                 f"must return an array of shape ({n},) of real numbers [N m]")
+        # (n,) real numbers, or one line naming the controller (controller_torque)
+        tau = controller_torque(controller, k, q, qd, t[k])
         tau = np.minimum(np.maximum(tau, -lim), lim)
         rec_tau[k] = tau
         if k == N - 1:
