@@ -47,6 +47,15 @@ def copy_robot(src: str, dst: str, directory: Path) -> None:
                                                   encoding="utf-8")
 
 
+def delta_with_setup_section(directory: Path, section: str) -> Path:
+    """The shipped Delta's files copied into ``directory`` (put it on the robot path), its setup
+    file ending with the TOML ``section``; returns that setup file."""
+    copy_robot("delta", "delta", directory)
+    setup = directory / "delta.setup.toml"
+    setup.write_text(setup.read_text(encoding="utf-8") + "\n" + section + "\n", encoding="utf-8")
+    return setup
+
+
 #: The Delta's aluminium rear arm as a tube (Table X's Al row): 20 mm x 1.5 mm, 69 GPa.
 AL_TUBE = dict(outer_diameter=0.02, wall=0.0015, youngs_modulus=69e9, density=2700.0,
                loss_factor=0.002)

@@ -11,12 +11,12 @@ tools/planted_wave3_lead.py found unasserted (docs/planted_wave3_lead.json).
 
 from __future__ import annotations
 
-import shutil
 import zlib
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import delta_with_setup_section
 
 import pkm_pin
 from pkm_pin.exceptions import ControllerError
@@ -24,13 +24,8 @@ from pkm_pin.exceptions import ControllerError
 URDF = Path(__file__).resolve().parent.parent / "urdf"
 
 
-def _robot_dir(tmp_path, section: str) -> Path:
-    """The shipped Delta's four files in a folder of its own, its setup ending with ``section``."""
-    for name in ("delta.toml", "delta.setup.toml", "delta.closures.toml", "delta.urdf"):
-        shutil.copy(URDF / name, tmp_path / name)
-    setup = tmp_path / "delta.setup.toml"
-    setup.write_text(setup.read_text(encoding="utf-8") + "\n" + section + "\n", encoding="utf-8")
-    return setup
+#: A [plant] section with only a 0.5 ms max_step (the default is 1 ms: the two tell apart).
+HALF_MS = '[plant]\nmax_step = { value = 0.5, unit = "ms", source = "t" }'
 
 
 # -- [plant] max_step -------------------------------------------------------------------------
@@ -41,7 +36,7 @@ def test_plant_max_step_alone_is_read_from_the_plant_section(tmp_path):
     from pkm_pin.description.setup import load_setup
     from pkm_pin.studies.scenarios import plant_options
 
-    path = _robot_dir(tmp_path, '[plant]\nmax_step = { value = 0.5, unit = "ms", source = "t" }')
+    path = delta_with_setup_section(tmp_path, HALF_MS)
     opts = plant_options(load_setup(path, 3))
     assert set(opts) == {"max_step"} and opts["max_step"] == pytest.approx(5e-4, rel=1e-12)
 
@@ -52,7 +47,7 @@ def test_plant_max_step_of_a_setup_file_is_the_simulate_runs_step(tmp_path, monk
     from pkm_pin.sim.runs import Run
     from pkm_pin.ui.cli import main
 
-    _robot_dir(tmp_path, '[plant]\nmax_step = { value = 0.5, unit = "ms", source = "t" }')
+    delta_with_setup_section(tmp_path, HALF_MS)
     monkeypatch.setenv("PKM_PIN_ROBOT_PATH", str(tmp_path))
     out = tmp_path / "r.npz"
     assert main(["simulate", "delta", "--scenario", "1", "--controller", "pidff", "--cycles",
@@ -165,8 +160,8 @@ def test_the_explorers_plant_is_the_setup_files_plant(tmp_path, monkeypatch):
     # defaults.
     from pkm_pin.ui import explorer as ex
 
-    _robot_dir(tmp_path, '[plant]\nintegrator = "rk2"\n'
-                         'max_step = { value = 0.5, unit = "ms", source = "t" }')
+    delta_with_setup_section(tmp_path, '[plant]\nintegrator = "rk2"\n'
+                             'max_step = { value = 0.5, unit = "ms", source = "t" }')
     monkeypatch.setenv("PKM_PIN_ROBOT_PATH", str(tmp_path))
     e = ex.DeltaExplorer(controller="pidff", accel_g=2.5)
     run = e.update(accel_g=2.5)

@@ -5,13 +5,12 @@ loop closure of the compliant Delta under it."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 import scipy.linalg
-from helpers import compliant_robot
+from helpers import compliant_robot, delta_with_setup_section
 
 import pkm_pin
 from pkm_pin.dynamics.integrators import INTEGRATORS, ExponentialRK4, phi_functions
@@ -257,26 +256,13 @@ def test_a_rough_step_is_redone_as_rk4_substeps_to_the_bit():
     assert a._step.stats["redone"] == 1 and a._step.stats["substeps_redone"] == 5
 
 
-def _robot_dir_with_plant_section(tmp_path, section: str):
-    """The shipped Delta's four files in a folder of its own, its setup file ending with
-    ``section`` (the robot path takes that folder first)."""
-    import shutil
-
-    urdf = Path(__file__).resolve().parent.parent / "urdf"
-    for name in ("delta.toml", "delta.setup.toml", "delta.closures.toml", "delta.urdf"):
-        shutil.copy(urdf / name, tmp_path / name)
-    setup = tmp_path / "delta.setup.toml"
-    setup.write_text(setup.read_text(encoding="utf-8") + "\n" + section + "\n", encoding="utf-8")
-    return setup
-
-
 def test_setup_files_plant_integrator_is_the_runs_integrator(tmp_path, monkeypatch):
     # [plant] integrator in a setup file chooses the integrator of every scenario run of that
     # robot: the run file records the plant's integrator (sim.closed_loop's metadata).
     from pkm_pin.sim.runs import Run
     from pkm_pin.ui.cli import main
 
-    _robot_dir_with_plant_section(tmp_path, '[plant]\nintegrator = "rk2"')
+    delta_with_setup_section(tmp_path, '[plant]\nintegrator = "rk2"')
     monkeypatch.setenv("PKM_PIN_ROBOT_PATH", str(tmp_path))
     out = tmp_path / "r.npz"
     assert main(["simulate", "delta", "--scenario", "1", "--controller", "pidff", "--cycles",
@@ -289,7 +275,7 @@ def test_an_unknown_plant_integrator_is_one_line_naming_the_file_and_key(tmp_pat
                                                                          capsys, value, allowed):
     from pkm_pin.ui.cli import main
 
-    setup = _robot_dir_with_plant_section(tmp_path, f"[plant]\nintegrator = {value}")
+    setup = delta_with_setup_section(tmp_path, f"[plant]\nintegrator = {value}")
     monkeypatch.setenv("PKM_PIN_ROBOT_PATH", str(tmp_path))
     code = main(["simulate", "delta", "--scenario", "1", "--cycles", "1", "--out",
                  str(tmp_path / "r.npz"), "-q"])
