@@ -58,8 +58,14 @@ def test_each_wave2_bug_in_the_suite_is_caught_by_its_catching_test(tmp_path, pa
     tool = _tool()
     bugs = tool.wave2_in_suite()
     assert len(bugs) == 33 + 15
-    tool._copy_all(tmp_path)
-    rows = tool.run_catchers(tmp_path, bugs[part::PARTS])
+    _assert_caught(tool, tmp_path, bugs[part::PARTS])
+
+
+def _assert_caught(tool, scratch, bugs, catchers=None):
+    """Plant each bug alone in a copy of the project at ``scratch``, run only its catching test
+    (planted_bugs.run_catchers), and require every one caught."""
+    tool._copy_all(scratch)
+    rows = tool.run_catchers(scratch, bugs, catchers=catchers)
     for r in sorted(rows, key=lambda r: -r["seconds"])[:8]:  # shown with -s: where time goes
         print(f"{r['seconds']:6.1f} s  {r['bug']}")
     bad = [(r["bug"], r["node"], r["result"]) for r in rows if r["result"] != "caught"]
@@ -92,13 +98,7 @@ def test_each_wave3_bug_in_the_suite_is_caught_by_its_catching_test(tmp_path, pa
     # takes every PARTS-th of them.
     tool = _tool()
     bugs = tool.wave3_in_suite()
-    catchers, _ = tool.wave3_catchers()
-    tool._copy_all(tmp_path)
-    rows = tool.run_catchers(tmp_path, bugs[part::PARTS], catchers=catchers)
-    for r in sorted(rows, key=lambda r: -r["seconds"])[:4]:
-        print(f"{r['seconds']:6.1f} s  {r['bug']}")
-    bad = [(r["bug"], r["node"], r["result"]) for r in rows if r["result"] != "caught"]
-    assert not bad, bad
+    _assert_caught(tool, tmp_path, bugs[part::PARTS], tool.wave3_catchers()[0])
 
 
 def test_the_wave3_page_shows_what_its_json_records_give():
