@@ -34,6 +34,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..checks import as_real_array
+from ..exceptions import ParameterError
 from ..models.kinematics import MEASURED_FK_TOL
 from ..models.simplified import SimplifiedModel
 from .base import Controller
@@ -63,22 +65,25 @@ class PIDFF(Controller):
     def torque(self, k, q, qd):
         if self.anti_windup == "off" and _floats_ok(self, q, qd):
             return self._torque_floats(k, q, qd)
-        e = self.ref.q[k] - q
-        ed = self.ref.qd[k] - qd
-        inc = e * self.dt
-        self.integral += inc
-        g = self.g
-        out = self.ff[k] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * self.integral
-        wound = self._windup(out, g["Ki"] * inc)
+        # Any other call (anti-windup on; lists, ints, float32): the one code of the law below
+        # on q and q̇ as float64 vectors, then the conditional integration on its output.
+        q, qd = _joint_vectors(self, q, qd)
+        before = self.integral.copy()
+        out = self._torque_floats(k, q, qd)
+        # This period's increment e dt as it landed in the integral: the sign of e dt, or 0
+        # where it was lost to rounding (undoing it then changes nothing).
+        inc = self.integral - before
+        wound = self._windup(out, self.g["Ki"] * inc)
         if np.any(wound):  # conditional integration: this period's increment is undone
-            self.integral[wound] -= inc[wound]
-            out = self.ff[k] + g["Kp"] * e + g["Kd"] * ed + g["Ki"] * self.integral
+            self.integral[wound] = before[wound]
+            out = self._torque_floats(k, q, qd, dt=0.0)  # the law on the held integral
         return out
 
-    def _torque_floats(self, k, q, qd):
-        """:meth:`torque` without anti-windup on Python floats (a few joints: numpy costs ~1 us
-        an operation): the same element operations in the same order, the same numbers."""
-        g, dt = self.g, self.dt
+    def _torque_floats(self, k, q, qd, dt=None):
+        """The law (module docstring) on Python floats, float64 vectors q and q̇ of the robot's
+        size (a few joints: numpy costs ~1 us an operation), ∫e advanced by e ``dt`` (the
+        period; 0: the integral held, as :meth:`torque`'s anti-windup recomputes)."""
+        g, dt = self.g, self.dt if dt is None else dt
         integral = self.integral.tolist()
         out = []
         for i, (qr, x, qdr, xd, f, kp, kd, ki) in enumerate(zip(
@@ -93,11 +98,26 @@ class PIDFF(Controller):
 
 
 def _floats_ok(ctl, q, qd) -> bool:
-    """Whether a law may take its Python-float path: float64 joint vectors of the robot's size
-    (anything else takes the array path, with numpy's broadcasting and errors)."""
+    """Whether a law may take its Python-float path at once: float64 joint vectors of the
+    robot's size (anything else goes through :func:`_joint_vectors` first)."""
     n = len(ctl.integral)
     return type(q) is np.ndarray and type(qd) is np.ndarray and q.dtype == qd.dtype == _F64 \
         and q.shape == qd.shape == (n,)
+
+
+def _joint_vectors(ctl, q, qd) -> tuple[np.ndarray, np.ndarray]:
+    """q and q̇ as float64 vectors of the robot's size (ints and float32 convert exactly), else
+    a ParameterError naming the argument (no broadcasting of a scalar or a wrong length)."""
+    n = len(ctl.integral)
+    out = []
+    for name, x in (("q", q), ("qd", qd)):
+        arr = as_real_array(x)
+        if arr is None or arr.shape != (n,):
+            shown = x if arr is None else f"<shape {arr.shape}>"
+            raise ParameterError(f"{type(ctl).__name__}.torque: {name}", shown,
+                                 f"needs {n} real numbers (the joints' [rad] or [rad/s])")
+        out.append(arr)
+    return out[0], out[1]
 
 
 _F64 = np.dtype(np.float64)
