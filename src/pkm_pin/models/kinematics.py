@@ -377,14 +377,17 @@ class DeltaKinematics:
 
     # -- first and second order -----------------------------------------------------------------
     def _AB(self, q: np.ndarray, X: np.ndarray):
-        """s = X + r u - E, B = s·E', E' and E'' at (q, X) (arrays)."""
+        """s = X + r u - E, B = s·E', E' and E'' at checked q and X (arrays), from the one code
+        of :meth:`_AB_f`."""
+        rows, B, d1, d2 = self._AB_f(q, self._float_X(X))
+        return np.array(rows), np.array(B), np.array(d1), np.array(d2)
+
+    def _float_X(self, X) -> np.ndarray:
+        """A float64 X of shape (3,) as is (the loops' calls); any other X (a list, a row,
+        ints) through :meth:`_check_X`: one float code for every caller."""
         if type(X) is np.ndarray and X.shape == (3,) and X.dtype == np.float64:
-            rows, B, d1, d2 = self._AB_f(q, X)
-            return np.array(rows), np.array(B), np.array(d1), np.array(d2)
-        s = X + self.r * self.u - self.elbows(q)
-        d1, d2 = self.elbow_derivatives(q)
-        B = np.einsum("ij,ij->i", s, d1)
-        return s, B, d1, d2
+            return X
+        return self._check_X(X)
 
     def _AB_f(self, q: np.ndarray, X: np.ndarray) -> tuple[list, list, list, list]:
         """:meth:`_AB` on Python floats (rows as tuples): the element operations of the array
@@ -453,13 +456,9 @@ class DeltaKinematics:
             SingularityError: at a parallel or serial singularity (as :meth:`jacobian`).
         """
         q = self._check_q(q)
-        X = self.fk(q) if X is None else X
-        if type(X) is not np.ndarray or X.shape != (3,) or X.dtype != np.float64:
-            _, _, s, B, _, _, _ = self._context(q, X, pinv=False)
-            return s / B[:, None]
-        # Once a period in the SPIDER4's closed loop: on Python floats, the element operations
-        # of _AB's arrays in the same order (s = X + r u - E, E' = -(L sin q) u - (L cos q) e_z,
-        # B = s·E'), so the same J⁻¹ (to the bit here; tests/test_speed.py bounds it).
+        X = self.fk(q) if X is None else self._float_X(X)
+        # Once a period in the SPIDER4's closed loop: on Python floats (s = X + r u - E,
+        # E' = -(L sin q) u - (L cos q) e_z, B = s·E'), every X on this one code.
         rows, B, _, _ = self._AB_f(q, X)
         L = self.L
         # The parallel-singularity test needs sigma_min/sigma_max of A = [s_i] (an SVD) only
@@ -480,24 +479,30 @@ class DeltaKinematics:
                           ) -> tuple[np.ndarray, np.ndarray]:
         """(J, dJ/dt) at q along q̇ [rad/s], from one factorisation."""
         _, _, s, B, d1, d2, Ainv = self._context(q, X)
-        qd = np.asarray(qd, dtype=float)
+        qd = self._check_qd(qd)
         J = Ainv * B[None, :]
         Xd = J @ qd
-        if qd.shape == (self.n,):
-            # ṡ_i = Ẋ - E_i' q̇_i and Ḃ = ṡ·E' + (s·E'') q̇ on Python floats, the element
-            # operations of the array forms (below) in their order: the same numbers.
-            y1, y2, y3 = Xd.tolist()
-            sdot, Bdot = [], []
-            for (s1, s2, s3), (a1, a2, a3), (b1, b2, b3), w in zip(
-                    s.tolist(), d1.tolist(), d2.tolist(), qd.tolist(), strict=True):
-                t1, t2, t3 = y1 - a1 * w, y2 - a2 * w, y3 - a3 * w
-                sdot.append((t1, t2, t3))
-                Bdot.append(t1 * a1 + t3 * a3 + t2 * a2 + (s1 * b1 + s3 * b3 + s2 * b2) * w)
-            sdot, Bdot = np.array(sdot), np.array(Bdot)
-        else:
-            sdot = Xd[None, :] - d1 * qd[:, None]
-            Bdot = np.einsum("ij,ij->i", sdot, d1) + np.einsum("ij,ij->i", s, d2) * qd
+        # ṡ_i = Ẋ - E_i' q̇_i and Ḃ = ṡ·E' + (s·E'') q̇ on Python floats (a few joints).
+        y1, y2, y3 = Xd.tolist()
+        sdot, Bdot = [], []
+        for (s1, s2, s3), (a1, a2, a3), (b1, b2, b3), w in zip(
+                s.tolist(), d1.tolist(), d2.tolist(), qd.tolist(), strict=True):
+            t1, t2, t3 = y1 - a1 * w, y2 - a2 * w, y3 - a3 * w
+            sdot.append((t1, t2, t3))
+            Bdot.append(t1 * a1 + t3 * a3 + t2 * a2 + (s1 * b1 + s3 * b3 + s2 * b2) * w)
+        sdot, Bdot = np.array(sdot), np.array(Bdot)
         return J, Ainv @ (np.diag(Bdot) - sdot @ J)
+
+    def _check_qd(self, qd) -> np.ndarray:
+        """A joint velocity [rad/s]: a float64 (n,) array as is, else n real numbers (any
+        nesting, as :meth:`_check_q`) or a KinematicsError naming it."""
+        if type(qd) is np.ndarray and qd.shape == (self.n,) and qd.dtype == np.float64:
+            return qd
+        real = as_real_array(qd)
+        if real is None or real.size != self.n:
+            raise KinematicsError(f"qd = {qd!r}: needs {self.n} joint velocities [rad/s] (real "
+                                  "numbers)")
+        return real.reshape(-1)
 
     def jdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
         """dJ/dt (3 x n) along the joint velocity qd [rad/s]."""

@@ -116,26 +116,22 @@ class SimplifiedModel:
         return self._gravity(q, self.kin.jacobian(q, X))
 
     def _gravity(self, q: np.ndarray, J: np.ndarray) -> np.ndarray:
+        """G(q) = ∂V/∂q from J at q: the arms' and elbows' terms (dcom = arm_com ((-sin q) u -
+        (cos q) e_z), dE = -(L sin q) u - (L cos q) e_z, weighted by their masses) on Python
+        floats (online, once a period in CT-ST-SMC), minus m_tp Jᵀ g."""
         p, k = self.params, self.kin
-        elbows = getattr(k, "_elbows_f", None)
-        if elbows is not None and type(q) is np.ndarray and q.shape == (k.n,):
-            # dcom = arm_com ((-sin q) u - (cos q) e_z), dE = -(L sin q) u - (L cos q) e_z and
-            # their weighted sum on Python floats (online, once a period in CT-ST-SMC): the
-            # element operations of the array forms below in their order, the same numbers.
-            ac, L, mL = p.arm_com, k.L, -k.L
-            ma, ms = p.arm_mass, self.split * p.forearm_mass
-            e1, e2, e3 = k._ez_f
-            rows = []
-            for (_, c, sn), (u1, u2, u3) in zip(elbows(q.tolist()), k._u_f, strict=True):
-                a, b, a1, b1 = -sn, c, mL * sn, L * c
-                rows.append((ma * (ac * (a * u1 - b * e1)) + ms * (a1 * u1 - b1 * e1),
-                             ma * (ac * (a * u2 - b * e2)) + ms * (a1 * u2 - b1 * e2),
-                             ma * (ac * (a * u3 - b * e3)) + ms * (a1 * u3 - b1 * e3)))
-            arm = -np.array(rows) @ self.g
-        else:
-            dE, _ = k.elbow_derivatives(q)
-            dcom = p.arm_com * (-np.sin(q)[:, None] * k.u - np.cos(q)[:, None] * k.ez)
-            arm = -(p.arm_mass * dcom + self.split * p.forearm_mass * dE) @ self.g
+        if type(q) is not np.ndarray or q.shape != (k.n,):
+            q = k._check_q(q)
+        ac, L, mL = p.arm_com, k.L, -k.L
+        ma, ms = p.arm_mass, self.split * p.forearm_mass
+        e1, e2, e3 = k._ez_f
+        rows = []
+        for (_, c, sn), (u1, u2, u3) in zip(k._elbows_f(q.tolist()), k._u_f, strict=True):
+            a, b, a1, b1 = -sn, c, mL * sn, L * c
+            rows.append((ma * (ac * (a * u1 - b * e1)) + ms * (a1 * u1 - b1 * e1),
+                         ma * (ac * (a * u2 - b * e2)) + ms * (a1 * u2 - b1 * e2),
+                         ma * (ac * (a * u3 - b * e3)) + ms * (a1 * u3 - b1 * e3)))
+        arm = -np.array(rows) @ self.g
         return arm - self.m_tp * J.T @ self.g
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
