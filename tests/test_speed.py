@@ -104,8 +104,9 @@ def test_inverse_jacobian_on_floats_is_the_documented_formula():
 def test_inverse_jacobian_raises_at_a_parallel_singularity_where_the_svd_says():
     """Equal arm angles q and X_z = -L sin q put every s_i in the plane z = 0 (rank 2: a
     parallel singularity); X_z offset by d moves sigma_min/sigma_max of A off 0 in proportion.
-    The float path decides by gram_ratio_bound and, below its margin, by the SVD: it must raise
-    exactly where the array path (the SVD every time) raises, with the same message."""
+    J⁻¹ decides by gram_ratio_bound and, below its margin, by the SVD; an X given as a float64
+    array or as a list (converted, the same code since session 8) must raise alike, with the
+    same message (tests/test_twins.py checks the decision against numpy's SVD)."""
     from pkm_pin.exceptions import SingularityError
     kin = pkm_pin.load_robot("spider4").kin
     q = np.full(4, 0.3)
@@ -113,7 +114,7 @@ def test_inverse_jacobian_raises_at_a_parallel_singularity_where_the_svd_says():
     for d in [0.0, *np.geomspace(1e-10, 1e-2, 33)]:
         X = np.array([0.0, 0.0, -kin.L * np.sin(0.3) + d])
         msgs = []
-        for x in (X, X.tolist()):  # an array: the float path; a list: the array path
+        for x in (X, X.tolist()):  # an array as is; a list checked and converted
             try:
                 kin.inverse_jacobian(q, x)
                 msgs.append(None)
@@ -251,11 +252,11 @@ def test_jacobian_and_jdot_and_gravity_on_floats_are_the_documented_formulas():
 
 
 def test_pidff_on_floats_is_its_array_formula_to_the_bit():
-    """PIDFF without anti-windup takes a Python-float path for float64 joint vectors; given
-    lists it takes the array path (the law's formula on numpy arrays). Along 300 periods of
-    noisy measurements around scenario 1 of the SPIDER4 (an error exactly 0 included) both
-    must give the same torques and integral to the bit: the float path repeats the same
-    element operations. (The super-twisting laws, array path only, are checked alike.)"""
+    """PIDFF without anti-windup takes its Python-float code at once for float64 joint vectors;
+    lists are converted first (since session 8 the same code: tests/test_twins.py checks the
+    law on every path). Along 300 periods of noisy measurements around scenario 1 of the
+    SPIDER4 (an error exactly 0 included) both must give the same torques and integral to the
+    bit. (The super-twisting laws, array code only, are checked alike.)"""
     from pkm_pin.control import controller_for
     from pkm_pin.control.base import ControlContext, JointReference
     from pkm_pin.studies.scenarios import scenario_plan
