@@ -410,6 +410,79 @@ def test_elbows_and_their_derivatives_on_both_codes(robots, name, code):
         assert np.abs(d2 - fd2).max() <= 1e-5
 
 
+def _motion(kin, X, Xd, Xdd):
+    """q, q̇, q̈ [rad, rad/s, rad/s²] along X(t) = X + t Ẋ + ½ t² Ẍ at t = 0 by central
+    differences of ik (h = 1e-4 s: truncation ~h² of q's third and fourth derivatives, ~1e-8
+    relative; round-off eps q / h ~ 1e-12 rad/s and eps q / h² ~ 1e-8 rad/s²)."""
+    h = 1e-4
+    qp = kin.ik(X + h * Xd + 0.5 * h * h * Xdd)
+    qm = kin.ik(X - h * Xd + 0.5 * h * h * Xdd)
+    q = kin.ik(X)
+    return q, (qp - qm) / (2.0 * h), (qp - 2.0 * q + qm) / h**2
+
+
+def _power_balance(model, X, Xd, Xdd, q, qd, qdd):
+    """The simplified model's power: I_arm q̈·q̇ (arms) + m_tp Ẍ·Ẋ (the plate's lumped mass) +
+    dV/dt (the potential of eq. 51's point masses, its own code, differentiated along the
+    motion, h = 1e-5 s); the inverse dynamics' torque must deliver it: Γ·q̇."""
+    kin, h = model.kin, 1e-5
+    dV = (model.potential(kin.ik(X + h * Xd + 0.5 * h * h * Xdd))
+          - model.potential(kin.ik(X - h * Xd + 0.5 * h * h * Xdd))) / (2.0 * h)
+    terms = np.array([model.I_arm * qdd @ qd, model.m_tp * Xdd @ Xd, dV])
+    return terms.sum(), np.abs(terms).sum()
+
+
+@pytest.mark.parametrize("how", ["one", "many"])
+@pytest.mark.parametrize("name", ["delta", "spider4"])
+def test_inverse_dynamics_delivers_the_models_power_on_both_codes(robots, name, how):
+    """Eq. 51's inverse dynamics on its two codes: ``inverse_dynamics`` (one sample, the float
+    J, J̇ and G that CT-ST-SMC runs online) and ``inverse_dynamics_many`` (N samples, the array
+    code every feedforward of PIDFF and FF-ST-SMC comes from). Along Cartesian motions through
+    each pose (q, q̇, q̈ from ik, consistent for any n): Γ·q̇ = I_arm q̈·q̇ + m_tp Ẍ·Ẋ + dV/dt
+    (Jᵀ's power is the plate's: q̇ᵀJᵀF = ẊᵀF). Bound 1e-6 of the terms' abs sum (the
+    differences' error, ~1e-8 relative, with margin)."""
+    model = robots[name].simplified
+    kin = model.kin
+    rng = np.random.default_rng(14)
+    rows = []
+    for _, X in _poses(kin, 6, seed=15):
+        for _ in range(3):
+            Xd, Xdd = rng.normal(scale=0.5, size=3), rng.normal(scale=5.0, size=3)
+            rows.append((X, Xd, Xdd, *_motion(kin, X, Xd, Xdd)))
+    Q, QD, QDD = (np.array([r[i] for r in rows]) for i in (3, 4, 5))
+    if how == "one":
+        tau = np.array([model.inverse_dynamics(q, qd, qdd)
+                        for q, qd, qdd in zip(Q, QD, QDD, strict=True)])
+    else:
+        tau = model.inverse_dynamics_many(Q, QD, QDD)
+    for (X, Xd, Xdd, q, qd, qdd), t in zip(rows, tau, strict=True):
+        want, size = _power_balance(model, X, Xd, Xdd, q, qd, qdd)
+        assert abs(t @ qd - want) <= 1e-6 * size, (name, X, t @ qd, want)
+
+
+@pytest.mark.parametrize("how", ["one", "many"])
+@pytest.mark.parametrize("name", ["delta", "spider4"])
+def test_joint_motion_is_the_ik_motion_on_both_codes(robots, name, how):
+    """joint_motion (one sample) and joint_motion_many (the references' N samples): q = ik(X),
+    q̇ and q̈ the derivatives of ik along X(t) = X + t Ẋ + ½ t² Ẍ (central differences). Bounds:
+    1e-12 rad for q (the same ik), 1e-6 of q̇'s and q̈'s sizes (the differences' error)."""
+    kin = robots[name].kin
+    rng = np.random.default_rng(16)
+    rows = []
+    for _, X in _poses(kin, 10, seed=17):
+        Xd, Xdd = rng.normal(scale=0.5, size=3), rng.normal(scale=5.0, size=3)
+        rows.append((X, Xd, Xdd))
+    if how == "one":
+        got = [np.array(a) for a in zip(*(kin.joint_motion(*r) for r in rows), strict=True)]
+    else:
+        got = kin.joint_motion_many(*(np.array([r[i] for r in rows]) for i in range(3)))
+    for k, r in enumerate(rows):
+        q, qd, qdd = _motion(kin, *r)
+        assert np.abs(got[0][k] - q).max() <= 1e-12
+        assert np.abs(got[1][k] - qd).max() <= 1e-6 * np.abs(qd).max()
+        assert np.abs(got[2][k] - qdd).max() <= 1e-6 * np.abs(qdd).max()
+
+
 # -- the SPIDER4's null vector and eq. 52 -------------------------------------------------------
 
 def _cofactor_null(a):
@@ -481,3 +554,37 @@ def test_eq52_projection_keeps_the_motion_and_removes_the_internal_torque(robots
             assert abs(np.trace(R) - 3.0) <= 1e-12
         else:
             assert np.abs(R - np.eye(3)).max() <= 1e-12
+
+
+@pytest.fixture(params=["kernel", "np.linalg"])
+def svd_path(request, monkeypatch):
+    """The small-SVD helpers on numpy's LAPACK kernels (this numpy) or on np.linalg.svd (the
+    fallback another numpy gets, and any non-finite kernel result)."""
+    if request.param == "np.linalg":
+        for name in ("_SVD_FULL", "_SVD_REDUCED", "_SVD_VALUES"):
+            monkeypatch.setattr(kin_mod, name, None)
+    return request.param
+
+
+def test_small_svd_helpers_are_an_svd_on_both_paths(svd_path):
+    """reduced_svd, singular_values and left_singular_vectors (J, J̇'s A⁺ and the parallel
+    test once a period) give an SVD: U diag(σ) Vᵀ = a with orthonormal U, V and σ descending
+    and nonnegative, σ² the eigenvalues of aᵀa (numpy's eigvalsh: another algorithm), and the
+    full U's last columns spanning the left null space. Bound 1e-13 of the matrix's size."""
+    rng = np.random.default_rng(18)
+    for shape in [(4, 3), (3, 3), (5, 3), (6, 4)]:
+        for _ in range(20):
+            a = rng.normal(size=shape)
+            m, k = shape
+            U, sv, Vt = kin_mod.reduced_svd(a)
+            assert U.shape == (m, k) and sv.shape == (k,) and Vt.shape == (k, k)
+            assert np.abs((U * sv) @ Vt - a).max() <= 1e-13 * np.abs(a).max()
+            assert np.abs(U.T @ U - np.eye(k)).max() <= 1e-13
+            assert np.abs(Vt @ Vt.T - np.eye(k)).max() <= 1e-13
+            assert np.all(np.diff(sv) <= 0) and sv[-1] >= 0
+            ev = np.sort(np.linalg.eigvalsh(a.T @ a))[::-1]
+            assert np.abs(kin_mod.singular_values(a) ** 2 - ev).max() <= 1e-13 * ev[0]
+            Uf = kin_mod.left_singular_vectors(a)
+            assert Uf.shape == (m, m)
+            assert np.abs(Uf.T @ Uf - np.eye(m)).max() <= 1e-13
+            assert np.abs(Uf[:, k:].T @ a).max(initial=0.0) <= 1e-13 * np.abs(a).max()
