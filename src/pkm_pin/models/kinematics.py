@@ -456,7 +456,10 @@ class DeltaKinematics:
             SingularityError: at a parallel or serial singularity (as :meth:`jacobian`).
         """
         q = self._check_q(q)
-        X = self.fk(q) if X is None else self._float_X(X)
+        if X is None:
+            X = self.fk(q)
+        elif type(X) is not np.ndarray or X.shape != (3,) or X.dtype != np.float64:
+            X = self._check_X(X)  # (_float_X inline: this runs once a SPIDER4 period)
         # Once a period in the SPIDER4's closed loop: on Python floats (s = X + r u - E,
         # E' = -(L sin q) u - (L cos q) e_z, B = s·E'), every X on this one code.
         rows, B, _, _ = self._AB_f(q, X)
