@@ -390,9 +390,10 @@ class DeltaKinematics:
         return self._check_X(X)
 
     def _AB_f(self, q: np.ndarray, X: np.ndarray) -> tuple[list, list, list, list]:
-        """:meth:`_AB` on Python floats (rows as tuples): the element operations of the array
-        forms in their order, so the same numbers (to the bit with numpy 2.4 here: s·E' summed
-        as its einsum sums 3 terms, (1st + 3rd) + 2nd; tests/test_speed.py)."""
+        """:meth:`_AB` on Python floats (rows as tuples), the one code of s, B, E', E'' for one
+        sample: the element operations of the batched array forms (:meth:`_context_many`) in
+        their order, so the same numbers (to the bit with numpy 2.4 here: s·E' summed as einsum
+        sums 3 terms, (1st + 3rd) + 2nd; tests/test_speed.py, tests/test_twins.py)."""
         x1, x2, x3 = X.tolist()
         r, L, mL = self.r, self.L, -self.L
         e1, e2, e3 = self._ez_f
