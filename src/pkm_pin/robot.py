@@ -185,7 +185,9 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
 
     Args:
         name: robot name, e.g. "delta" (see :func:`~pkm_pin.description.resources.available_robots`).
-        payload: payload on the plant's plate [kg] (the paper's is ``params.payload_mass``).
+        payload: payload on the plant's plate [kg] (the paper's is ``params.payload_mass``), at
+            most the setup's ``limits.payload_max`` where it has one (without a setup, or a
+            setup without it: at most 1e5 kg).
         params: parameters to use instead of ``<name>.toml``; the URDF and closures are then
             generated in memory (e.g. a 4-leg variant), and the robot has only the ``setup``
             given here (none by default).
@@ -235,6 +237,10 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         urdf = None
         source = f"<generated closures of {params.name}>"
         side = parse_side_file(generate_closures(params), source)
+    if setup is not None:  # the robot's own limit (limits.payload_max), where its setup has one
+        setup.check_payload(payload, "payload")
+        if simplified_payload is not None:
+            setup.check_payload(simplified_payload, "simplified_payload")
     model = build_tree(params, urdf, payload=payload, forearm=forearm, split=split)
     mech = Mechanism(model, side.closures, side.actuated, side.end_effector, source=source)
     if len(mech.idx_v_act) != params.n_legs:

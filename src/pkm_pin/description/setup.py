@@ -4,7 +4,9 @@ Sections (every physical value a ``{value, unit, source}`` table, converted to S
 
 * ``[control]`` period; ``[limits]`` joint speed and the parallel-singularity bound of the
   feasibility check (the torque limit is ``rear_arm.torque_limit`` of ``<robot>.toml``, which is
-  also the URDF's effort limit);
+  also the URDF's effort limit), and (optional) ``payload_max``, the largest payload [kg] any run
+  of the robot accepts (:func:`check_payload`; without it only the generic bound of
+  :data:`~pkm_pin.description.quantities.MAGNITUDE` applies);
 * ``[gains.<controller>]`` one table per controller: its gains (a number, or one per actuated
   joint) and their ``source``; ``[gains]`` may also say which side of a gearbox the gains act
   on, ``side = { value = "joint" | "motor", source = ... }`` (default joint), with the
@@ -173,6 +175,8 @@ class RobotSetup:
         plant_integrator: the plant's integrator (``[plant] integrator``, optional: a name of
             :data:`~pkm_pin.dynamics.integrators.INTEGRATORS`, e.g. "etd4" for the compliant
             arms' stiff hinges), or None (the plant's default, "rk4").
+        payload_max: the largest payload a run of this robot accepts [kg] (``[limits]
+            payload_max``, optional), or None (no robot limit: only the generic magnitude bound).
         file: the file it was read from.
     """
 
@@ -213,6 +217,7 @@ class RobotSetup:
     camera_position: np.ndarray
     plant_max_step: float | None = None
     plant_integrator: str | None = None
+    payload_max: float | None = None
     file: str | None = field(default=None, compare=False)
     #: The side of the gearbox the file's gains act on: "joint" (as the arm) or "motor".
     gains_side: str = "joint"
@@ -233,6 +238,10 @@ class RobotSetup:
                                  self.file)
         return self.gains[controller]
 
+    def check_payload(self, value: float, key: str, source: str | None = None) -> float:
+        """``value`` [kg] if it is in [0, ``payload_max``] (see :func:`check_payload`)."""
+        return check_payload(value, key, self.payload_max, self.name, self.file, source)
+
     def workspace_grid(self, counts: tuple[int, int, int] | None = None) -> np.ndarray:
         """Plate positions [m]: a regular grid of the workspace box, z slowest, then x, y."""
         nx, ny, nz = self.grid_counts if counts is None else counts
@@ -243,6 +252,21 @@ class RobotSetup:
 
         xs, ys, zs = axis(0, nx), axis(1, ny), axis(2, nz)
         return np.array([[x, y, z] for z in zs for x in xs for y in ys])
+
+
+def check_payload(value: float, key: str, limit: float | None, robot: str, file: str | None,
+                  source: str | None = None) -> float:
+    """``value`` [kg] if it is in [0, ``limit``], else a one-line :class:`ParameterError` naming
+    ``key`` (an option, an argument or a file's key), the value, the range, where the limit comes
+    from (robot ``robot``'s ``limits.payload_max`` in ``file``) and the kg the value would be as
+    grams (the usual slip). Without a limit (None) every value is returned: the caller's own
+    checks apply."""
+    if limit is None or 0.0 <= value <= limit:
+        return value
+    where = f"limits.payload_max of {file}" if file else "limits.payload_max"
+    raise ParameterError(key, value, f"must be in [0, {limit:g}] kg, the largest payload of "
+                         f"robot {robot!r} ({where}); in kg: {value:g} g is {value / 1e3:g}",
+                         source)
 
 
 def _section(data: dict, name: str, source: str, required: bool = True) -> dict:
@@ -433,7 +457,9 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
     ctl = _section(data, "control", source)
     _unknown_keys(ctl, "control", ("period",), source)
     lim = _section(data, "limits", source)
-    _unknown_keys(lim, "limits", ("joint_speed", "parallel_measure_min"), source)
+    _unknown_keys(lim, "limits", ("joint_speed", "parallel_measure_min", "payload_max"), source)
+    payload_max = (None if "payload_max" not in lim else
+                   _q(lim, "limits", "payload_max", "mass", None, "positive", source))
     pm = _q(lim, "limits", "parallel_measure_min", "count", None, "positive", source)
     if not pm < 1:
         raise ParameterError("limits.parallel_measure_min", pm, "must be in (0, 1)", source)
@@ -620,6 +646,11 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
             if not isinstance(plant_integrator, str) or not plant_integrator.strip():
                 raise ParameterError("plant.integrator", plant_integrator,
                                      "must be an integrator's name (a string)", source)
+    own = [("scenarios.model_payload_kg", model_payload)]  # the file's own runs, checked too
+    own += [(f"scenario[{k}].payload_kg", s.payload) for k, s in enumerate(scenarios.values())]
+    own += [] if sweep is None else [("sweep.payloads_kg", p) for p in sweep.payloads]
+    for key, value in own:
+        check_payload(value, key, payload_max, name, None, source)
     return RobotSetup(
         name=name,
         control_period=_q(ctl, "control", "period", "time", None, "positive", source),
@@ -662,6 +693,7 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
         camera_position=_q(rp, "replay", "camera_position", "length", 3, "any", source),
         plant_max_step=plant_max_step,
         plant_integrator=plant_integrator,
+        payload_max=payload_max,
         file=None if source == "<dict>" else source,
     )
 

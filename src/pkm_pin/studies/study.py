@@ -273,6 +273,8 @@ def load_study(path: str | Path, allow_imports: bool = False) -> Study:
                     and x >= 0 for x in val):
                 raise _fail(f"study.{key}", val, "must be a non-empty list of numbers >= 0",
                             source)
+    for k, p in enumerate(sw_pay or []):  # the robot's limits.payload_max, where it has one
+        setup.check_payload(float(p), f"study.sweep_payloads_kg[{k}]", source)
 
     fac = data.get("factors", {})
     study_gains = designs.study_gains(data.get("gains"), ctls, source)

@@ -428,6 +428,8 @@ def _simulate_run(args: argparse.Namespace, setup, progress):
         for opt in ("accel_g", "speed", "payload"):
             if getattr(args, opt) is not None and not (args.gcode and opt == "payload"):
                 raise _UserError(f"--{opt.replace('_', '-')} goes with --cycle")
+    if args.payload is not None:  # the robot's limits.payload_max, named as the option
+        setup.check_payload(args.payload, "--payload")
     if args.gcode is None and (args.origin is not None or args.work_offset
                                or args.feed_override != 1.0 or args.tool_table is not None):
         raise _UserError("--origin, --work-offset, --feed-override and --tool-table go with "
@@ -1159,7 +1161,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, help="peak speed [m/s] (--cycle)")
     p.add_argument("--payload", type=float, metavar="KG",
                    help="payload on the plate, unknown to the controller [kg] (--cycle, "
-                   "--gcode; default 0)")
+                   "--gcode; default 0; at most the robot's limits.payload_max)")
     p.add_argument("--reading", action="append", metavar="FIELD=VALUE[,FIELD=VALUE]",
                    help="a reading of the unstated settings (pkm_pin.sim.reading: torque_limit, "
                    "payload_known, velocity, feedforward, delay, anti_windup, split, cycle, "

@@ -1,0 +1,111 @@
+"""Session 8's hardening: the loose ends session 7's closing note listed ("Noticed, no issue asks
+for it"), each reproduced first and fixed with a test that failed on it.
+
+1. A payload's plausibility limit, a robot fact (``[limits] payload_max`` of the setup file):
+   ``load_robot``, ``pkm-pin simulate --payload``, a study's ``sweep_payloads_kg`` and the setup
+   file's own payloads refuse a value above it in one line (the key, the value, the range, the
+   unit hint); a setup without it keeps the generic 1e5 kg bound.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from helpers import copy_robot
+
+import pkm_pin
+from pkm_pin.exceptions import ParameterError
+
+URDF = Path(__file__).resolve().parent.parent / "urdf"
+
+
+# -- 1. payload plausibility ------------------------------------------------------------------
+
+def _delta_with_payload_max(directory: Path, line: str | None) -> Path:
+    """The Delta copied into ``directory`` with its ``[limits] payload_max`` line replaced by
+    ``line`` (None: removed); returns the setup file."""
+    copy_robot("delta", "delta", directory)
+    setup = directory / "delta.setup.toml"
+    text, n = re.subn(r"^payload_max = .*\n", "" if line is None else line + "\n",
+                      setup.read_text(encoding="utf-8"), flags=re.M)
+    assert n == 1  # the shipped file has exactly one
+    setup.write_text(text, encoding="utf-8")
+    return setup
+
+
+def test_shipped_robots_state_a_payload_limit_above_the_papers_payloads():
+    # The paper's heaviest payload (Delta, 210 g, Table VIII) must stay accepted, and 500 (grams
+    # meant as kg) refused on every robot: the limits are 2.1 kg (Delta) and 50 kg (SPIDER4).
+    for name in ("delta", "delta_carbon", "spider4"):
+        setup = pkm_pin.robot.robot_setup(name)
+        assert setup.payload_max is not None and 0.21 <= setup.payload_max < 500.0, name
+
+
+def test_load_robot_refuses_a_payload_above_the_robots_limit_in_one_line():
+    with pytest.raises(ParameterError) as err:
+        pkm_pin.load_robot("delta", payload=500.0)
+    msg = str(err.value)
+    assert "\n" not in msg and err.value.key == "payload"
+    # the value, the range with its unit, where the limit is, and the grams hint (500 g = 0.5 kg)
+    for part in ("= 500.0", "[0, 2.1] kg", "limits.payload_max", "delta.setup.toml",
+                 "500 g is 0.5"):
+        assert part in msg, (part, msg)
+    with pytest.raises(ParameterError, match="simplified_payload"):
+        pkm_pin.load_robot("delta", simplified_payload=500.0)
+
+
+def test_load_robot_takes_the_limit_from_the_robot_file(tmp_path, monkeypatch):
+    # The limit is the file's (a fact of the robot, not of the code): at 1000 g (1 kg, above
+    # the file's own 0.21 kg scenario), 1.5 is refused and 1.0 (the limit, inclusive) accepted.
+    _delta_with_payload_max(tmp_path, 'payload_max = { value = 1000.0, unit = "g", source = "t" }')
+    monkeypatch.setenv("PKM_PIN_ROBOT_PATH", str(tmp_path))
+    with pytest.raises(ParameterError, match=r"= 1\.5: must be in \[0, 1\] kg") as err:
+        pkm_pin.load_robot("delta", payload=1.5)
+    assert "1.5 g is 0.0015" in str(err.value)
+    assert pkm_pin.load_robot("delta", payload=1.0).payload == 1.0
+
+
+def test_a_setup_without_payload_max_keeps_the_generic_bound(tmp_path, monkeypatch):
+    # Documented default (docs/input_checks.md): no robot limit, only [0, 1e5] kg, as before.
+    _delta_with_payload_max(tmp_path, None)
+    monkeypatch.setenv("PKM_PIN_ROBOT_PATH", str(tmp_path))
+    assert pkm_pin.robot.robot_setup("delta").payload_max is None
+    assert pkm_pin.load_robot("delta", payload=500.0).payload == 500.0
+    with pytest.raises(ParameterError, match="payload"):
+        pkm_pin.load_robot("delta", payload=2e5)
+
+
+def test_the_setup_files_own_payloads_are_checked_against_its_limit(tmp_path):
+    # Table VIII's scenario 2 carries 0.21 kg: a 0.2 kg limit refuses the file, naming the key.
+    from pkm_pin.description.setup import load_setup
+
+    path = _delta_with_payload_max(tmp_path,
+                                   'payload_max = { value = 0.2, unit = "kg", source = "t" }')
+    with pytest.raises(ParameterError, match=r"scenario\[1\]\.payload_kg.*0\.21") as err:
+        load_setup(path, 3)
+    assert str(path) in str(err.value)
+
+
+def test_cli_simulate_refuses_a_payload_in_grams(tmp_path, capsys):
+    from pkm_pin.ui.cli import main
+
+    out = tmp_path / "r.npz"
+    rc = main(["simulate", "delta", "--cycle", "pick-place", "--accel-g", "2.5", "--speed",
+               "1.0", "--payload", "500", "--controller", "pidff", "--out", str(out), "-q"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and not out.exists()
+    assert len(err.splitlines()) == 1 and "'--payload'" in err and "500 g is 0.5" in err, err
+
+
+def test_study_sweep_payloads_above_the_limit_are_refused_when_read(tmp_path):
+    from pkm_pin.studies.study import load_study
+
+    f = tmp_path / "s.toml"
+    f.write_text('[study]\nname = "s"\nrobot = "delta"\nscenarios = ["sweep"]\n'
+                 'design = "list"\nsweep_payloads_kg = [0.0, 210.0]\n[[case]]\n',
+                 encoding="utf-8")
+    with pytest.raises(ParameterError, match=r"sweep_payloads_kg\[1\].*210 g is 0\.21") as err:
+        load_study(f)
+    assert str(f) in str(err.value)
