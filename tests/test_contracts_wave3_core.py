@@ -168,7 +168,7 @@ def test_a_torque_that_is_not_numbers_is_one_line_not_a_traceback(user_module, t
     assert code == 2
     assert err.strip().splitlines() == [
         f"pkm-pin simulate: error: parameter 'controller NoneTorque ({user_module}:NoneTorque): "
-        "torque(0, q, qd)' = '[None, None, None]': must return an array of shape (3,) of real "
+        "torque(0, q, qd)' = [None, None, None]: must return an array of shape (3,) of real "
         "numbers [N m]"]
     from pkm_pin.robot import load_closed_loop
     from pkm_pin.sim.generic_loop import track

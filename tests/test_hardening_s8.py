@@ -109,3 +109,31 @@ def test_study_sweep_payloads_above_the_limit_are_refused_when_read(tmp_path):
     with pytest.raises(ParameterError, match=r"sweep_payloads_kg\[1\].*210 g is 0\.21") as err:
         load_study(f)
     assert str(f) in str(err.value)
+
+
+# -- 2. the bad-torque message quotes its value once -----------------------------------------
+
+class _Returns:
+    """A controller whose torque is ``value`` at every sample."""
+
+    name = "returns"
+
+    def __init__(self, value):
+        self.value = value
+
+    def torque(self, k, q, qd):
+        return self.value
+
+
+@pytest.mark.parametrize(("value", "shown"), [
+    ("abc", "'abc'"),  # a str: its repr, quoted once (was "'abc'" inside double quotes)
+    ([None, None, None], "[None, None, None]"),  # a list: its repr, not quoted at all
+])
+def test_a_bad_torques_value_is_quoted_once(value, shown):
+    import numpy as np
+
+    from pkm_pin.control.base import controller_torque
+
+    with pytest.raises(ParameterError) as err:
+        controller_torque(_Returns(value), 0, np.zeros(3), np.zeros(3), 0.0)
+    assert f" = {shown}: must return an array of shape (3,)" in str(err.value), str(err.value)

@@ -219,6 +219,14 @@ def reset_controller(controller: Any, ctx: ControlContext) -> None:
         raise ControllerError(controller_label(controller), "reset(ctx)", exc) from None
 
 
+class _Shown(str):
+    """A value's repr, already made (truncated): shown as it is, not quoted a second time by
+    :class:`~pkm_pin.exceptions.ParameterError`'s own ``{value!r}``."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
 def controller_torque(controller: Any, k: int, q, qd, t: float) -> np.ndarray:
     """``controller.torque(k, q, qd)`` at sample k (time t [s]) as a float array of q's shape
     [N m]. An exception of the controller's own code (e.g. a gain list of the wrong length)
@@ -238,7 +246,7 @@ def controller_torque(controller: Any, k: int, q, qd, t: float) -> np.ndarray:
     n = len(q)
     if tau is None or tau.shape != (n,):
         raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
-                             repr(out)[:80] if tau is None else tau.shape,
+                             _Shown(repr(out)[:80]) if tau is None else tau.shape,
                              f"must return an array of shape ({n},) of real numbers [N m]")
     return tau
 
