@@ -137,3 +137,44 @@ def test_a_bad_torques_value_is_quoted_once(value, shown):
     with pytest.raises(ParameterError) as err:
         controller_torque(_Returns(value), 0, np.zeros(3), np.zeros(3), 0.0)
     assert f" = {shown}: must return an array of shape (3,)" in str(err.value), str(err.value)
+
+
+# -- 3. the sensitivity text says why there are no indices -----------------------------------
+
+def _verdict_rows(n: int, rmse_ff) -> list[dict]:
+    """n points of a two-factor design, PIDFF's RMSE_T 1 mm, FF-ST-SMC's ``rmse_ff(i)``."""
+    rows = []
+    for i in range(n):
+        p = {"gains.*": 0.5 + 1.5 * i / n, "setup.friction.coulomb": 0.1 * i / n}
+        rows.append({"label": "1", "status": "ok", "controller": "pidff", "rmse_T_mm": 1.0, **p})
+        rows.append({"label": "1", "status": "ok", "controller": "ff-st-smc",
+                     "rmse_T_mm": rmse_ff(i), **p})
+    return rows
+
+
+def _factors():
+    from pkm_pin.studies.designs import Factor
+
+    return [Factor("gains.*", low=0.5, high=2.0),
+            Factor("setup.friction.coulomb", low=0.0, high=0.1)]
+
+
+def test_a_constant_verdict_is_called_constant_not_too_few_samples():
+    from pkm_pin.studies.designs import sensitivity, sensitivity_text
+
+    # 40 points (>= 32), FF-ST-SMC 0.5 mm against 1 mm everywhere: +50 % at each point.
+    sens = sensitivity(_verdict_rows(40, lambda i: 0.5), _factors(), resamples=2)
+    assert sens["1"] == []  # still no indices (what the callers test)
+    text = sensitivity_text(sens)
+    assert ">= 32" not in text and "samples" not in text, text
+    assert "the same at all 40 points (ff-st-smc wins, +50.00 % in RMSE_T at each)" in text, text
+
+
+def test_too_few_points_still_ask_for_32_samples():
+    from pkm_pin.studies.designs import sensitivity, sensitivity_text
+
+    # 31 points, a verdict that varies (wins below gains.* = 1.25, loses above): too few.
+    sens = sensitivity(_verdict_rows(31, lambda i: 0.5 if i < 15 else 1.5), _factors(),
+                       resamples=2)
+    text = sensitivity_text(sens)
+    assert "31 points, fewer than the 32" in text and "take samples >= 32" in text, text

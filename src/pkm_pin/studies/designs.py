@@ -204,19 +204,34 @@ def delta_indices(factors: list[Factor], points: list[dict], y, seed: int = 1,
     return sorted(idx, key=lambda e: -e["delta"])
 
 
+class NoIndices(list):
+    """A scenario's empty list of indices (it compares equal to ``[]``) that says why.
+
+    Attributes:
+        points: the points with a verdict.
+        improvement: None if there are fewer than :data:`MIN_POINTS` of them; else the verdict,
+            the same at every point (the proposed controller's improvement in RMSE_T [%]): no
+            factor changes it, so there is nothing to apportion.
+    """
+
+    def __init__(self, points: int, improvement: float | None):
+        super().__init__()
+        self.points, self.improvement = points, improvement
+
+
 def sensitivity(rows: list[dict], factors: list[Factor], proposed: str = "ff-st-smc",
                 other: str | None = None, seed: int = 0, resamples: int = 100
                 ) -> dict[str, list[dict]]:
     """Per scenario, each factor's SALib delta and S1 (with 95 % confidence half-widths) on
     the verdict, sorted by delta, most influential first; a scenario with fewer than
     :data:`MIN_POINTS` points or a constant verdict gets no indices (SALib's delta estimator
-    returns NaN below ~32 points)."""
+    returns NaN below ~32 points), a :class:`NoIndices` saying which."""
     names = [f.name for f in factors]
     out = {}
     for label, pts in verdicts(rows, names, proposed, other).items():
         y = np.array([v for _, v in pts])
         if len(pts) < MIN_POINTS or np.ptp(y) == 0:
-            out[label] = []
+            out[label] = NoIndices(len(pts), float(y[0]) if len(pts) >= MIN_POINTS else None)
             continue
         idx = delta_indices(factors, [p for p, _ in pts], y, seed=seed + 1, resamples=resamples)
         wins = int(np.sum(y > 0))
@@ -228,9 +243,20 @@ def sensitivity_text(sens: dict[str, list[dict]], proposed: str = "ff-st-smc") -
     """One line per scenario: which factors the who-wins verdict is most sensitive to."""
     lines = []
     for label, idx in sens.items():
+        if isinstance(idx, NoIndices) and idx.improvement is not None:
+            d = idx.improvement
+            who = "wins" if d > 0 else "loses" if d < 0 else "ties"
+            lines.append(f"  scenario {label}: the verdict is the same at all {idx.points} "
+                         f"points ({proposed} {who}, {d:+.2f} % in RMSE_T at each): no factor "
+                         "changes it over the ranges sampled, so it has no indices")
+            continue
+        if isinstance(idx, NoIndices):
+            lines.append(f"  scenario {label}: {idx.points} points, fewer than the {MIN_POINTS} "
+                         f"SALib's delta needs: no indices (take samples >= {MIN_POINTS})")
+            continue
         if not idx:
             lines.append(f"  scenario {label}: fewer than {MIN_POINTS} points or a constant "
-                         "verdict: no indices (take samples >= 32)")
+                         "verdict: no indices")
             continue
         top = ", ".join(f"{d['factor']} (delta {d['delta']:.2f} ± {d['delta_conf']:.2f}, "
                         f"S1 {d['S1']:.2f})" for d in idx[:3])
