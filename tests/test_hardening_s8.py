@@ -178,3 +178,26 @@ def test_too_few_points_still_ask_for_32_samples():
                        resamples=2)
     text = sensitivity_text(sens)
     assert "31 points, fewer than the 32" in text and "take samples >= 32" in text, text
+
+
+# -- 4. the study line counts identical cases as shared, not computed --------------------------
+
+TWIN_STUDY = ('[study]\nname = "twins"\nrobot = "delta"\nscenarios = ["sweep"]\n'
+              'controllers = ["pidff"]\ndesign = "list"\ncycles = 1\nsweep_accels_g = [5.0]\n'
+              'sweep_payloads_kg = [0.0]\n[[case]]\ndelay = 0\n[[case]]\ndelay = 0\n'
+              '[[case]]\ndelay = 1\n')
+
+
+def test_study_line_counts_identical_cases_as_shared(tmp_path, capsys):
+    # 3 cases, two of them identical (one key): 2 distinct computations, 1 shared. (In this
+    # process, --workers 0: the executor runs each key once on Dask too.)
+    from pkm_pin.ui.cli import main
+
+    (tmp_path / "s.toml").write_text(TWIN_STUDY, encoding="utf-8")
+    argv = ["study", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--workers", "0"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "twins: 3 cases (2 computed, 1 identical to a computed one, 0 from the cache)" in out
+    assert len(list((tmp_path / "out" / "cases").glob("*.json"))) == 2  # two runs were cached
+    assert main(argv) == 0  # the rerun: every case from the cache, none shared or computed
+    assert "twins: 3 cases (0 computed, 3 from the cache)" in capsys.readouterr().out

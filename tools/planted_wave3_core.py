@@ -111,8 +111,8 @@ BUGS = [
     # -- the study's last line and the cache accounting ------------------------------------------
     ("study report line", "the line swaps computed and from-the-cache",
      "ui/cli.py",
-     'f"{st.name}: {len(rows)} cases ({len(rows) - n_cached} computed, {n_cached} from "',
-     'f"{st.name}: {len(rows)} cases ({n_cached} computed, {len(rows) - n_cached} from "'),
+     'f"{st.name}: {len(rows)} cases ({n_distinct} computed{shared}, {n_cached} from "',
+     'f"{st.name}: {len(rows)} cases ({n_cached} computed{shared}, {n_distinct} from "'),
     ("study report line", "a cache entry not of its case counted as from the cache",
      "ui/cli.py",
      "n_cached = sum(cache.get(k, c) is not None",

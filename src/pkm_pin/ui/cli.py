@@ -720,8 +720,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if table.parent.resolve() != out.resolve():
         raise _UserError(f"study name {st.name!r}: the table would be written outside --out")
     out.mkdir(parents=True, exist_ok=True)
+    keys = case_keys(st.cases)
     n_cached = sum(cache.get(k, c) is not None
-                   for c, k in zip(st.cases, case_keys(st.cases), strict=True))
+                   for c, k in zip(st.cases, keys, strict=True))
+    # Identical cases (one key) run once: the others share its row, they are not computed.
+    n_distinct = len({k for c, k in zip(st.cases, keys, strict=True) if cache.get(k, c) is None})
     t0 = time.perf_counter()
     try:
         rows = _run_study_cases(args, st.cases, cache, st.name)
@@ -735,7 +738,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "incomplete", "error",
                                                                 "lost")}
     if not args.quiet:
-        print(f"{st.name}: {len(rows)} cases ({len(rows) - n_cached} computed, {n_cached} from "
+        n_shared = len(rows) - n_cached - n_distinct
+        shared = f", {n_shared} identical to a computed one" if n_shared else ""
+        print(f"{st.name}: {len(rows)} cases ({n_distinct} computed{shared}, {n_cached} from "
               f"the cache) in {time.perf_counter() - t0:.1f} s: "
               + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
               + f"; wrote {', '.join(str(p) for p in paths)}")
