@@ -201,3 +201,66 @@ def test_study_line_counts_identical_cases_as_shared(tmp_path, capsys):
     assert len(list((tmp_path / "out" / "cases").glob("*.json"))) == 2  # two runs were cached
     assert main(argv) == 0  # the rerun: every case from the cache, none shared or computed
     assert "twins: 3 cases (0 computed, 3 from the cache)" in capsys.readouterr().out
+
+
+# -- 5. etd4's linearisation interval is settable, checked --------------------------------------
+
+ETD4 = '[plant]\nintegrator = "etd4"\n'
+
+
+def test_load_robot_sets_etd4s_refresh():
+    # 2 ms (the default is 5 ms: the two tell apart); the integrator keeps it as given [s].
+    robot = pkm_pin.load_robot("delta", integrator="etd4", refresh=2e-3)
+    assert robot.plant._step.refresh == 2e-3
+    assert pkm_pin.load_robot("delta", integrator="etd4").plant._step.refresh == 5e-3
+
+
+@pytest.mark.parametrize(("kwargs", "allowed"), [
+    ({"integrator": "etd4", "refresh": 0.0}, "in (0, 10000] [s]"),
+    ({"integrator": "etd4", "refresh": -1.0}, "in (0, 10000] [s]"),
+    ({"integrator": "etd4", "refresh": "5 ms"}, "in (0, 10000] [s]"),
+    ({"integrator": "etd4", "refresh": float("nan")}, "in (0, 10000] [s]"),
+    ({"refresh": 2e-3}, "linearisation interval of etd4"),  # rk4 keeps no linearisation
+    ({"integrator": "rk2", "refresh": 2e-3}, "(it is 'rk2')"),
+])
+def test_load_robot_refuses_a_bad_refresh_in_one_line(kwargs, allowed):
+    with pytest.raises(ParameterError) as err:
+        pkm_pin.load_robot("delta", **kwargs)
+    assert err.value.key == "refresh" and allowed in str(err.value), str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_plant_refresh_of_a_setup_file_reaches_the_plant(tmp_path):
+    # [plant] refresh = 2 ms with etd4 is 2e-3 s on the plant a scenario run builds
+    # (plant_options: the keywords studies.scenarios and the explorers hand to load_robot).
+    from helpers import delta_with_setup_section
+
+    from pkm_pin.description.setup import load_setup
+    from pkm_pin.studies.scenarios import plant_options
+
+    path = delta_with_setup_section(
+        tmp_path, ETD4 + 'refresh = { value = 2.0, unit = "ms", source = "t" }')
+    opts = plant_options(load_setup(path, 3))
+    assert opts == {"integrator": "etd4", "refresh": pytest.approx(2e-3, rel=1e-12)}
+    assert pkm_pin.load_robot("delta", **opts).plant._step.refresh == pytest.approx(2e-3,
+                                                                                     rel=1e-12)
+
+
+@pytest.mark.parametrize(("section", "allowed"), [
+    ('[plant]\nrefresh = { value = 2.0, unit = "ms", source = "t" }',
+     "linearisation interval of etd4: set plant.integrator to it (it is 'rk4')"),
+    (ETD4 + 'refresh = { value = -2.0, unit = "ms", source = "t" }', "must be > 0"),
+    (ETD4 + 'refresh = 2.0', "must be a table {value = ..., unit = ..."),  # a time has a unit
+])
+def test_a_bad_plant_refresh_names_the_file_the_key_and_what_is_allowed(tmp_path, section,
+                                                                        allowed):
+    from helpers import delta_with_setup_section
+
+    from pkm_pin.description.setup import load_setup
+    from pkm_pin.studies.scenarios import plant_options
+
+    path = delta_with_setup_section(tmp_path, section)
+    with pytest.raises(ParameterError) as err:
+        plant_options(load_setup(path, 3))
+    msg = str(err.value)
+    assert err.value.key == "plant.refresh" and str(path) in msg and allowed in msg, msg

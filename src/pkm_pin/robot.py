@@ -180,7 +180,8 @@ def robot_setup(name: str) -> RobotSetup:
 def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams | None = None,
                setup: RobotSetup | None = None, split: float = 0.5,
                forearm: str = "distributed", friction: Friction | None = None,
-               simplified_payload: float | None = None, **plant_options: Any) -> Robot:
+               simplified_payload: float | None = None, refresh: float | None = None,
+               **plant_options: Any) -> Robot:
     """Load a robot by name (its files on the robot search path) or from explicit parameters.
 
     Args:
@@ -198,6 +199,9 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         friction: actuated-joint friction of the plant (None: frictionless; the scenarios use
             the setup's, :func:`setup_friction`).
         simplified_payload: payload the simplified model assumes (default: ``payload``).
+        refresh: etd4's linearisation interval [s] (``integrator="etd4"`` only; None: its
+            default, 5 ms): the plant's linearisation is made anew after this much simulated
+            time, in whole substeps.
         **plant_options: passed to :class:`~pkm_pin.dynamics.plant.Plant` (max_step,
             residual_bound, integrator, ...).
 
@@ -213,6 +217,9 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         simplified_payload = real_number(simplified_payload, "simplified_payload", unit="kg",
                                          low=0.0, high=MAGNITUDE["mass"])
     split = real_number(split, "split", low=0.0, high=1.0)
+    if refresh is not None:
+        refresh = check_refresh(refresh, plant_options.get("integrator", "rk4"), "refresh",
+                               "integrator")
     for key, value, kind in (("params", params, RobotParams), ("setup", setup, RobotSetup),
                              ("friction", friction, Friction)):
         if value is not None and not isinstance(value, kind):
@@ -250,8 +257,26 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         plant_options["friction"] = friction
     robot = Robot(params, mech, payload=payload, split=split, setup=setup,
                   simplified_payload=simplified_payload, plant_options=plant_options)
+    if refresh is not None:  # the integrator the plant built (one per plant) takes it
+        robot.plant._step.refresh = refresh
     _check_nominal_pose(robot)
     return robot
+
+
+def check_refresh(refresh: Any, integrator: Any, key: str, integrator_key: str,
+                 source: str | None = None) -> float:
+    """``refresh`` [s] checked: a real number in (0, 1e4] s, for an integrator that keeps a
+    linearisation (etd4); else one :class:`ParameterError` line naming ``key`` (and ``source``)."""
+    from .dynamics.integrators import INTEGRATORS
+
+    value = real_number(refresh, key, unit="s", low=0.0, low_open=True, high=MAGNITUDE["time"],
+                        source=source)
+    takes = [n for n in INTEGRATORS.names()
+             if getattr(INTEGRATORS.get(n), "needs_linearisation", False)]
+    if integrator not in takes:
+        raise ParameterError(key, value, f"is the linearisation interval of {' or '.join(takes)}"
+                             f": set {integrator_key} to it (it is {integrator!r})", source)
+    return value
 
 
 #: The Plant's keywords that load_robot sets itself (from the robot's files and layout).

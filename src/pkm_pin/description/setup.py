@@ -175,6 +175,8 @@ class RobotSetup:
         plant_integrator: the plant's integrator (``[plant] integrator``, optional: a name of
             :data:`~pkm_pin.dynamics.integrators.INTEGRATORS`, e.g. "etd4" for the compliant
             arms' stiff hinges), or None (the plant's default, "rk4").
+        plant_refresh: etd4's linearisation interval [s] (``[plant] refresh``, optional: with
+            ``integrator = "etd4"`` only), or None (its default, 5 ms).
         payload_max: the largest payload a run of this robot accepts [kg] (``[limits]
             payload_max``, optional), or None (no robot limit: only the generic magnitude bound).
         file: the file it was read from.
@@ -217,6 +219,7 @@ class RobotSetup:
     camera_position: np.ndarray
     plant_max_step: float | None = None
     plant_integrator: str | None = None
+    plant_refresh: float | None = None
     payload_max: float | None = None
     file: str | None = field(default=None, compare=False)
     #: The side of the gearbox the file's gains act on: "joint" (as the arm) or "motor".
@@ -635,12 +638,14 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
 
     rp = _section(data, "replay", source)
     _unknown_keys(rp, "replay", ("scene_offset", "camera_position"), source)
-    plant_max_step = plant_integrator = None
+    plant_max_step = plant_integrator = plant_refresh = None
     if "plant" in data:
         pl = _section(data, "plant", source)
-        _unknown_keys(pl, "plant", ("max_step", "integrator"), source)
+        _unknown_keys(pl, "plant", ("max_step", "integrator", "refresh"), source)
         if "max_step" in pl:
             plant_max_step = _q(pl, "plant", "max_step", "time", None, "positive", source)
+        if "refresh" in pl:  # which integrators take it: checked with the integrator's name
+            plant_refresh = _q(pl, "plant", "refresh", "time", None, "positive", source)
         if "integrator" in pl:  # its name is checked against the registry where the plant is
             plant_integrator = pl["integrator"]  # built (studies.scenarios: a higher layer)
             if not isinstance(plant_integrator, str) or not plant_integrator.strip():
@@ -693,6 +698,7 @@ def parse_setup(data: dict[str, Any], n_legs: int, source: str = "<dict>") -> Ro
         camera_position=_q(rp, "replay", "camera_position", "length", 3, "any", source),
         plant_max_step=plant_max_step,
         plant_integrator=plant_integrator,
+        plant_refresh=plant_refresh,
         payload_max=payload_max,
         file=None if source == "<dict>" else source,
     )

@@ -32,7 +32,7 @@ from ..progress import ProgressOption, resolve_progress
 from ..reference.gcode import MachineLimits, load_gcode, program_path
 from ..reference.motion import G0
 from ..reference.trajectory import Plan, Trajectory, pick_and_place
-from ..robot import load_robot, robot_setup, setup_friction
+from ..robot import check_refresh, load_robot, robot_setup, setup_friction
 from ..sim.closed_loop import Progress, simulate
 from ..sim.reading import Reading
 from ..sim.runs import Run
@@ -226,8 +226,9 @@ def _cached_reference(robot_name: str, robot, setup: RobotSetup, sc: Scenario,
 
 def plant_options(setup) -> dict:
     """The plant's settings of a setup file's ``[plant]`` section, as ``load_robot`` keywords:
-    ``max_step`` [s] and ``integrator`` (checked against the registry here, the first layer
-    that knows it: a one-line error naming the file, the key and the names allowed)."""
+    ``max_step`` [s], ``integrator`` (checked against the registry here, the first layer
+    that knows it: a one-line error naming the file, the key and the names allowed) and etd4's
+    ``refresh`` [s] (refused, naming the file and the key, with another integrator)."""
     plant: dict = {}
     if setup.plant_max_step is not None:
         plant["max_step"] = setup.plant_max_step
@@ -236,6 +237,9 @@ def plant_options(setup) -> dict:
             raise ParameterError("plant.integrator", setup.plant_integrator,
                                  f"one of {', '.join(INTEGRATORS.names())}", setup.file)
         plant["integrator"] = setup.plant_integrator
+    if setup.plant_refresh is not None:
+        plant["refresh"] = check_refresh(setup.plant_refresh, plant.get("integrator", "rk4"),
+                                         "plant.refresh", "plant.integrator", setup.file)
     return plant
 
 
