@@ -264,3 +264,36 @@ def test_a_bad_plant_refresh_names_the_file_the_key_and_what_is_allowed(tmp_path
         plant_options(load_setup(path, 3))
     msg = str(err.value)
     assert err.value.key == "plant.refresh" and str(path) in msg and allowed in msg, msg
+
+
+# -- 6. simulate --gcode takes --machine fresh, as pkm-pin gcode and trajectory do -------------
+
+G55_PROGRAM = "G21 G90 G17 G94\nG55\nG0 X-20 Y0 Z-460\nG1 X20 F3000\nM2\n"
+
+
+def test_simulate_gcode_takes_machine_fresh_and_records_it(tmp_path, capsys):
+    # G55 with no work offset given: refused by default (strict), run under --machine fresh with
+    # the fresh configuration's offset 0 and its warning, printed and kept in the run file.
+    from pkm_pin.sim.runs import Run
+    from pkm_pin.ui.cli import main
+
+    prog = tmp_path / "g55.ngc"
+    prog.write_text(G55_PROGRAM, encoding="utf-8")
+    out = tmp_path / "r.npz"
+    base = ["simulate", "delta", "--gcode", str(prog), "--controller", "pidff", "--out", str(out)]
+    assert main(base) == 2
+    assert "work offset G55 is not given" in capsys.readouterr().err
+    assert main([*base, "--machine", "fresh"]) == 0
+    printed = capsys.readouterr().out
+    assert f"warning: {prog}:2: G55: work offset 0 (a fresh configuration's)" in printed
+    meta = Run.load(out).meta
+    assert meta.scenario["machine"] == "fresh"
+    assert meta.trajectory["warnings"] == [
+        {"line": 2, "message": "G55: work offset 0 (a fresh configuration's)"}]
+
+
+def test_simulate_machine_goes_with_gcode(capsys):
+    from pkm_pin.ui.cli import main
+
+    assert main(["simulate", "delta", "--machine", "fresh", "--out", "unused.npz"]) == 2
+    assert "--machine go with --gcode" in capsys.readouterr().err

@@ -431,9 +431,10 @@ def _simulate_run(args: argparse.Namespace, setup, progress):
     if args.payload is not None:  # the robot's limits.payload_max, named as the option
         setup.check_payload(args.payload, "--payload")
     if args.gcode is None and (args.origin is not None or args.work_offset
-                               or args.feed_override != 1.0 or args.tool_table is not None):
-        raise _UserError("--origin, --work-offset, --feed-override and --tool-table go with "
-                         "--gcode")
+                               or args.feed_override != 1.0 or args.tool_table is not None
+                               or args.machine is not None):
+        raise _UserError("--origin, --work-offset, --feed-override, --tool-table and --machine "
+                         "go with --gcode")
     kw = {"sensors": sensors, "progress": progress, "reading": reading, "gains": gains}
     if args.gcode is not None:
         path = Path(args.gcode)
@@ -443,12 +444,17 @@ def _simulate_run(args: argparse.Namespace, setup, progress):
         plan = load_gcode(path, MachineLimits.from_setup(setup), robot=robot,
                           origin=None if args.origin is None else np.array(args.origin) * 1e-3,
                           work_offsets=_parse_work_offsets(args.work_offset),
-                          feed_override=args.feed_override, **_tool_table_arg(args))
+                          feed_override=args.feed_override, machine=args.machine,
+                          **_tool_table_arg(args))
+        if not args.quiet:
+            for w in plan.warnings:  # what --machine fresh assumed
+                print(f"warning: {path}:{w['line']}: {w['message']}")
         traj = plan.discretize(setup.control_period, robot, n_cycles=args.cycles or 1)
         traj.check(robot, torque_limit=np.inf)
         what = {"gcode": str(path), "origin_mm": args.origin,
                 "work_offsets_mm": args.work_offset or [], "feed_override": args.feed_override,
-                "payload_kg": args.payload or 0.0, "cycles": args.cycles or 1}
+                "machine": args.machine, "payload_kg": args.payload or 0.0,
+                "cycles": args.cycles or 1}
         run = run_reference(args.robot, args.controller, traj, payload=args.payload or 0.0,
                             scenario=what, **kw)
         return run, f"{path.name} x{args.feed_override:g} feed", what
@@ -1160,6 +1166,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tool-table", metavar="FILE", help=_TOOL_TABLE_HELP + " (--gcode)")
     p.add_argument("--tool-table-units", choices=["mm", "inch"], default="mm",
                    help="the tool table's length units (default mm)")
+    p.add_argument("--machine", choices=["fresh"], default=None,
+                   help="a fresh LinuxCNC configuration's data for what is not given (work "
+                   "offsets 0, tool lengths 0, G28/G30 at machine zero), each one a warning "
+                   "(--gcode); default: refuse a program that uses data not given")
     p.add_argument("--cycle", choices=["pick-place", "adept"],
                    help="run a cycle of the setup file instead (with --accel-g and --speed)")
     p.add_argument("--accel-g", type=float, help="peak acceleration [G] (--cycle)")
