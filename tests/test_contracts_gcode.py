@@ -65,7 +65,8 @@ def test_g92_with_a_tool_length_and_a_work_offset_in_inches():
 
 
 def test_g43_with_no_h_takes_the_selected_tools_length():
-    """Documented: G43 with no H uses the tool selected by T (here T2: 7 mm)."""
+    """Documented: G43 with no H uses the tool loaded by T.. M6 (here T2: 7 mm; a T selected
+    after the M6 is not it: tests/test_hardening_s8.py)."""
     ends = _ends("G0 X0 Y0 Z0\nT2 M6\nG43\nG1 Z0 F100\n", tool_lengths={1: 0.003, 2: 0.007})
     np.testing.assert_allclose(ends[-1], [0, 0, 0.007], atol=1e-15)
 

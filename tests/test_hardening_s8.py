@@ -297,3 +297,53 @@ def test_simulate_machine_goes_with_gcode(capsys):
 
     assert main(["simulate", "delta", "--machine", "fresh", "--out", "unused.npz"]) == 2
     assert "--machine go with --gcode" in capsys.readouterr().err
+
+
+# -- 7. G43 with no H takes the tool in the spindle (loaded by M6), not the one T selects -------
+#
+# LinuxCNC, src/emc/rs274ngc/interp_convert.cc, convert_tool_length_offset: with no H word (and
+# no tool change in progress) the offset is tool_table[0]'s, the spindle's: the tool the last
+# M6 loaded. T alone only selects (prepares) a tool. M6 runs before G43 in one block (the order
+# of execution), so "T1 M6 G43" takes T1.
+
+#: tool lengths [m] told apart: T1 3 mm, T2 7 mm
+LENGTHS = {1: 0.003, 2: 0.007}
+
+
+def _z_after(text: str, **kw) -> float:
+    from pkm_pin.reference.gcode import parse_program
+
+    return float(parse_program(text, "t.ngc", **kw)[-1].segment.end()[2])
+
+
+def test_g43_without_h_uses_the_loaded_tool_not_the_selected_one():
+    # T1 loaded by M6, then T2 selected (not loaded): G43 takes T1's 3 mm, not T2's 7 mm.
+    # Exact to round-off (lengths added to a 0 m target).
+    z = _z_after("G0 X0 Y0 Z0\nT1 M6\nT2\nG43\nG1 Z0 F100\n", tool_lengths=LENGTHS)
+    assert z == pytest.approx(0.003, abs=1e-15)
+    # M6 before G43 in one block: "T2 M6 G43" takes T2.
+    z = _z_after("G0 X0 Y0 Z0\nT1 M6\nT2 M6 G43\nG1 Z0 F100\n", tool_lengths=LENGTHS)
+    assert z == pytest.approx(0.007, abs=1e-15)
+    # G43 H2 still names its tool whatever is loaded.
+    z = _z_after("G0 X0 Y0 Z0\nT1 M6\nG43 H2\nG1 Z0 F100\n", tool_lengths=LENGTHS)
+    assert z == pytest.approx(0.007, abs=1e-15)
+
+
+def test_g43_without_h_and_an_empty_spindle_is_length_0_with_a_warning():
+    # T2 selected, never loaded: the spindle is empty, its length 0 (LinuxCNC's), said once.
+    from pkm_pin.reference.gcode import MachineLimits, plan_text
+    from pkm_pin.reference.motion import G0
+
+    plan = plan_text("G0 X0 Y0 Z0\nT2\nG43\nG1 X0.01 Z0 F100\n",
+                     MachineLimits(speed=1.0, accel=2 * G0, jerk=2000.0), "t.ngc",
+                     tool_lengths=LENGTHS)
+    assert plan.warnings == [{"line": 3, "message": "G43 with no H and no tool loaded (no T.. "
+                              "M6): tool length 0, the empty spindle's (LinuxCNC's)"}]
+    assert _z_after("G0 X0 Y0 Z0\nT2\nG43\nG1 X0.01 Z0 F100\n", tool_lengths=LENGTHS) == 0.0
+
+
+def test_g43_without_h_names_the_loaded_tool_when_its_length_is_missing():
+    from pkm_pin.exceptions import GCodeError
+
+    with pytest.raises(GCodeError, match=r"t\.ngc:3:1: no tool length for T3, the tool loaded"):
+        _z_after("G0 X0 Y0 Z0\nT3 M6\nG43\nG1 Z0 F100\n", tool_lengths=LENGTHS)

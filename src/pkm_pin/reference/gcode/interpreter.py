@@ -350,7 +350,10 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             raise GCodeError(file, lineno, w.column, w.text, "unsupported: tool length offset "
                              "G43 (no tool table: pass tool_lengths)")
         tools = cfg.tools or {}
-        h = st.tool
+        # No H: the tool in the spindle, loaded by the last T.. M6 (M6 runs before G43 in a
+        # block), not the one T selected: LinuxCNC's convert_tool_length_offset reads the tool
+        # table's index 0, the spindle (interp_convert.cc).
+        h = st.loaded
         if hw is not None:
             h = word_integer(hw)
             if h is None:
@@ -358,14 +361,20 @@ def _block(st: _State, words: list[Word], raw: str, file: str, lineno: int, prog
             if not 0 <= h <= INT_MAX:
                 raise GCodeError(file, lineno, hw.column, hw.text, f"H number out of range (0 "
                                  f"to {INT_MAX})")
-        if h is None or (h not in tools and not cfg.fresh):
+        empty = hw is None and not h  # the spindle is empty (no T.. M6 yet, or T0 M6)
+        if empty:
+            prog.warn("G43 no tool", lineno, "G43 with no H and no tool loaded (no T.. M6): "
+                      "tool length 0, the empty spindle's (LinuxCNC's)")
+        elif h not in tools and not cfg.fresh:
             ww = hw or w
             raise GCodeError(file, lineno, ww.column, ww.text, f"no tool length for H{h} "
-                             f"(tool_lengths has {sorted(tools)})" if h is not None else
-                             "G43 with no H and no tool selected (T)")
-        if h not in tools:
+                             f"(tool_lengths has {sorted(tools)})" if hw is not None else
+                             f"no tool length for T{h}, the tool loaded (G43 with no H uses the "
+                             f"tool in the spindle, not the one T selects; tool_lengths has "
+                             f"{sorted(tools)})")
+        elif h not in tools:
             prog.warn(f"H{h}", lineno, f"G43 H{h}: tool length 0 (a fresh tool table)")
-        st.tlo = tools.get(h, 0.0)
+        st.tlo = 0.0 if empty else tools.get(h, 0.0)
         st.update_offset()
     elif hw is not None:
         raise GCodeError(file, lineno, hw.column, hw.text, "'H' is only allowed with G43")
