@@ -601,9 +601,12 @@ WAVE2_BUGS = [
      "origin=None if args.origin is None else np.array(args.origin),"),
     ("simulate", "simulate --gcode ignores --feed-override",
      "ui/cli.py",
-     # (the line gained the tool table after the wave-2 measurement: the same bug on it)
-     "feed_override=args.feed_override, **_tool_table_arg(args))",
-     "feed_override=1.0, **_tool_table_arg(args))"),
+     # (the line gained the tool table after the wave-2 measurement, and --machine in session
+     # 8: the same bug on it; the work-offset line before it tells it from trajectory's)
+     "work_offsets=_parse_work_offsets(args.work_offset),\n"
+     "                          feed_override=args.feed_override, machine=args.machine,",
+     "work_offsets=_parse_work_offsets(args.work_offset),\n"
+     "                          feed_override=1.0, machine=args.machine,"),
     ("simulate", "simulate --cycle pick-place passes --speed as the acceleration and back",
      "ui/cli.py",
      "run = run_case(args.robot, args.controller, args.accel_g, args.speed, payload,",
