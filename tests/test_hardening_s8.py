@@ -347,3 +347,14 @@ def test_g43_without_h_names_the_loaded_tool_when_its_length_is_missing():
 
     with pytest.raises(GCodeError, match=r"t\.ngc:3:1: no tool length for T3, the tool loaded"):
         _z_after("G0 X0 Y0 Z0\nT3 M6\nG43\nG1 Z0 F100\n", tool_lengths=LENGTHS)
+
+
+def test_study_dry_run_counts_identical_cases_once(tmp_path, capsys):
+    # --dry-run: 3 cases, 2 keys to run (the estimate is for those two), 1 more shares a key.
+    from pkm_pin.ui.cli import main
+
+    (tmp_path / "s.toml").write_text(TWIN_STUDY, encoding="utf-8")
+    assert main(["study", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"),
+                 "--dry-run", "--workers", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "0 cached, 2 to run (1 more identical to one of them); estimate" in out, out

@@ -714,9 +714,14 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.dry_run:
         keys = case_keys(st.cases)
         missing = [c for c, k in zip(st.cases, keys, strict=True) if cache.get(k, c) is None]
-        est = _estimate(st, missing, _workers(args) if args.scheduler is None else None)
+        # Identical cases (one key) run once: the estimate and the count take each key once.
+        distinct = list({k: c for c, k in zip(st.cases, keys, strict=True)
+                         if cache.get(k, c) is None}.values())
+        est = _estimate(st, distinct, _workers(args) if args.scheduler is None else None)
+        n_shared = len(missing) - len(distinct)
+        shared = f" ({n_shared} more identical to one of them)" if n_shared else ""
         print(f"{st.name}: {len(st.cases)} cases ({len(st.readings)} readings), "
-              f"{len(st.cases) - len(missing)} cached, {len(missing)} to run; estimate "
+              f"{len(st.cases) - len(missing)} cached, {len(distinct)} to run{shared}; estimate "
               f"{est['cpu_s']:.0f} s of one core"
               + (f", about {est['wall_s']:.0f} s on {est['workers']} workers"
                  if est["workers"] else ""))
