@@ -218,8 +218,9 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
                                          low=0.0, high=MAGNITUDE["mass"])
     split = real_number(split, "split", low=0.0, high=1.0)
     if refresh is not None:
-        refresh = check_refresh(refresh, plant_options.get("integrator", "rk4"), "refresh",
-                               "integrator")
+        default = inspect.signature(Plant.__init__).parameters["integrator"].default
+        refresh = check_refresh(refresh, plant_options.get("integrator", default), "refresh",
+                                "integrator")
     for key, value, kind in (("params", params, RobotParams), ("setup", setup, RobotSetup),
                              ("friction", friction, Friction)):
         if value is not None and not isinstance(value, kind):
