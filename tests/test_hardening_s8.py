@@ -5,6 +5,12 @@ for it"), each reproduced first and fixed with a test that failed on it.
    ``load_robot``, ``pkm-pin simulate --payload``, a study's ``sweep_payloads_kg`` and the setup
    file's own payloads refuse a value above it in one line (the key, the value, the range, the
    unit hint); a setup without it keeps the generic 1e5 kg bound.
+2. controller_torque's refusal quotes the torque's value once.
+3. The sensitivity line of a constant verdict says so (not ">= 32 samples").
+4. The study's last line (and --dry-run's) counts identical cases (one key) once.
+5. etd4's ``refresh`` through load_robot and ``[plant] refresh``, checked.
+6. ``pkm-pin simulate --gcode --machine fresh``.
+7. G43 with no H: the tool loaded by M6 (LinuxCNC), not the one T selects.
 """
 
 from __future__ import annotations
