@@ -180,12 +180,15 @@ def robot_setup(name: str) -> RobotSetup:
 def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams | None = None,
                setup: RobotSetup | None = None, split: float = 0.5,
                forearm: str = "distributed", friction: Friction | None = None,
-               simplified_payload: float | None = None, **plant_options: Any) -> Robot:
+               simplified_payload: float | None = None, refresh: float | None = None,
+               **plant_options: Any) -> Robot:
     """Load a robot by name (its files on the robot search path) or from explicit parameters.
 
     Args:
         name: robot name, e.g. "delta" (see :func:`~pkm_pin.description.resources.available_robots`).
-        payload: payload on the plant's plate [kg] (the paper's is ``params.payload_mass``).
+        payload: payload on the plant's plate [kg] (the paper's is ``params.payload_mass``), at
+            most the setup's ``limits.payload_max`` where it has one (without a setup, or a
+            setup without it: at most 1e5 kg).
         params: parameters to use instead of ``<name>.toml``; the URDF and closures are then
             generated in memory (e.g. a 4-leg variant), and the robot has only the ``setup``
             given here (none by default).
@@ -196,6 +199,9 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         friction: actuated-joint friction of the plant (None: frictionless; the scenarios use
             the setup's, :func:`setup_friction`).
         simplified_payload: payload the simplified model assumes (default: ``payload``).
+        refresh: etd4's linearisation interval [s] (``integrator="etd4"`` only; None: its
+            default, 5 ms): the plant's linearisation is made anew after this much simulated
+            time, in whole substeps.
         **plant_options: passed to :class:`~pkm_pin.dynamics.plant.Plant` (max_step,
             residual_bound, integrator, ...).
 
@@ -211,6 +217,10 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         simplified_payload = real_number(simplified_payload, "simplified_payload", unit="kg",
                                          low=0.0, high=MAGNITUDE["mass"])
     split = real_number(split, "split", low=0.0, high=1.0)
+    if refresh is not None:
+        default = inspect.signature(Plant.__init__).parameters["integrator"].default
+        refresh = check_refresh(refresh, plant_options.get("integrator", default), "refresh",
+                                "integrator")
     for key, value, kind in (("params", params, RobotParams), ("setup", setup, RobotSetup),
                              ("friction", friction, Friction)):
         if value is not None and not isinstance(value, kind):
@@ -235,6 +245,10 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         urdf = None
         source = f"<generated closures of {params.name}>"
         side = parse_side_file(generate_closures(params), source)
+    if setup is not None:  # the robot's own limit (limits.payload_max), where its setup has one
+        setup.check_payload(payload, "payload")
+        if simplified_payload is not None:
+            setup.check_payload(simplified_payload, "simplified_payload")
     model = build_tree(params, urdf, payload=payload, forearm=forearm, split=split)
     mech = Mechanism(model, side.closures, side.actuated, side.end_effector, source=source)
     if len(mech.idx_v_act) != params.n_legs:
@@ -244,8 +258,26 @@ def load_robot(name: str = "delta", payload: float = 0.0, *, params: RobotParams
         plant_options["friction"] = friction
     robot = Robot(params, mech, payload=payload, split=split, setup=setup,
                   simplified_payload=simplified_payload, plant_options=plant_options)
+    if refresh is not None:  # the integrator the plant built (one per plant) takes it
+        robot.plant._step.refresh = refresh
     _check_nominal_pose(robot)
     return robot
+
+
+def check_refresh(refresh: Any, integrator: Any, key: str, integrator_key: str,
+                 source: str | None = None) -> float:
+    """``refresh`` [s] checked: a real number in (0, 1e4] s, for an integrator that keeps a
+    linearisation (etd4); else one :class:`ParameterError` line naming ``key`` (and ``source``)."""
+    from .dynamics.integrators import INTEGRATORS
+
+    value = real_number(refresh, key, unit="s", low=0.0, low_open=True, high=MAGNITUDE["time"],
+                        source=source)
+    takes = [n for n in INTEGRATORS.names()
+             if getattr(INTEGRATORS.get(n), "needs_linearisation", False)]
+    if integrator not in takes:
+        raise ParameterError(key, value, f"is the linearisation interval of {' or '.join(takes)}"
+                             f": set {integrator_key} to it (it is {integrator!r})", source)
+    return value
 
 
 #: The Plant's keywords that load_robot sets itself (from the robot's files and layout).

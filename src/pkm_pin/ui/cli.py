@@ -428,10 +428,13 @@ def _simulate_run(args: argparse.Namespace, setup, progress):
         for opt in ("accel_g", "speed", "payload"):
             if getattr(args, opt) is not None and not (args.gcode and opt == "payload"):
                 raise _UserError(f"--{opt.replace('_', '-')} goes with --cycle")
+    if args.payload is not None:  # the robot's limits.payload_max, named as the option
+        setup.check_payload(args.payload, "--payload")
     if args.gcode is None and (args.origin is not None or args.work_offset
-                               or args.feed_override != 1.0 or args.tool_table is not None):
-        raise _UserError("--origin, --work-offset, --feed-override and --tool-table go with "
-                         "--gcode")
+                               or args.feed_override != 1.0 or args.tool_table is not None
+                               or args.machine is not None):
+        raise _UserError("--origin, --work-offset, --feed-override, --tool-table and --machine "
+                         "go with --gcode")
     kw = {"sensors": sensors, "progress": progress, "reading": reading, "gains": gains}
     if args.gcode is not None:
         path = Path(args.gcode)
@@ -441,12 +444,17 @@ def _simulate_run(args: argparse.Namespace, setup, progress):
         plan = load_gcode(path, MachineLimits.from_setup(setup), robot=robot,
                           origin=None if args.origin is None else np.array(args.origin) * 1e-3,
                           work_offsets=_parse_work_offsets(args.work_offset),
-                          feed_override=args.feed_override, **_tool_table_arg(args))
+                          feed_override=args.feed_override, machine=args.machine,
+                          **_tool_table_arg(args))
+        if not args.quiet:
+            for w in plan.warnings:  # what --machine fresh assumed
+                print(f"warning: {path}:{w['line']}: {w['message']}")
         traj = plan.discretize(setup.control_period, robot, n_cycles=args.cycles or 1)
         traj.check(robot, torque_limit=np.inf)
         what = {"gcode": str(path), "origin_mm": args.origin,
                 "work_offsets_mm": args.work_offset or [], "feed_override": args.feed_override,
-                "payload_kg": args.payload or 0.0, "cycles": args.cycles or 1}
+                "machine": args.machine, "payload_kg": args.payload or 0.0,
+                "cycles": args.cycles or 1}
         run = run_reference(args.robot, args.controller, traj, payload=args.payload or 0.0,
                             scenario=what, **kw)
         return run, f"{path.name} x{args.feed_override:g} feed", what
@@ -706,9 +714,14 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.dry_run:
         keys = case_keys(st.cases)
         missing = [c for c, k in zip(st.cases, keys, strict=True) if cache.get(k, c) is None]
-        est = _estimate(st, missing, _workers(args) if args.scheduler is None else None)
+        # Identical cases (one key) run once: the estimate and the count take each key once.
+        distinct = list({k: c for c, k in zip(st.cases, keys, strict=True)
+                         if cache.get(k, c) is None}.values())
+        est = _estimate(st, distinct, _workers(args) if args.scheduler is None else None)
+        n_shared = len(missing) - len(distinct)
+        shared = f" ({n_shared} more identical to one of them)" if n_shared else ""
         print(f"{st.name}: {len(st.cases)} cases ({len(st.readings)} readings), "
-              f"{len(st.cases) - len(missing)} cached, {len(missing)} to run; estimate "
+              f"{len(st.cases) - len(missing)} cached, {len(distinct)} to run{shared}; estimate "
               f"{est['cpu_s']:.0f} s of one core"
               + (f", about {est['wall_s']:.0f} s on {est['workers']} workers"
                  if est["workers"] else ""))
@@ -718,8 +731,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if table.parent.resolve() != out.resolve():
         raise _UserError(f"study name {st.name!r}: the table would be written outside --out")
     out.mkdir(parents=True, exist_ok=True)
+    keys = case_keys(st.cases)
     n_cached = sum(cache.get(k, c) is not None
-                   for c, k in zip(st.cases, case_keys(st.cases), strict=True))
+                   for c, k in zip(st.cases, keys, strict=True))
+    # Identical cases (one key) run once: the others share its row, they are not computed.
+    n_distinct = len({k for c, k in zip(st.cases, keys, strict=True) if cache.get(k, c) is None})
     t0 = time.perf_counter()
     try:
         rows = _run_study_cases(args, st.cases, cache, st.name)
@@ -733,7 +749,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "incomplete", "error",
                                                                 "lost")}
     if not args.quiet:
-        print(f"{st.name}: {len(rows)} cases ({len(rows) - n_cached} computed, {n_cached} from "
+        n_shared = len(rows) - n_cached - n_distinct
+        shared = f", {n_shared} identical to a computed one" if n_shared else ""
+        print(f"{st.name}: {len(rows)} cases ({n_distinct} computed{shared}, {n_cached} from "
               f"the cache) in {time.perf_counter() - t0:.1f} s: "
               + ", ".join(f"{v} {k}" for k, v in counts.items() if v)
               + f"; wrote {', '.join(str(p) for p in paths)}")
@@ -1153,13 +1171,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tool-table", metavar="FILE", help=_TOOL_TABLE_HELP + " (--gcode)")
     p.add_argument("--tool-table-units", choices=["mm", "inch"], default="mm",
                    help="the tool table's length units (default mm)")
+    p.add_argument("--machine", choices=["fresh"], default=None,
+                   help="a fresh LinuxCNC configuration's data for what is not given (work "
+                   "offsets 0, tool lengths 0, G28/G30 at machine zero), each one a warning "
+                   "(--gcode); default: refuse a program that uses data not given")
     p.add_argument("--cycle", choices=["pick-place", "adept"],
                    help="run a cycle of the setup file instead (with --accel-g and --speed)")
     p.add_argument("--accel-g", type=float, help="peak acceleration [G] (--cycle)")
     p.add_argument("--speed", type=float, help="peak speed [m/s] (--cycle)")
     p.add_argument("--payload", type=float, metavar="KG",
                    help="payload on the plate, unknown to the controller [kg] (--cycle, "
-                   "--gcode; default 0)")
+                   "--gcode; default 0; at most the robot's limits.payload_max)")
     p.add_argument("--reading", action="append", metavar="FIELD=VALUE[,FIELD=VALUE]",
                    help="a reading of the unstated settings (pkm_pin.sim.reading: torque_limit, "
                    "payload_known, velocity, feedforward, delay, anti_windup, split, cycle, "
