@@ -272,9 +272,25 @@ def test_redundant_closure_rows_cap_the_stage_iterations_not_the_acceleration(de
     a_full = plant.acceleration(plant.q, plant.v, tau)
     assert np.abs(a_stage - a_full).max() <= 1e-13 * np.abs(a_full).max()
     assert prox.max_iter == 10 and plant._prox_stage.max_iter == 3
-    # Full-rank rows (the Delta) keep the plant's settings.
-    delta_plant, _ = _moving_state(pkm_pin.load_robot("delta"), steps=1)
-    assert delta_plant._prox_stage is delta_plant.prox
+    # Redundant rows keep the plant's proximal regularisation (mu = 0 is singular there).
+    assert plant._prox_stage.mu == prox.mu > 0
+
+
+def test_full_rank_closure_force_change_from_one_solve_is_the_difference_of_two(delta):
+    """closure_force_component's change for a torque change dtau (back-substitutions through
+    the solve's factorisation, replaying the iterations the solve made: 3-4 at mu = 1e-8 on
+    the Delta's full-rank rows) equals the difference of two solves, at moving states, to
+    round-off: bound 1e-12 of the forces (measured <= 3.4e-15 along a 30 G run; one
+    back-substitution without the proximal term, mu = 0, is 5e-9 N off of 0.43 N)."""
+    dtau = np.array([3.0, -5.0, 2.0])
+    for steps in (5, 20):
+        plant, tau = _moving_state(delta, steps=steps)
+        for axis in range(3):
+            comp, change = plant.closure_force_component(plant.q, plant.v, tau, axis, dtau)
+            other = plant.closure_force_component(plant.q, plant.v, tau + dtau, axis)
+            two = other - comp
+            assert np.abs(two).max() > 1e-2 * np.abs(other).max()  # a real change
+            assert np.abs(change - two).max() <= 1e-12 * np.abs(other).max()
 
 
 def test_step_reuses_the_closure_force_solve_only_at_the_very_same_state(delta):
@@ -337,3 +353,37 @@ def test_redundant_closure_forces_differ_from_the_full_solve_only_along_the_hype
     n = U[:, -1]
     d = lam3 - lam30
     assert np.abs(d - (n @ d) * n).max() <= 1e-9 * np.abs(lam30).max()
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+@pytest.mark.parametrize("part", ["q", "v", "overflow"])
+def test_step_finds_a_non_finite_substep_in_q_or_v_alone(delta, part):
+    """The step's finite check (one sum each of q and v) sees a NaN in q alone or in v alone
+    (RK4's last stage reaches v only), at the substep it appears in: the error carries the
+    time and state before that substep. Finite elements whose sum overflows (two 1e308) are
+    not a divergence: the element test decides there. A stand-in integrator makes the
+    substeps (the third one bad), so the expected state is known without the dynamics."""
+    plant, _ = _moving_state(delta, steps=2)
+    q0, v0, t0 = plant.q.copy(), plant.v.copy(), plant.t
+    good = []
+
+    def fake(acc, integ, q, v, tau, h):
+        if len(good) == 2:
+            qn, vn = q.copy(), v.copy()
+            if part == "overflow":
+                vn[:2] = 1e308
+            else:
+                (qn if part == "q" else vn)[3] = np.nan
+            return qn, vn
+        good.append((q, v))
+        return q.copy(), v.copy()
+    plant._step = fake
+    if part == "overflow":
+        plant.step(np.zeros(3), 4e-3)  # 4 substeps of 1 ms
+        assert plant.v[0] == 1e308 and np.isinf(plant.v[:2].sum())
+        return
+    with pytest.raises(DivergenceError, match="non-finite state") as e:
+        plant.step(np.zeros(3), 4e-3)
+    assert e.value.t == pytest.approx(t0 + 2e-3, abs=1e-15)
+    np.testing.assert_array_equal(e.value.q, q0)
+    np.testing.assert_array_equal(e.value.v, v0)

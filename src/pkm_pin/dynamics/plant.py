@@ -44,6 +44,8 @@ def _key(a: np.ndarray) -> bytes:
 
 
 _F64 = np.dtype(np.float64)
+#: ndarray.sum of a 1-d float array without its Python wrapper (the same pairwise sum)
+_sum = np.add.reduce
 
 
 @dataclass(frozen=True)
@@ -463,11 +465,16 @@ class Plant:
             return acc
         visc, coul, s = self._friction_floats()
         th = math.tanh
-        held = list(zip(np.asarray(tau_act, dtype=float).tolist(), visc, coul, strict=True))
+        # The actuated indices are a few ints: the velocities read as Python floats once
+        # (v.tolist()) and the torques written item by item, without fancy indexing.
+        held = list(zip(iv.tolist(), np.asarray(tau_act, dtype=float).tolist(), visc, coul,
+                        strict=True))
 
         def acc(q, v, tau):
-            buf[iv] = [t - (b * x + c * th(x / s)) for (t, b, c), x in
-                       zip(held, v[iv].tolist(), strict=True)]
+            vl = v.tolist()
+            for i, t, b, c in held:
+                x = vl[i]
+                buf[i] = t - (b * x + c * th(x / s))
             return cd(m, d, q, v, buf, cms, cds, prox)
         return acc
 
@@ -630,7 +637,7 @@ class Plant:
             acc = stage
             # One sum each is finite exactly when every element is, unless finite elements
             # overflow it: then the element test decides.
-            if not math.isfinite(qn.sum() + vn.sum()) and not (
+            if not math.isfinite(_sum(qn) + _sum(vn)) and not (
                     np.isfinite(qn).all() and np.isfinite(vn).all()):
                 t_ok = self.t + k * h
                 raise DivergenceError(t_ok, q, v, self.mech.residual_norm(q),
