@@ -143,12 +143,17 @@ class Mechanism:
         # placements, then only the closure frames' (not all the model's frames), and the
         # distances on Python floats (math.dist: ~1 ulp from the norm of the difference; the
         # residual is round-off-sized, a figure compared in absolute terms). SPIDER4: 35 -> 15 us.
+        # A plain loop, not max() over a generator: ~0.1 us a closure less, the same maximum.
         m, d = self.model, self.data
         pin.forwardKinematics(m, d, q)
         frame = pin.updateFramePlacement
         dist = math.dist
-        return max(dist(frame(m, d, a).translation.tolist(), frame(m, d, b).translation.tolist())
-                   for a, b in self.frame_pairs)
+        out = None
+        for a, b in self.frame_pairs:  # max()'s rule: the first, then any larger
+            x = dist(frame(m, d, a).translation.tolist(), frame(m, d, b).translation.tolist())
+            if out is None or x > out:
+                out = x
+        return out
 
     def angle_residual_norm(self, q: np.ndarray) -> float:
         """Largest orientation error of the 6d closures [rad] (0 without one)."""

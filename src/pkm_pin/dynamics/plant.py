@@ -234,6 +234,7 @@ class Plant:
                               "JointModelPrismaticUnaligned")
             for j in list(self.model.joints)[1:])
         self._iv = mechanism.idx_v_act
+        self._iv_list = self._iv.tolist()  # the same few ints, for item writes
         self._iq = mechanism.idx_q_act
         self._nv = self.model.nv
         if getattr(self._step, "needs_linearisation", False):  # etd4: one per plant
@@ -417,12 +418,15 @@ class Plant:
         if self.friction is None:
             tau[self._iv] = tau_act
         else:
-            # Friction.torque on Python floats (a few actuators: numpy costs ~1 us an operation)
+            # Friction.torque on Python floats (a few actuators: numpy costs ~1 us an
+            # operation), read and written item by item (no fancy indexing)
             visc, coul, s = self._friction_floats()
             th = math.tanh
-            tau[self._iv] = [t - (b * x + c * th(x / s)) for t, x, b, c in
-                             zip(np.asarray(tau_act, dtype=float).tolist(),
-                                 v[self._iv].tolist(), visc, coul, strict=True)]
+            vl = np.asarray(v).tolist()
+            for i, t, b, c in zip(self._iv_list, np.asarray(tau_act, dtype=float).tolist(),
+                                  visc, coul, strict=True):
+                x = vl[i]
+                tau[i] = t - (b * x + c * th(x / s))
         if self.springs is not None:
             tau[self.springs.idx_v] += self.springs.torque(q, v)
         return tau
@@ -467,7 +471,7 @@ class Plant:
         th = math.tanh
         # The actuated indices are a few ints: the velocities read as Python floats once
         # (v.tolist()) and the torques written item by item, without fancy indexing.
-        held = list(zip(iv.tolist(), np.asarray(tau_act, dtype=float).tolist(), visc, coul,
+        held = list(zip(self._iv_list, np.asarray(tau_act, dtype=float).tolist(), visc, coul,
                         strict=True))
 
         def acc(q, v, tau):
@@ -620,7 +624,9 @@ class Plant:
         memos = self._memo
         self._memo = []
         if memos:
-            key = (_key(q), _key(v), _key(tau))
+            # the plant's state and as_real_array's torque are float64 arrays: tobytes is
+            # _key's value (a state of another dtype only misses the memo)
+            key = (q.tobytes(), v.tobytes(), tau.tobytes())
             memo = next((m for m in memos if m[:3] == key), None)
             if memo is not None:
                 a0, q0, v0 = memo[3], q, v
