@@ -356,20 +356,26 @@ def test_redundant_closure_forces_differ_from_the_full_solve_only_along_the_hype
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered")
+@pytest.mark.parametrize("stacked", [False, True])
 @pytest.mark.parametrize("part", ["q", "v", "overflow"])
-def test_step_finds_a_non_finite_substep_in_q_or_v_alone(delta, part):
-    """The step's finite check (one sum each of q and v) sees a NaN in q alone or in v alone
-    (RK4's last stage reaches v only), at the substep it appears in: the error carries the
-    time and state before that substep. Finite elements whose sum overflows (two 1e308) are
-    not a divergence: the element test decides there. A stand-in integrator makes the
-    substeps (the third one bad), so the expected state is known without the dynamics."""
+def test_step_finds_a_non_finite_substep_in_q_or_v_alone(delta, part, stacked):
+    """The step's finite check (one sum each of q and v, or one of the array both are views
+    of, as rk4's stacked y) sees a NaN in q alone or in v alone (RK4's last stage reaches v
+    only), at the substep it appears in: the error carries the time and state before that
+    substep. Finite elements whose sum overflows (two 1e308) are not a divergence: the element
+    test decides there. A stand-in integrator makes the substeps (the third one bad), so the
+    expected state is known without the dynamics."""
     plant, _ = _moving_state(delta, steps=2)
     q0, v0, t0 = plant.q.copy(), plant.v.copy(), plant.t
     good = []
 
     def fake(acc, integ, q, v, tau, h):
         if len(good) == 2:
-            qn, vn = q.copy(), v.copy()
+            if stacked:
+                y = np.concatenate((q, v))
+                qn, vn = y[:len(q)], y[len(q):]
+            else:
+                qn, vn = q.copy(), v.copy()
             if part == "overflow":
                 vn[:2] = 1e308
             else:
@@ -387,3 +393,36 @@ def test_step_finds_a_non_finite_substep_in_q_or_v_alone(delta, part):
     assert e.value.t == pytest.approx(t0 + 2e-3, abs=1e-15)
     np.testing.assert_array_equal(e.value.q, q0)
     np.testing.assert_array_equal(e.value.v, v0)
+
+
+@pytest.mark.parametrize("name", ["rk4", "ralston3", "rk2"])
+def test_euclidean_fast_path_is_the_integrators_formula_to_the_bit(delta, name):
+    """On a tree of revolute joints the integrators take their fast path (``integ is np.add``:
+    rk4 and ralston3 on y = (q, v) stacked). The result must be the general formula's, with
+    the configuration update q + dq handed in as a plain function (the general path), to the
+    bit: the same element operations in the same order. At a moving state of the Delta, with
+    the real stage accelerations, and with random states and step sizes through a smooth
+    stand-in acceleration (every element different)."""
+    from pkm_pin.dynamics.integrators import INTEGRATORS
+    step = INTEGRATORS.get(name)
+
+    def plain_add(q, dq):
+        return q + dq
+
+    plant, tau = _moving_state(delta, steps=10)
+    acc = plant._stage_function(tau)
+    fast = step(acc, np.add, plant.q, plant.v, tau, 1e-3)
+    slow = step(acc, plain_add, plant.q, plant.v, tau, 1e-3)
+    assert all(np.array_equal(a, b) for a, b in zip(fast, slow, strict=True))
+    rng = np.random.default_rng(7)
+    w = rng.normal(size=9)
+
+    def smooth(q, v, _tau):
+        return np.sin(q * w) * 30.0 - v * np.cos(v) + q * v
+
+    for _ in range(50):
+        q, v = rng.normal(size=9), rng.normal(size=9) * 10.0
+        h = rng.uniform(1e-5, 1e-2)
+        fast = step(smooth, np.add, q, v, tau, h)
+        slow = step(smooth, plain_add, q, v, tau, h)
+        assert all(np.array_equal(a, b) for a, b in zip(fast, slow, strict=True))

@@ -82,6 +82,8 @@ def ralston3(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray,
     three-stage scheme of least error bound) on (q, v): order 3, three dynamics calls per step.
     Where RK4's error is far below the need (the SPIDER4's 0.4 ms steps:
     tools/bench_spider4.py), it saves a quarter of the calls."""
+    if integ is np.add:  # a Euclidean tree: on y = (q, v) stacked, as rk4
+        return _ralston3_stacked(acc, q, v, tau, h)
     a1 = acc(q, v, tau)
     v2 = v + 0.5 * h * a1
     q2 = integ(q, 0.5 * h * v)
@@ -92,6 +94,21 @@ def ralston3(acc: Acceleration, integ: Integrate, q: np.ndarray, v: np.ndarray,
     qn = integ(q, (h / 9.0) * (2.0 * v + 3.0 * v2 + 4.0 * v3))
     vn = v + (h / 9.0) * (2.0 * a1 + 3.0 * a2 + 4.0 * a3)
     return qn, vn
+
+
+def _ralston3_stacked(acc: Acceleration, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                      h: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ralston3` with q + dq on y = (q, v): every element sees the same operations in
+    the same order (the bit-identical result), in 15 array operations instead of 22."""
+    n = len(q)
+    y = np.concatenate((q, v))
+    k1 = np.concatenate((v, acc(q, v, tau)))
+    y2 = y + 0.5 * h * k1
+    k2 = np.concatenate((y2[n:], acc(y2[:n], y2[n:], tau)))
+    y3 = y + 0.75 * h * k2
+    k3 = np.concatenate((y3[n:], acc(y3[:n], y3[n:], tau)))
+    yn = y + (h / 9.0) * (2.0 * k1 + 3.0 * k2 + 4.0 * k3)
+    return yn[:n], yn[n:]
 
 
 def phi_functions(A: np.ndarray, kmax: int = 3) -> tuple[list[np.ndarray], list[np.ndarray]]:

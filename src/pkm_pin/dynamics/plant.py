@@ -642,8 +642,12 @@ class Plant:
             qn, vn = self._step(acc, integ, q, v, tau, h)
             acc = stage
             # One sum each is finite exactly when every element is, unless finite elements
-            # overflow it: then the element test decides.
-            if not math.isfinite(_sum(qn) + _sum(vn)) and not (
+            # overflow it: then the element test decides. q and v views of one array (rk4's
+            # and ralston3's stacked y): one sum of that array (a finite sum there is every
+            # element of both finite; anything else goes to the element test).
+            base = qn.base
+            total = _sum(base) if base is not None and base is vn.base else _sum(qn) + _sum(vn)
+            if not math.isfinite(total) and not (
                     np.isfinite(qn).all() and np.isfinite(vn).all()):
                 t_ok = self.t + k * h
                 raise DivergenceError(t_ok, q, v, self.mech.residual_norm(q),
