@@ -426,3 +426,24 @@ def test_euclidean_fast_path_is_the_integrators_formula_to_the_bit(delta, name):
         fast = step(smooth, np.add, q, v, tau, h)
         slow = step(smooth, plain_add, q, v, tau, h)
         assert all(np.array_equal(a, b) for a, b in zip(fast, slow, strict=True))
+
+
+def test_step_memo_never_matches_a_state_of_another_dtype(delta):
+    """The step's memo keys are the bytes of its float64 state. A state assigned by hand in
+    another dtype whose bytes equal those of the solved float64 state (int64 bit patterns of
+    the same 8 bytes) is another state: the step must not reuse the solve (it would step from
+    the solved state's accelerations), so it equals a step without any memo."""
+    plant, tau = _moving_state(delta, steps=3)
+    ref, _ = _moving_state(delta, steps=3)
+    plant.closure_forces(plant.q, plant.v, tau)  # memo at the float64 state
+    plant.q = plant.q.view(np.int64)  # the same bytes, as integers (a huge, other state)
+    ref.q = ref.q.view(np.int64)
+    with np.errstate(all="ignore"):
+        outcomes = []
+        for p in (plant, ref):
+            try:
+                p.step(tau, 1e-3)
+                outcomes.append(("ok", p.q.tobytes(), p.v.tobytes()))
+            except Exception as e:  # either outcome, as long as both agree
+                outcomes.append((type(e).__name__, str(e)))
+    assert outcomes[0] == outcomes[1]

@@ -624,9 +624,14 @@ class Plant:
         memos = self._memo
         self._memo = []
         if memos:
-            # the plant's state and as_real_array's torque are float64 arrays: tobytes is
-            # _key's value (a state of another dtype only misses the memo)
-            key = (q.tobytes(), v.tobytes(), tau.tobytes())
+            # the plant's state and as_real_array's torque are float64 arrays, whose tobytes
+            # is _key's value without its call; anything else (a state assigned by hand) goes
+            # through _key, so bytes of another dtype are never compared with float64 ones
+            if type(q) is np.ndarray and q.dtype is _F64 and type(v) is np.ndarray and \
+                    v.dtype is _F64:
+                key = (q.tobytes(), v.tobytes(), tau.tobytes())
+            else:
+                key = (_key(q), _key(v), _key(tau))
             memo = next((m for m in memos if m[:3] == key), None)
             if memo is not None:
                 a0, q0, v0 = memo[3], q, v
