@@ -272,9 +272,25 @@ def test_redundant_closure_rows_cap_the_stage_iterations_not_the_acceleration(de
     a_full = plant.acceleration(plant.q, plant.v, tau)
     assert np.abs(a_stage - a_full).max() <= 1e-13 * np.abs(a_full).max()
     assert prox.max_iter == 10 and plant._prox_stage.max_iter == 3
-    # Full-rank rows (the Delta) keep the plant's settings.
-    delta_plant, _ = _moving_state(pkm_pin.load_robot("delta"), steps=1)
-    assert delta_plant._prox_stage is delta_plant.prox
+    # Redundant rows keep the plant's proximal regularisation (mu = 0 is singular there).
+    assert plant._prox_stage.mu == prox.mu > 0
+
+
+def test_full_rank_closure_force_change_from_one_solve_is_the_difference_of_two(delta):
+    """closure_force_component's change for a torque change dtau (back-substitutions through
+    the solve's factorisation, replaying the iterations the solve made: 3-4 at mu = 1e-8 on
+    the Delta's full-rank rows) equals the difference of two solves, at moving states, to
+    round-off: bound 1e-12 of the forces (measured <= 3.4e-15 along a 30 G run; one
+    back-substitution without the proximal term, mu = 0, is 5e-9 N off of 0.43 N)."""
+    dtau = np.array([3.0, -5.0, 2.0])
+    for steps in (5, 20):
+        plant, tau = _moving_state(delta, steps=steps)
+        for axis in range(3):
+            comp, change = plant.closure_force_component(plant.q, plant.v, tau, axis, dtau)
+            other = plant.closure_force_component(plant.q, plant.v, tau + dtau, axis)
+            two = other - comp
+            assert np.abs(two).max() > 1e-2 * np.abs(other).max()  # a real change
+            assert np.abs(change - two).max() <= 1e-12 * np.abs(other).max()
 
 
 def test_step_reuses_the_closure_force_solve_only_at_the_very_same_state(delta):
@@ -337,3 +353,97 @@ def test_redundant_closure_forces_differ_from_the_full_solve_only_along_the_hype
     n = U[:, -1]
     d = lam3 - lam30
     assert np.abs(d - (n @ d) * n).max() <= 1e-9 * np.abs(lam30).max()
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+@pytest.mark.parametrize("stacked", [False, True])
+@pytest.mark.parametrize("part", ["q", "v", "overflow"])
+def test_step_finds_a_non_finite_substep_in_q_or_v_alone(delta, part, stacked):
+    """The step's finite check (one sum each of q and v, or one of the array both are views
+    of, as rk4's stacked y) sees a NaN in q alone or in v alone (RK4's last stage reaches v
+    only), at the substep it appears in: the error carries the time and state before that
+    substep. Finite elements whose sum overflows (two 1e308) are not a divergence: the element
+    test decides there. A stand-in integrator makes the substeps (the third one bad), so the
+    expected state is known without the dynamics."""
+    plant, _ = _moving_state(delta, steps=2)
+    q0, v0, t0 = plant.q.copy(), plant.v.copy(), plant.t
+    good = []
+
+    def fake(acc, integ, q, v, tau, h):
+        if len(good) == 2:
+            if stacked:
+                y = np.concatenate((q, v))
+                qn, vn = y[:len(q)], y[len(q):]
+            else:
+                qn, vn = q.copy(), v.copy()
+            if part == "overflow":
+                vn[:2] = 1e308
+            else:
+                (qn if part == "q" else vn)[3] = np.nan
+            return qn, vn
+        good.append((q, v))
+        return q.copy(), v.copy()
+    plant._step = fake
+    if part == "overflow":
+        plant.step(np.zeros(3), 4e-3)  # 4 substeps of 1 ms
+        assert plant.v[0] == 1e308 and np.isinf(plant.v[:2].sum())
+        return
+    with pytest.raises(DivergenceError, match="non-finite state") as e:
+        plant.step(np.zeros(3), 4e-3)
+    assert e.value.t == pytest.approx(t0 + 2e-3, abs=1e-15)
+    np.testing.assert_array_equal(e.value.q, q0)
+    np.testing.assert_array_equal(e.value.v, v0)
+
+
+@pytest.mark.parametrize("name", ["rk4", "ralston3", "rk2"])
+def test_euclidean_fast_path_is_the_integrators_formula_to_the_bit(delta, name):
+    """On a tree of revolute joints the integrators take their fast path (``integ is np.add``:
+    rk4 and ralston3 on y = (q, v) stacked). The result must be the general formula's, with
+    the configuration update q + dq handed in as a plain function (the general path), to the
+    bit: the same element operations in the same order. At a moving state of the Delta, with
+    the real stage accelerations, and with random states and step sizes through a smooth
+    stand-in acceleration (every element different)."""
+    from pkm_pin.dynamics.integrators import INTEGRATORS
+    step = INTEGRATORS.get(name)
+
+    def plain_add(q, dq):
+        return q + dq
+
+    plant, tau = _moving_state(delta, steps=10)
+    acc = plant._stage_function(tau)
+    fast = step(acc, np.add, plant.q, plant.v, tau, 1e-3)
+    slow = step(acc, plain_add, plant.q, plant.v, tau, 1e-3)
+    assert all(np.array_equal(a, b) for a, b in zip(fast, slow, strict=True))
+    rng = np.random.default_rng(7)
+    w = rng.normal(size=9)
+
+    def smooth(q, v, _tau):
+        return np.sin(q * w) * 30.0 - v * np.cos(v) + q * v
+
+    for _ in range(50):
+        q, v = rng.normal(size=9), rng.normal(size=9) * 10.0
+        h = rng.uniform(1e-5, 1e-2)
+        fast = step(smooth, np.add, q, v, tau, h)
+        slow = step(smooth, plain_add, q, v, tau, h)
+        assert all(np.array_equal(a, b) for a, b in zip(fast, slow, strict=True))
+
+
+def test_step_memo_never_matches_a_state_of_another_dtype(delta):
+    """The step's memo keys are the bytes of its float64 state. A state assigned by hand in
+    another dtype whose bytes equal those of the solved float64 state (int64 bit patterns of
+    the same 8 bytes) is another state: the step must not reuse the solve (it would step from
+    the solved state's accelerations), so it equals a step without any memo."""
+    plant, tau = _moving_state(delta, steps=3)
+    ref, _ = _moving_state(delta, steps=3)
+    plant.closure_forces(plant.q, plant.v, tau)  # memo at the float64 state
+    plant.q = plant.q.view(np.int64)  # the same bytes, as integers (a huge, other state)
+    ref.q = ref.q.view(np.int64)
+    with np.errstate(all="ignore"):
+        outcomes = []
+        for p in (plant, ref):
+            try:
+                p.step(tau, 1e-3)
+                outcomes.append(("ok", p.q.tobytes(), p.v.tobytes()))
+            except Exception as e:  # either outcome, as long as both agree
+                outcomes.append((type(e).__name__, str(e)))
+    assert outcomes[0] == outcomes[1]

@@ -44,6 +44,8 @@ def _key(a: np.ndarray) -> bytes:
 
 
 _F64 = np.dtype(np.float64)
+#: ndarray.sum of a 1-d float array without its Python wrapper (the same pairwise sum)
+_sum = np.add.reduce
 
 
 @dataclass(frozen=True)
@@ -232,6 +234,7 @@ class Plant:
                               "JointModelPrismaticUnaligned")
             for j in list(self.model.joints)[1:])
         self._iv = mechanism.idx_v_act
+        self._iv_list = self._iv.tolist()  # the same few ints, for item writes
         self._iq = mechanism.idx_q_act
         self._nv = self.model.nv
         if getattr(self._step, "needs_linearisation", False):  # etd4: one per plant
@@ -415,12 +418,15 @@ class Plant:
         if self.friction is None:
             tau[self._iv] = tau_act
         else:
-            # Friction.torque on Python floats (a few actuators: numpy costs ~1 us an operation)
+            # Friction.torque on Python floats (a few actuators: numpy costs ~1 us an
+            # operation), read and written item by item (no fancy indexing)
             visc, coul, s = self._friction_floats()
             th = math.tanh
-            tau[self._iv] = [t - (b * x + c * th(x / s)) for t, x, b, c in
-                             zip(np.asarray(tau_act, dtype=float).tolist(),
-                                 v[self._iv].tolist(), visc, coul, strict=True)]
+            vl = np.asarray(v).tolist()
+            for i, t, b, c in zip(self._iv_list, np.asarray(tau_act, dtype=float).tolist(),
+                                  visc, coul, strict=True):
+                x = vl[i]
+                tau[i] = t - (b * x + c * th(x / s))
         if self.springs is not None:
             tau[self.springs.idx_v] += self.springs.torque(q, v)
         return tau
@@ -463,11 +469,16 @@ class Plant:
             return acc
         visc, coul, s = self._friction_floats()
         th = math.tanh
-        held = list(zip(np.asarray(tau_act, dtype=float).tolist(), visc, coul, strict=True))
+        # The actuated indices are a few ints: the velocities read as Python floats once
+        # (v.tolist()) and the torques written item by item, without fancy indexing.
+        held = list(zip(self._iv_list, np.asarray(tau_act, dtype=float).tolist(), visc, coul,
+                        strict=True))
 
         def acc(q, v, tau):
-            buf[iv] = [t - (b * x + c * th(x / s)) for (t, b, c), x in
-                       zip(held, v[iv].tolist(), strict=True)]
+            vl = v.tolist()
+            for i, t, b, c in held:
+                x = vl[i]
+                buf[i] = t - (b * x + c * th(x / s))
             return cd(m, d, q, v, buf, cms, cds, prox)
         return acc
 
@@ -613,7 +624,14 @@ class Plant:
         memos = self._memo
         self._memo = []
         if memos:
-            key = (_key(q), _key(v), _key(tau))
+            # the plant's state and as_real_array's torque are float64 arrays, whose tobytes
+            # is _key's value without its call; anything else (a state assigned by hand) goes
+            # through _key, so bytes of another dtype are never compared with float64 ones
+            if type(q) is np.ndarray and q.dtype is _F64 and type(v) is np.ndarray and \
+                    v.dtype is _F64:
+                key = (q.tobytes(), v.tobytes(), tau.tobytes())
+            else:
+                key = (_key(q), _key(v), _key(tau))
             memo = next((m for m in memos if m[:3] == key), None)
             if memo is not None:
                 a0, q0, v0 = memo[3], q, v
@@ -629,8 +647,12 @@ class Plant:
             qn, vn = self._step(acc, integ, q, v, tau, h)
             acc = stage
             # One sum each is finite exactly when every element is, unless finite elements
-            # overflow it: then the element test decides.
-            if not math.isfinite(qn.sum() + vn.sum()) and not (
+            # overflow it: then the element test decides. q and v views of one array (rk4's
+            # and ralston3's stacked y): one sum of that array (a finite sum there is every
+            # element of both finite; anything else goes to the element test).
+            base = qn.base
+            total = _sum(base) if base is not None and base is vn.base else _sum(qn) + _sum(vn)
+            if not math.isfinite(total) and not (
                     np.isfinite(qn).all() and np.isfinite(vn).all()):
                 t_ok = self.t + k * h
                 raise DivergenceError(t_ok, q, v, self.mech.residual_norm(q),
