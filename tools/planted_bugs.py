@@ -79,8 +79,8 @@ BUGS = [
      "tau = np.minimum(np.maximum(tau, -lim), lim)",
      "tau = tau",
      ["tests/test_behaviour.py::test_saturation_clips_the_controller_output"]),
-    # Planted in the Python-float path PIDFF takes without anti-windup (session 7), the one the
-    # test and every default run go through; the array path's twin is what anti-windup runs.
+    # Planted in PIDFF's Python-float loop: since session 8 the law's one code (every input
+    # and anti-windup run it; the array twin session 7 left is gone).
     ("PIDFF Ki halved", "control/laws.py",
      "out.append(f + kp * e + kd * (qdr - xd) + ki * integral[i])",
      "out.append(f + kp * e + kd * (qdr - xd) + 0.5 * ki * integral[i])",
