@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -22,6 +23,23 @@ from ..checks import is_real_number
 from ..description.setup import RobotSetup
 from ..exceptions import ParameterError, UnknownNameError
 from ..registry import Registry
+
+
+def rint(x: float) -> float:
+    """``np.rint`` (and ``np.round``) of one finite float: the nearest integer, ties to even, the
+    sign of x kept (``rint(-0.3)`` is -0.0). Python's ``round`` rounds ties to even too; only
+    a zero result needs x's sign. An infinite x raises OverflowError, NaN ValueError."""
+    return float(round(x)) or math.copysign(0.0, x)
+
+
+def quantise_floats(q: list[float], resolution: float) -> list[float]:
+    """``np.round(q / resolution) * resolution`` element by element on Python floats (the same
+    IEEE operations in the same order, so the same bits) for finite q / resolution.
+
+    Raises:
+        OverflowError, ValueError: a non-finite q / resolution (the caller falls back to numpy).
+    """
+    return [rint(x / resolution) * resolution for x in q]
 
 
 class VelocityEstimator:
@@ -218,9 +236,12 @@ class Sensors:
         self.estimator = VELOCITY_ESTIMATORS.get(model.velocity_estimator)(
             dt, model.velocity_cutoff_hz, model)
 
+        self._res = model.resolution
+        self._noisy = model.noise_std > 0
+
     def _quantise(self, q: np.ndarray) -> np.ndarray:
-        res = self.model.resolution
-        if self.model.noise_std > 0:
+        res = self._res
+        if self._noisy:
             q = q + self.rng.normal(0.0, self.model.noise_std, size=q.shape)
         return q if res == 0 else np.round(q / res) * res
 
@@ -231,5 +252,44 @@ class Sensors:
     def measure(self, q_true: np.ndarray, qd_true: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray]:
         """(q_meas [rad], q̇_est [rad/s]) from the true angles (and velocity, for the oracle)."""
-        q = self._quantise(np.asarray(q_true, dtype=float))
+        q_true = np.asarray(q_true, dtype=float)
+        # The built-in difference estimators (not a subclass: it may override update or
+        # _filter) run on Python floats.
+        est = type(self.estimator)
+        if (est is LowPassDifference or est is VelocityEstimator) and q_true.ndim == 1:
+            out = self._measure_floats(q_true)
+            if out is not None:
+                return out
+        q = self._quantise(q_true)
         return q, self.estimator.update(q, qd_true)
+
+    def _measure_floats(self, q_true: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """measure's quantiser and difference estimator on Python floats: the array path's
+        element operations in its order, so the same bits (tests/test_sensors_floats.py), and
+        the estimator's state (q_prev, qd) as the array path leaves it. None (nothing drawn,
+        nothing changed) where the array path must decide: a state of another shape than the
+        angles, or a period that is not > 0."""
+        est = self.estimator
+        lowpass = type(est) is LowPassDifference
+        n = q_true.shape
+        if est.q_prev is None or est.q_prev.shape != n or not est.dt > 0 or (
+                lowpass and (est.qd is None or est.qd.shape != n)):
+            return None
+        if self._noisy:  # the array path's draws, added as it adds them
+            q_true = q_true + self.rng.normal(0.0, self.model.noise_std, size=n)
+        ql = q_true.tolist()
+        res = self._res
+        if res != 0:
+            try:
+                ql = quantise_floats(ql, res)
+            except (OverflowError, ValueError):  # inf or nan: numpy's rint keeps them
+                ql = (np.round(q_true / res) * res).tolist()
+        dt = est.dt
+        qd = [(a - b) / dt for a, b in zip(ql, est.q_prev.tolist(), strict=True)]
+        if lowpass:  # LowPassDifference._filter: qd + alpha (raw - qd)
+            alpha = float(est.alpha)
+            qd = [d + alpha * (r - d) for d, r in zip(est.qd.tolist(), qd, strict=True)]
+        q = np.array(ql)
+        est.qd = np.array(qd)
+        est.q_prev = q
+        return q, est.qd.copy()
