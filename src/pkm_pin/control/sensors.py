@@ -25,21 +25,17 @@ from ..exceptions import ParameterError, UnknownNameError
 from ..registry import Registry
 
 
-def rint(x: float) -> float:
-    """``np.rint`` (and ``np.round``) of one finite float: the nearest integer, ties to even, the
-    sign of x kept (``rint(-0.3)`` is -0.0). Python's ``round`` rounds ties to even too; only
-    a zero result needs x's sign. An infinite x raises OverflowError, NaN ValueError."""
-    return float(round(x)) or math.copysign(0.0, x)
-
-
 def quantise_floats(q: list[float], resolution: float) -> list[float]:
-    """``np.round(q / resolution) * resolution`` element by element on Python floats (the same
-    IEEE operations in the same order, so the same bits) for finite q / resolution.
+    """``np.round(q / resolution) * resolution`` element by element on Python floats, the same
+    bits for finite q / resolution: Python's ``round`` is numpy's ``rint`` (the nearest
+    integer, ties to even; an integer's product with a float is the float product, exact below
+    2^53 and x / resolution itself above), and a zero keeps x's sign as rint's does
+    (``rint(-0.3)`` is -0.0).
 
     Raises:
-        OverflowError, ValueError: a non-finite q / resolution (the caller falls back to numpy).
+        OverflowError, ValueError: an infinite or NaN q / resolution (numpy's path keeps them).
     """
-    return [rint(x / resolution) * resolution for x in q]
+    return [round(x / resolution) * resolution or math.copysign(0.0, x) for x in q]
 
 
 class VelocityEstimator:
@@ -285,10 +281,12 @@ class Sensors:
             except (OverflowError, ValueError):  # inf or nan: numpy's rint keeps them
                 ql = (np.round(q_true / res) * res).tolist()
         dt = est.dt
-        qd = [(a - b) / dt for a, b in zip(ql, est.q_prev.tolist(), strict=True)]
-        if lowpass:  # LowPassDifference._filter: qd + alpha (raw - qd)
+        if lowpass:  # (q - q_prev) / dt, then LowPassDifference._filter: qd + alpha (raw - qd)
             alpha = float(est.alpha)
-            qd = [d + alpha * (r - d) for d, r in zip(est.qd.tolist(), qd, strict=True)]
+            qd = [d + alpha * ((a - b) / dt - d)
+                  for a, b, d in zip(ql, est.q_prev.tolist(), est.qd.tolist(), strict=False)]
+        else:
+            qd = [(a - b) / dt for a, b in zip(ql, est.q_prev.tolist(), strict=False)]
         q = np.array(ql)
         est.qd = np.array(qd)
         est.q_prev = q
