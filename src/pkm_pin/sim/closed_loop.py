@@ -3,6 +3,7 @@ integrated inside each period, the sensor model in the feedback path, torque sat
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -43,6 +44,16 @@ def _params_dict(robot: Robot) -> dict:
     if robot.params.compliance is not None:  # rigid arms: no key (files as before)
         out["compliance"] = asdict(robot.params.compliance)
     return out
+
+
+def _times_coefficients(N: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``N @ c`` (N n x r, c (r,)). For r = 1 each element is one product n_i c, which is what
+    the matrix product's one-term sum gives (an exact zero's sign aside): on floats, ~3 us less
+    than numpy's product on these sizes (tests/test_closed_loop_floats.py)."""
+    if N.shape[1] != 1:
+        return N @ c
+    c0 = float(c[0])
+    return np.array([x * c0 for x in N[:, 0].tolist()])
 
 
 def simulate(robot: Robot, controller, traj: Trajectory,
@@ -134,24 +145,41 @@ def simulate(robot: Robot, controller, traj: Trajectory,
     residual = robot.mechanism.residual_norm(plant.q)
     k_done = 0
     tau_prev = None  # the command of the previous period (computation delay)
+    # The recording's rows, the sample times and the limit as locals (a period's lookups).
+    rec_q, rec_qd, rec_qm, rec_qdm, rec_tau, rec_qt, rec_X, rec_res, rec_rod, rec_rodi, rec_ti = (
+        rec[key] for key in ("q", "qd", "q_meas", "qd_meas", "tau", "q_tree", "X", "residual",
+                             "rod_force", "rod_force_internal", "tau_internal"))
+    t_list = traj.t.tolist()
+    lim_lo, lim_hi = -lim, lim
+    kin = robot.kin
     for k in range(n_samples):
         q_true, qd_true = plant.q_act, plant.qd_act
         q_m, qd_m = sens.measure(q_true, qd_true)
         # (n,) real numbers, or one line naming the controller (controller_torque)
-        tau = controller_torque(controller, k, q_m, qd_m, traj.t[k])
-        if not np.isfinite(tau).all():
+        tau = controller_torque(controller, k, q_m, qd_m, t_list[k])
+        # One sum is finite exactly when every element is (an inf or a NaN stays in a sum),
+        # unless finite elements overflow it: then the element test decides.
+        tl = tau.tolist()
+        if not math.isfinite(sum(tl)) and not np.isfinite(tau).all():
             error = (f"controller {name} returned a non-finite torque "
-                     f"{np.asarray(tau).tolist()} N m at t = {traj.t[k]:.6f} s")
+                     f"{np.asarray(tau).tolist()} N m at t = {t_list[k]:.6f} s")
             break
         if redundant:
-            X_m = X_meas[k] = robot.kin.fk(q_m, tol=MEASURED_FK_TOL)
-            Jinv = robot.kin.inverse_jacobian(q_m, X_m)
+            X_m = X_meas[k] = kin.fk(q_m, tol=MEASURED_FK_TOL)
+            Jinv = kin.inverse_jacobian(q_m, X_m)
             # One orthonormal basis N of the null space of J⁻¹ᵀ = Aᵀ (n x (n - 3); for 4 x 3
             # its cofactor vector, no SVD) serves both: eq. 52's (J_mᵀ)⁺ J_mᵀ = I - N Nᵀ.
             N = left_null_space(Jinv)
             if project_redundancy:
-                tau = tau - N @ (N.T @ tau)
-        tau = np.minimum(np.maximum(tau, -lim), lim)  # np.clip's values, ~4 us less a period
+                tau = tau - _times_coefficients(N, N.T @ tau)
+                tl = tau.tolist()
+        # np.minimum(np.maximum(tau, -lim), lim) where an element is beyond the limit (or
+        # NaN-free comparisons say so); else the same values, copied (the controller may reuse
+        # its array).
+        if max(tl) > lim_hi or min(tl) < lim_lo:
+            tau = np.minimum(np.maximum(tau, lim_lo), lim_hi)
+        else:
+            tau = tau.copy()
         if reading.delay:
             tau, tau_prev = (tau if tau_prev is None else tau_prev), tau
         if redundant:
@@ -159,16 +187,16 @@ def simulate(robot: Robot, controller, traj: Trajectory,
             # the rod forces it alone causes (the closure forces are affine in the torque: from
             # the same solve, Robot.rod_forces).
             c = N.T @ tau
-            rec["tau_internal"][k] = c
-            rec["rod_force"][k], rec["rod_force_internal"][k] = robot.rod_forces(
-                plant.q, plant.v, tau, N @ c)
+            rec_ti[k] = c
+            rec_rod[k], rec_rodi[k] = robot.rod_forces(plant.q, plant.v, tau,
+                                                       _times_coefficients(N, c))
         else:
-            rec["rod_force"][k] = robot.rod_forces(plant.q, plant.v, tau)
-        rec["q"][k], rec["qd"][k], rec["q_meas"][k], rec["qd_meas"][k] = q_true, qd_true, q_m, qd_m
-        rec["tau"][k] = tau
-        rec["q_tree"][k] = plant.q
-        rec["X"][k] = robot.plate_pose(plant.q).translation
-        rec["residual"][k] = residual
+            rec_rod[k] = robot.rod_forces(plant.q, plant.v, tau)
+        rec_q[k], rec_qd[k], rec_qm[k], rec_qdm[k] = q_true, qd_true, q_m, qd_m
+        rec_tau[k] = tau
+        rec_qt[k] = plant.q
+        rec_X[k] = robot.plate_pose(plant.q).translation
+        rec_res[k] = residual
         k_done = k + 1
         if progress is not None:
             progress(k_done, n_samples)

@@ -1,0 +1,76 @@
+"""The closed loop's float shortcuts (sim/closed_loop.py) against the array operations they
+replace: the finiteness test by one sum, the saturation skipped where nothing is beyond the
+limit, and N @ c for the SPIDER4's one internal direction."""
+
+import numpy as np
+import pytest
+
+import pkm_pin
+from pkm_pin.reference.trajectory import pick_and_place
+from pkm_pin.sim.closed_loop import _times_coefficients, simulate
+from pkm_pin.sim.reading import Reading
+
+
+def bits(x):
+    return np.asarray(x, dtype=float).view(np.uint64)
+
+
+def test_times_coefficients_is_the_matrix_product_to_the_bit():
+    rng = np.random.default_rng(5)
+    for _ in range(5000):
+        N = rng.normal(size=(4, 1)) * 10.0 ** rng.integers(-8, 8)
+        c = rng.normal(size=1) * 10.0 ** rng.integers(-8, 8)
+        np.testing.assert_array_equal(bits(_times_coefficients(N, c)), bits(N @ c))
+    N, c = rng.normal(size=(5, 2)), rng.normal(size=2)  # two internal directions: numpy's
+    np.testing.assert_array_equal(bits(_times_coefficients(N, c)), bits(N @ c))
+
+
+LIM = 2.0  # [N m], the run's limit
+#: The torques the controller returns, one row a period: inside, beyond either side, exactly at
+#: the limit, zeros' signs, and finite values whose sum overflows (the one-sum finiteness test
+#: must fall back to the element test there, not stop the run).
+SCHEDULE = np.array([[0.5, -0.25, 0.0], [3.0, -0.1, 0.2], [-7.0, 9.0, 1.0], [LIM, -LIM, 1.9],
+                     [1e308, 1e308, -0.0], [-1e308, -1e308, 0.3], [0.1, 0.2, -0.3],
+                     [2.0000000000000004, -1.0, 0.0]] * 3)
+
+
+class BufferController:
+    """Returns its own array, overwritten at each call (allowed: the loop must copy it)."""
+
+    def __init__(self, bad_at=None):
+        self.buf = np.zeros(3)
+        self.bad_at = bad_at
+
+    def reset(self, ctx):
+        pass
+
+    def torque(self, k, q, qd):
+        self.buf[:] = SCHEDULE[k]
+        if k == self.bad_at:
+            self.buf[0] = np.inf
+        return self.buf
+
+
+@pytest.fixture(scope="module")
+def delta_ref():
+    robot = pkm_pin.load_robot("delta")
+    tr = pick_and_place(2.5, 1.5, robot.setup).discretize(1e-3, robot).head(len(SCHEDULE))
+    return robot, tr
+
+
+@pytest.mark.parametrize("delay", [0, 1])
+def test_the_applied_torque_is_the_clipped_command_to_the_bit(delta_ref, delay):
+    robot, tr = delta_ref
+    run = simulate(robot, BufferController(), tr, torque_limit=LIM, reading=Reading(delay=delay))
+    assert run.complete, run.meta.error
+    clipped = np.clip(SCHEDULE, -LIM, LIM)  # np.clip, independent of the loop's code
+    expected = clipped if delay == 0 else np.vstack([clipped[:1], clipped[:-1]])
+    np.testing.assert_array_equal(bits(run.tau), bits(expected))
+
+
+def test_a_non_finite_torque_still_ends_the_run_with_its_line(delta_ref):
+    robot, tr = delta_ref
+    run = simulate(robot, BufferController(bad_at=5), tr, torque_limit=LIM)
+    assert not run.complete and len(run.t) == 5
+    assert run.meta.error == ("controller BufferController returned a non-finite torque "
+                              "[inf, -1e+308, 0.3] N m at t = 0.005000 s")
