@@ -74,3 +74,50 @@ def test_a_non_finite_torque_still_ends_the_run_with_its_line(delta_ref):
     assert not run.complete and len(run.t) == 5
     assert run.meta.error == ("controller BufferController returned a non-finite torque "
                               "[inf, -1e+308, 0.3] N m at t = 0.005000 s")
+
+
+def test_plate_position_is_the_plate_poses_translation_in_its_own_array(delta_ref):
+    robot = delta_ref[0]
+    rng = np.random.default_rng(2)
+    q0 = robot.plant.q.copy()
+    for _ in range(50):
+        q1, q2 = (q0 + rng.normal(0.0, 0.1, q0.shape) for _ in range(2))
+        a = robot.plate_position(q1)
+        kept = a.copy()
+        np.testing.assert_array_equal(bits(a), bits(robot.plate_pose(q1).translation))
+        robot.plate_position(q2)  # the data moved on: a is not a view of it
+        np.testing.assert_array_equal(bits(a), bits(kept))
+
+
+class Returns:
+    """A controller returning a given value (a float64 array of one shape or another, float32,
+    integers, a list)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def reset(self, ctx):
+        pass
+
+    def torque(self, k, q, qd):
+        return self.value
+
+
+def test_controller_torque_keeps_its_checks_and_conversions():
+    from pkm_pin.control.base import controller_torque
+    from pkm_pin.exceptions import ParameterError
+
+    q = np.zeros(3)
+    ok = np.array([1.0, -2.0, 0.5])
+    assert controller_torque(Returns(ok), 0, q, q, 0.0) is ok  # a float64 (3,) array as is
+    for value in (ok.astype(np.float32), np.array([1, -2, 0]), [1.0, -2.0, 0.5], (1, 2, 3)):
+        out = controller_torque(Returns(value), 0, q, q, 0.0)
+        assert out.dtype == np.float64 and out.shape == (3,)
+        np.testing.assert_array_equal(out, np.asarray(value, dtype=float))
+    for value, shown in ((np.zeros(4), "(4,)"), (np.zeros((3, 1)), "(3, 1)"),
+                         (np.zeros((1, 3)), "(1, 3)"), (np.array(1.0), "()")):
+        with pytest.raises(ParameterError) as err:
+            controller_torque(Returns(value), 4, q, q, 0.0)
+        assert str(err.value).count("\n") == 0
+        assert "controller Returns" in str(err.value) and "torque(4, q, qd)" in str(err.value)
+        assert shown in str(err.value) and "must return an array of shape (3,)" in str(err.value)

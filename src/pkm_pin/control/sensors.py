@@ -249,45 +249,35 @@ class Sensors:
                 ) -> tuple[np.ndarray, np.ndarray]:
         """(q_meas [rad], q̇_est [rad/s]) from the true angles (and velocity, for the oracle)."""
         q_true = np.asarray(q_true, dtype=float)
-        # The built-in difference estimators (not a subclass: it may override update or
-        # _filter) run on Python floats.
-        est = type(self.estimator)
-        if (est is LowPassDifference or est is VelocityEstimator) and q_true.ndim == 1:
-            out = self._measure_floats(q_true)
-            if out is not None:
-                return out
-        q = self._quantise(q_true)
-        return q, self.estimator.update(q, qd_true)
-
-    def _measure_floats(self, q_true: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """measure's quantiser and difference estimator on Python floats: the array path's
-        element operations in its order, so the same bits (tests/test_sensors_floats.py), and
-        the estimator's state (q_prev, qd) as the array path leaves it. None (nothing drawn,
-        nothing changed) where the array path must decide: a state of another shape than the
-        angles, or a period that is not > 0."""
         est = self.estimator
-        lowpass = type(est) is LowPassDifference
-        n = q_true.shape
-        if est.q_prev is None or est.q_prev.shape != n or not est.dt > 0 or (
-                lowpass and (est.qd is None or est.qd.shape != n)):
-            return None
-        if self._noisy:  # the array path's draws, added as it adds them
-            q_true = q_true + self.rng.normal(0.0, self.model.noise_std, size=n)
-        ql = q_true.tolist()
-        res = self._res
-        if res != 0:
-            try:
-                ql = quantise_floats(ql, res)
-            except (OverflowError, ValueError):  # inf or nan: numpy's rint keeps them
-                ql = (np.round(q_true / res) * res).tolist()
-        dt = est.dt
-        if lowpass:  # (q - q_prev) / dt, then LowPassDifference._filter: qd + alpha (raw - qd)
-            alpha = float(est.alpha)
-            qd = [d + alpha * ((a - b) / dt - d)
-                  for a, b, d in zip(ql, est.q_prev.tolist(), est.qd.tolist(), strict=False)]
-        else:
-            qd = [(a - b) / dt for a, b in zip(ql, est.q_prev.tolist(), strict=False)]
-        q = np.array(ql)
-        est.qd = np.array(qd)
-        est.q_prev = q
-        return q, est.qd.copy()
+        # The built-in difference estimators (not a subclass: it may override update or
+        # _filter) on Python floats: the array path's element operations in its order, so the
+        # same bits (tests/test_sensors_floats.py), and the estimator's state (q_prev, qd) as
+        # the array path leaves it. The array path decides a state of another shape than the
+        # angles, a period that is not > 0, and a non-finite reading (numpy's rint keeps it).
+        kind = type(est)
+        lowpass = kind is LowPassDifference
+        if (lowpass or kind is VelocityEstimator) and q_true.ndim == 1 and est.dt > 0 and (
+                est.q_prev is not None and est.q_prev.shape == q_true.shape) and (
+                not lowpass or (est.qd is not None and est.qd.shape == q_true.shape)):
+            if self._noisy:  # the array path's draws, added as it adds them
+                q_true = q_true + self.rng.normal(0.0, self.model.noise_std, size=q_true.shape)
+            ql = q_true.tolist()
+            res = self._res
+            if res != 0:
+                try:
+                    ql = quantise_floats(ql, res)
+                except (OverflowError, ValueError):  # inf or nan: numpy's rint keeps them
+                    ql = (np.round(q_true / res) * res).tolist()
+            dt = est.dt
+            if lowpass:  # (q - q_prev) / dt, then LowPassDifference._filter: qd + α (raw - qd)
+                alpha = float(est.alpha)
+                qd = [d + alpha * ((a - b) / dt - d)
+                      for a, b, d in zip(ql, est.q_prev.tolist(), est.qd.tolist(), strict=False)]
+            else:
+                qd = [(a - b) / dt for a, b in zip(ql, est.q_prev.tolist(), strict=False)]
+            q = est.q_prev = np.array(ql)
+            est.qd = np.array(qd)
+            return q, est.qd.copy()
+        q = self._quantise(q_true)
+        return q, est.update(q, qd_true)

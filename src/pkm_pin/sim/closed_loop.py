@@ -195,7 +195,7 @@ def simulate(robot: Robot, controller, traj: Trajectory,
         rec_q[k], rec_qd[k], rec_qm[k], rec_qdm[k] = q_true, qd_true, q_m, qd_m
         rec_tau[k] = tau
         rec_qt[k] = plant.q
-        rec_X[k] = robot.plate_pose(plant.q).translation
+        rec_X[k] = robot.plate_position(plant.q)
         rec_res[k] = residual
         k_done = k + 1
         if progress is not None:
