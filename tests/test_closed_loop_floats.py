@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import pkm_pin
+from pkm_pin.models.kinematics import left_null_space
 from pkm_pin.reference.trajectory import pick_and_place
-from pkm_pin.sim.closed_loop import _times_coefficients, simulate
+from pkm_pin.sim.closed_loop import _dot, simulate
 from pkm_pin.sim.reading import Reading
 
 
@@ -15,14 +16,20 @@ def bits(x):
     return np.asarray(x, dtype=float).view(np.uint64)
 
 
-def test_times_coefficients_is_the_matrix_product_to_the_bit():
+def test_the_float_dot_and_products_are_numpys_to_the_bit():
+    """N from left_null_space of random 4 x 3 matrices (the loop's arrays, its layout)."""
     rng = np.random.default_rng(5)
-    for _ in range(5000):
-        N = rng.normal(size=(4, 1)) * 10.0 ** rng.integers(-8, 8)
-        c = rng.normal(size=1) * 10.0 ** rng.integers(-8, 8)
-        np.testing.assert_array_equal(bits(_times_coefficients(N, c)), bits(N @ c))
-    N, c = rng.normal(size=(5, 2)), rng.normal(size=2)  # two internal directions: numpy's
-    np.testing.assert_array_equal(bits(_times_coefficients(N, c)), bits(N @ c))
+    for _ in range(20000):
+        N = left_null_space(rng.normal(size=(4, 3)))
+        tau = rng.normal(size=4) * 10.0 ** rng.integers(-6, 6, 4)
+        n_l = N[:, 0].tolist()
+        c = N.T @ tau
+        assert bits(_dot(n_l, tau.tolist())) == bits(c[0])
+        np.testing.assert_array_equal(bits([x * c[0] for x in n_l]), bits(N @ c))
+        np.testing.assert_array_equal(
+            bits([t - x * c[0] for t, x in zip(tau.tolist(), n_l, strict=True)]),
+            bits(tau - N @ c))
+    assert bits(_dot([-1.0, -1.0], [0.0, 0.0])) == bits(np.array([-1.0, -1.0]) @ np.zeros(2))
 
 
 LIM = 2.0  # [N m], the run's limit
@@ -121,3 +128,34 @@ def test_controller_torque_keeps_its_checks_and_conversions():
         assert str(err.value).count("\n") == 0
         assert "controller Returns" in str(err.value) and "torque(4, q, qd)" in str(err.value)
         assert shown in str(err.value) and "must return an array of shape (3,)" in str(err.value)
+
+
+def test_spider4_eq52_and_internal_part_are_the_matrix_forms_to_the_bit():
+    """The SPIDER4 (4 actuators, 3 DOF), a controller of known torques: the applied torque is
+    np.clip(τ - N (Nᵀ τ)) and the recorded internal part Nᵀ τ_applied, N from the recorded
+    measured pose, both by numpy's matrix products."""
+    from pkm_pin.studies.scenarios import scenario_plan
+
+    robot = pkm_pin.load_robot("spider4")
+    setup = robot.setup
+    tr = scenario_plan(robot, setup, setup.scenarios[1]).discretize(
+        setup.control_period).head(12)
+    tr.to_joint_space(robot)
+    sched = np.random.default_rng(4).normal(0.0, 3.0, (12, 4))
+    sched[3] = [1e308, -1e308, 1e308, 0.0]  # beyond the limit after the projection too
+
+    class Known:
+        def reset(self, ctx):
+            pass
+
+        def torque(self, k, q, qd):
+            return sched[k].copy()
+
+    lim = 4.0
+    run = simulate(robot, Known(), tr, torque_limit=lim)
+    assert run.complete, run.meta.error
+    for k in range(len(run.t)):
+        N = left_null_space(robot.kin.inverse_jacobian(run.q_meas[k], run.X_meas[k]))
+        s = sched[k]
+        np.testing.assert_array_equal(bits(run.tau[k]), bits(np.clip(s - N @ (N.T @ s), -lim, lim)))
+        np.testing.assert_array_equal(bits(run.tau_internal[k]), bits(N.T @ run.tau[k]))

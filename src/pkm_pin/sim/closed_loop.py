@@ -46,14 +46,14 @@ def _params_dict(robot: Robot) -> dict:
     return out
 
 
-def _times_coefficients(N: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """``N @ c`` (N n x r, c (r,)). For r = 1 each element is one product n_i c, which is what
-    the matrix product's one-term sum gives (an exact zero's sign aside): on floats, ~3 us less
-    than numpy's product on these sizes (tests/test_closed_loop_floats.py)."""
-    if N.shape[1] != 1:
-        return N @ c
-    c0 = float(c[0])
-    return np.array([x * c0 for x in N[:, 0].tolist()])
+def _dot(a: list[float], b: list[float]) -> float:
+    """``a · b`` on floats, summed as numpy's matmul sums the SPIDER4's N.T @ τ (1 x 4 by 4),
+    from 0.0 in order, no fused multiply-add: the same bits on this build (numpy 2.4, OpenBLAS;
+    tests/test_closed_loop_floats.py), round-off where a BLAS sums otherwise."""
+    s = 0.0
+    for x, y in zip(a, b, strict=True):
+        s += x * y
+    return s
 
 
 def simulate(robot: Robot, controller, traj: Trajectory,
@@ -170,12 +170,20 @@ def simulate(robot: Robot, controller, traj: Trajectory,
             # One orthonormal basis N of the null space of J⁻¹ᵀ = Aᵀ (n x (n - 3); for 4 x 3
             # its cofactor vector, no SVD) serves both: eq. 52's (J_mᵀ)⁺ J_mᵀ = I - N Nᵀ.
             N = left_null_space(Jinv)
+            # One internal direction (the SPIDER4's 4 x 1 N): eq. 52 and the internal part on
+            # floats, N @ c as one product an element (the matrix product's one-term sum).
+            n_l = N[:, 0].tolist() if N.shape[1] == 1 else None
             if project_redundancy:
-                tau = tau - _times_coefficients(N, N.T @ tau)
-                tl = tau.tolist()
-        # np.minimum(np.maximum(tau, -lim), lim) where an element is beyond the limit (or
-        # NaN-free comparisons say so); else the same values, copied (the controller may reuse
-        # its array).
+                if n_l is not None:
+                    c = _dot(n_l, tl)
+                    tl = [t - x * c for t, x in zip(tl, n_l, strict=True)]
+                    tau = np.array(tl)
+                else:
+                    tau = tau - N @ (N.T @ tau)
+                    tl = tau.tolist()
+        # np.minimum(np.maximum(tau, -lim), lim) where an element is beyond the limit (NaN-free
+        # comparisons say so); else the same values, copied (the controller may reuse its
+        # array).
         if max(tl) > lim_hi or min(tl) < lim_lo:
             tau = np.minimum(np.maximum(tau, lim_lo), lim_hi)
         else:
@@ -186,10 +194,13 @@ def simulate(robot: Robot, controller, traj: Trajectory,
             # The applied torque's internal part (null space of Aᵀ at the measured pose) and
             # the rod forces it alone causes (the closure forces are affine in the torque: from
             # the same solve, Robot.rod_forces).
-            c = N.T @ tau
-            rec_ti[k] = c
-            rec_rod[k], rec_rodi[k] = robot.rod_forces(plant.q, plant.v, tau,
-                                                       _times_coefficients(N, c))
+            if n_l is not None:
+                c = rec_ti[k, 0] = _dot(n_l, tau.tolist())
+                internal = np.array([x * c for x in n_l])
+            else:
+                c = rec_ti[k] = N.T @ tau
+                internal = N @ c
+            rec_rod[k], rec_rodi[k] = robot.rod_forces(plant.q, plant.v, tau, internal)
         else:
             rec_rod[k] = robot.rod_forces(plant.q, plant.v, tau)
         rec_q[k], rec_qd[k], rec_qm[k], rec_qdm[k] = q_true, qd_true, q_m, qd_m
