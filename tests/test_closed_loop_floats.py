@@ -159,3 +159,33 @@ def test_spider4_eq52_and_internal_part_are_the_matrix_forms_to_the_bit():
         s = sched[k]
         np.testing.assert_array_equal(bits(run.tau[k]), bits(np.clip(s - N @ (N.T @ s), -lim, lim)))
         np.testing.assert_array_equal(bits(run.tau_internal[k]), bits(N.T @ run.tau[k]))
+
+
+def test_the_generic_loop_applies_the_clipped_command_to_the_bit():
+    from pkm_pin.description.resources import robots_dir
+    from pkm_pin.robot import load_closed_loop
+    from pkm_pin.sim.generic_loop import track
+
+    robot = load_closed_loop(str(robots_dir() / "collection" / "gepetto" / "5bar_linkage_iso3d"
+                                 / "robot.urdf"))
+    n = robot.n
+    q0 = robot.plant.q_act
+    sched = np.array([[0.01, -0.02], [3.0, -0.01], [-7.0, 0.05], [0.1, -0.1], [1e308, -1e308],
+                      [0.0, -0.0]])[:, :n]
+
+    class Buffer:
+        buf = np.zeros(n)
+
+        def reset(self, ctx):
+            pass
+
+        def torque(self, k, q, qd):
+            self.buf[:] = sched[k]
+            return self.buf
+
+    t = np.arange(len(sched)) * 1e-3
+    q_d = np.tile(q0, (len(t), 1))
+    z = np.zeros_like(q_d)
+    run = track(robot, Buffer(), t, q_d, z, z, torque_limit=0.1)
+    assert run.error is None, run.error
+    np.testing.assert_array_equal(bits(run.tau), bits(np.clip(sched, -0.1, 0.1)))

@@ -90,7 +90,11 @@ def track(robot, controller, t: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray,
         rec_q[k], rec_res[k] = q, robot.mechanism.residual_norm(plant.q)
         # (n,) real numbers, or one line naming the controller (controller_torque)
         tau = controller_torque(controller, k, q, qd, t[k])
-        tau = np.minimum(np.maximum(tau, -lim), lim)
+        # np.minimum(np.maximum(tau, -lim), lim) where an element is beyond the limit; else
+        # the same values (used at once: recorded, then stepped with).
+        tl = tau.tolist()
+        if max(tl) > lim or min(tl) < -lim:
+            tau = np.minimum(np.maximum(tau, -lim), lim)
         rec_tau[k] = tau
         if k == N - 1:
             break
