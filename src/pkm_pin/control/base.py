@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..checks import F64, as_real_array
+from ..checks import as_real_array
 from ..exceptions import ControllerError, ParameterError, PkmError
 from ..models.simplified import SimplifiedModel
 from .gains import Gains
@@ -234,10 +234,8 @@ def controller_torque(controller: Any, k: int, q, qd, t: float) -> np.ndarray:
     except Exception as exc:
         raise ControllerError(controller_label(controller),
                               f"torque({k}, q, qd) at t = {t:.6f} s", exc) from None
-    n = len(q)
-    if type(out) is np.ndarray and out.dtype is F64 and out.shape == (n,):
-        return out  # as_real_array's first case, and the right shape: the common case at once
     tau = as_real_array(out)
+    n = len(q)
     if tau is None or tau.shape != (n,):
         raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
                              repr(out)[:80] if tau is None else tau.shape,
