@@ -232,12 +232,9 @@ class Sensors:
         self.estimator = VELOCITY_ESTIMATORS.get(model.velocity_estimator)(
             dt, model.velocity_cutoff_hz, model)
 
-        self._res = model.resolution
-        self._noisy = model.noise_std > 0
-
     def _quantise(self, q: np.ndarray) -> np.ndarray:
-        res = self._res
-        if self._noisy:
+        res = self.model.resolution
+        if self.model.noise_std > 0:
             q = q + self.rng.normal(0.0, self.model.noise_std, size=q.shape)
         return q if res == 0 else np.round(q / res) * res
 
@@ -260,10 +257,11 @@ class Sensors:
         if (lowpass or kind is VelocityEstimator) and q_true.ndim == 1 and est.dt > 0 and (
                 est.q_prev is not None and est.q_prev.shape == q_true.shape) and (
                 not lowpass or (est.qd is not None and est.qd.shape == q_true.shape)):
-            if self._noisy:  # the array path's draws, added as it adds them
-                q_true = q_true + self.rng.normal(0.0, self.model.noise_std, size=q_true.shape)
+            model = self.model
+            if model.noise_std > 0:  # the array path's draws, added as it adds them
+                q_true = q_true + self.rng.normal(0.0, model.noise_std, size=q_true.shape)
             ql = q_true.tolist()
-            res = self._res
+            res = model.resolution
             if res != 0:
                 try:
                     ql = quantise_floats(ql, res)
