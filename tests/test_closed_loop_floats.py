@@ -1,6 +1,7 @@
-"""The closed loop's float shortcuts (sim/closed_loop.py) against the array operations they
-replace: the finiteness test by one sum, the saturation skipped where nothing is beyond the
-limit, and N @ c for the SPIDER4's one internal direction."""
+"""The closed loops' float shortcuts (sim/closed_loop.py, sim/generic_loop.py) against the array
+operations they replace: the torque's finiteness test by one sum of its floats, and the
+saturation's array operations only where an element is beyond the limit; and the checks around
+them (controller_torque's conversions and refusals, eq. 52 and the internal part on the SPIDER4)."""
 
 import numpy as np
 import pytest
@@ -8,28 +9,12 @@ import pytest
 import pkm_pin
 from pkm_pin.models.kinematics import left_null_space
 from pkm_pin.reference.trajectory import pick_and_place
-from pkm_pin.sim.closed_loop import _dot, simulate
+from pkm_pin.sim.closed_loop import simulate
 from pkm_pin.sim.reading import Reading
 
 
 def bits(x):
     return np.asarray(x, dtype=float).view(np.uint64)
-
-
-def test_the_float_dot_and_products_are_numpys_to_the_bit():
-    """N from left_null_space of random 4 x 3 matrices (the loop's arrays, its layout)."""
-    rng = np.random.default_rng(5)
-    for _ in range(20000):
-        N = left_null_space(rng.normal(size=(4, 3)))
-        tau = rng.normal(size=4) * 10.0 ** rng.integers(-6, 6, 4)
-        n_l = N[:, 0].tolist()
-        c = N.T @ tau
-        assert bits(_dot(n_l, tau.tolist())) == bits(c[0])
-        np.testing.assert_array_equal(bits([x * c[0] for x in n_l]), bits(N @ c))
-        np.testing.assert_array_equal(
-            bits([t - x * c[0] for t, x in zip(tau.tolist(), n_l, strict=True)]),
-            bits(tau - N @ c))
-    assert bits(_dot([-1.0, -1.0], [0.0, 0.0])) == bits(np.array([-1.0, -1.0]) @ np.zeros(2))
 
 
 LIM = 2.0  # [N m], the run's limit
@@ -83,19 +68,6 @@ def test_a_non_finite_torque_still_ends_the_run_with_its_line(delta_ref):
                               "[inf, -1e+308, 0.3] N m at t = 0.005000 s")
 
 
-def test_plate_position_is_the_plate_poses_translation_in_its_own_array(delta_ref):
-    robot = delta_ref[0]
-    rng = np.random.default_rng(2)
-    q0 = robot.plant.q.copy()
-    for _ in range(50):
-        q1, q2 = (q0 + rng.normal(0.0, 0.1, q0.shape) for _ in range(2))
-        a = robot.plate_position(q1)
-        kept = a.copy()
-        np.testing.assert_array_equal(bits(a), bits(robot.plate_pose(q1).translation))
-        robot.plate_position(q2)  # the data moved on: a is not a view of it
-        np.testing.assert_array_equal(bits(a), bits(kept))
-
-
 class Returns:
     """A controller returning a given value (a float64 array of one shape or another, float32,
     integers, a list)."""
@@ -133,7 +105,9 @@ def test_controller_torque_keeps_its_checks_and_conversions():
 def test_spider4_eq52_and_internal_part_are_the_matrix_forms_to_the_bit():
     """The SPIDER4 (4 actuators, 3 DOF), a controller of known torques: the applied torque is
     np.clip(τ - N (Nᵀ τ)) and the recorded internal part Nᵀ τ_applied, N from the recorded
-    measured pose, both by numpy's matrix products."""
+    measured pose, both by numpy's matrix products. The saturation is decided on the projected
+    torque: sample 5's command is within the limit and its projection beyond, sample 6's the
+    reverse (a command along N alone)."""
     from pkm_pin.studies.scenarios import scenario_plan
 
     robot = pkm_pin.load_robot("spider4")
@@ -141,8 +115,10 @@ def test_spider4_eq52_and_internal_part_are_the_matrix_forms_to_the_bit():
     tr = scenario_plan(robot, setup, setup.scenarios[1]).discretize(
         setup.control_period).head(12)
     tr.to_joint_space(robot)
-    sched = np.random.default_rng(4).normal(0.0, 3.0, (12, 4))
+    rng = np.random.default_rng(4)
+    sched = rng.normal(0.0, 1.0, (12, 4))
     sched[3] = [1e308, -1e308, 1e308, 0.0]  # beyond the limit after the projection too
+    lim = 4.0
 
     class Known:
         def reset(self, ctx):
@@ -151,14 +127,28 @@ def test_spider4_eq52_and_internal_part_are_the_matrix_forms_to_the_bit():
         def torque(self, k, q, qd):
             return sched[k].copy()
 
-    lim = 4.0
+    def null_space(run, k):
+        return left_null_space(robot.kin.inverse_jacobian(run.q_meas[k], run.X_meas[k]))
+
+    # The measured pose at k depends on the torques before k only: set sample k's command
+    # from a run of the schedule so far.
+    N = null_space(simulate(robot, Known(), tr, torque_limit=lim), 5)
+    cands = rng.uniform(-0.97 * lim, 0.97 * lim, (20000, 4))
+    proj = cands - (cands @ N) @ N.T
+    sched[5] = cands[np.argmax(np.abs(proj).max(axis=1))]
+    N = null_space(simulate(robot, Known(), tr, torque_limit=lim), 6)
+    sched[6] = 1.2 * lim * N[:, 0] / np.abs(N[:, 0]).max()
     run = simulate(robot, Known(), tr, torque_limit=lim)
     assert run.complete, run.meta.error
+    projected = []
     for k in range(len(run.t)):
-        N = left_null_space(robot.kin.inverse_jacobian(run.q_meas[k], run.X_meas[k]))
+        N = null_space(run, k)
         s = sched[k]
-        np.testing.assert_array_equal(bits(run.tau[k]), bits(np.clip(s - N @ (N.T @ s), -lim, lim)))
+        projected.append(s - N @ (N.T @ s))
+        np.testing.assert_array_equal(bits(run.tau[k]), bits(np.clip(projected[k], -lim, lim)))
         np.testing.assert_array_equal(bits(run.tau_internal[k]), bits(N.T @ run.tau[k]))
+    assert np.abs(sched[5]).max() < lim < np.abs(projected[5]).max()
+    assert np.abs(projected[6]).max() < lim < np.abs(sched[6]).max()
 
 
 def test_the_generic_loop_applies_the_clipped_command_to_the_bit():

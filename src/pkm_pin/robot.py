@@ -129,13 +129,6 @@ class Robot:
         pin.forwardKinematics(m, d, q_tree)  # then the plate's frame only (once a period)
         return pin.updateFramePlacement(m, d, self.mechanism.ee_frame).copy()
 
-    def plate_position(self, q_tree: np.ndarray) -> np.ndarray:
-        """The plate frame's origin in the base frame [m] for a tree configuration:
-        ``plate_pose(q_tree).translation`` (the same numbers) without the placement's copy."""
-        m, d = self.mechanism.model, self.mechanism.data
-        pin.forwardKinematics(m, d, q_tree)
-        return pin.updateFramePlacement(m, d, self.mechanism.ee_frame).translation  # a copy
-
 
 def arm_tube(params: RobotParams) -> TubeArm | None:
     """The compliant rear arm's beam (None: rigid arms)."""

@@ -46,16 +46,6 @@ def _params_dict(robot: Robot) -> dict:
     return out
 
 
-def _dot(a: list[float], b: list[float]) -> float:
-    """``a · b`` on floats, summed as numpy's matmul sums the SPIDER4's N.T @ τ (1 x 4 by 4),
-    from 0.0 in order, no fused multiply-add: the same bits on this build (numpy 2.4, OpenBLAS;
-    tests/test_closed_loop_floats.py), round-off where a BLAS sums otherwise."""
-    s = 0.0
-    for x, y in zip(a, b, strict=True):
-        s += x * y
-    return s
-
-
 def simulate(robot: Robot, controller, traj: Trajectory,
              sensors: SensorModel | None = None, torque_limit: float | None = None,
              progress: Progress | None = None, scenario: dict | None = None,
@@ -145,47 +135,31 @@ def simulate(robot: Robot, controller, traj: Trajectory,
     residual = robot.mechanism.residual_norm(plant.q)
     k_done = 0
     tau_prev = None  # the command of the previous period (computation delay)
-    # The recording's rows, the sample times and the limit as locals (a period's lookups).
-    rec_q, rec_qd, rec_qm, rec_qdm, rec_tau, rec_qt, rec_X, rec_res, rec_rod, rec_rodi, rec_ti = (
-        rec[key] for key in ("q", "qd", "q_meas", "qd_meas", "tau", "q_tree", "X", "residual",
-                             "rod_force", "rod_force_internal", "tau_internal"))
-    t_list = traj.t.tolist()
-    lim_lo, lim_hi = -lim, lim
-    kin = robot.kin
     for k in range(n_samples):
         q_true, qd_true = plant.q_act, plant.qd_act
         q_m, qd_m = sens.measure(q_true, qd_true)
         # (n,) real numbers, or one line naming the controller (controller_torque)
-        tau = controller_torque(controller, k, q_m, qd_m, t_list[k])
+        tau = controller_torque(controller, k, q_m, qd_m, traj.t[k])
         # One sum is finite exactly when every element is (an inf or a NaN stays in a sum),
         # unless finite elements overflow it: then the element test decides.
         tl = tau.tolist()
         if not math.isfinite(sum(tl)) and not np.isfinite(tau).all():
             error = (f"controller {name} returned a non-finite torque "
-                     f"{np.asarray(tau).tolist()} N m at t = {t_list[k]:.6f} s")
+                     f"{np.asarray(tau).tolist()} N m at t = {traj.t[k]:.6f} s")
             break
         if redundant:
-            X_m = X_meas[k] = kin.fk(q_m, tol=MEASURED_FK_TOL)
-            Jinv = kin.inverse_jacobian(q_m, X_m)
+            X_m = X_meas[k] = robot.kin.fk(q_m, tol=MEASURED_FK_TOL)
+            Jinv = robot.kin.inverse_jacobian(q_m, X_m)
             # One orthonormal basis N of the null space of J⁻¹ᵀ = Aᵀ (n x (n - 3); for 4 x 3
             # its cofactor vector, no SVD) serves both: eq. 52's (J_mᵀ)⁺ J_mᵀ = I - N Nᵀ.
             N = left_null_space(Jinv)
-            # One internal direction (the SPIDER4's 4 x 1 N): eq. 52 and the internal part on
-            # floats, N @ c as one product an element (the matrix product's one-term sum).
-            n_l = N[:, 0].tolist() if N.shape[1] == 1 else None
             if project_redundancy:
-                if n_l is not None:
-                    c = _dot(n_l, tl)
-                    tl = [t - x * c for t, x in zip(tl, n_l, strict=True)]
-                    tau = np.array(tl)
-                else:
-                    tau = tau - N @ (N.T @ tau)
-                    tl = tau.tolist()
-        # np.minimum(np.maximum(tau, -lim), lim) where an element is beyond the limit (NaN-free
-        # comparisons say so); else the same values, copied (the controller may reuse its
-        # array).
-        if max(tl) > lim_hi or min(tl) < lim_lo:
-            tau = np.minimum(np.maximum(tau, lim_lo), lim_hi)
+                tau = tau - N @ (N.T @ tau)
+                tl = tau.tolist()
+        # np.clip's values where an element is beyond the limit (NaN-free comparisons say so);
+        # else the same values, copied (the controller may reuse its array).
+        if max(tl) > lim or min(tl) < -lim:
+            tau = np.minimum(np.maximum(tau, -lim), lim)
         else:
             tau = tau.copy()
         if reading.delay:
@@ -194,20 +168,17 @@ def simulate(robot: Robot, controller, traj: Trajectory,
             # The applied torque's internal part (null space of Aᵀ at the measured pose) and
             # the rod forces it alone causes (the closure forces are affine in the torque: from
             # the same solve, Robot.rod_forces).
-            if n_l is not None:
-                c = rec_ti[k, 0] = _dot(n_l, tau.tolist())
-                internal = np.array([x * c for x in n_l])
-            else:
-                c = rec_ti[k] = N.T @ tau
-                internal = N @ c
-            rec_rod[k], rec_rodi[k] = robot.rod_forces(plant.q, plant.v, tau, internal)
+            c = N.T @ tau
+            rec["tau_internal"][k] = c
+            rec["rod_force"][k], rec["rod_force_internal"][k] = robot.rod_forces(
+                plant.q, plant.v, tau, N @ c)
         else:
-            rec_rod[k] = robot.rod_forces(plant.q, plant.v, tau)
-        rec_q[k], rec_qd[k], rec_qm[k], rec_qdm[k] = q_true, qd_true, q_m, qd_m
-        rec_tau[k] = tau
-        rec_qt[k] = plant.q
-        rec_X[k] = robot.plate_position(plant.q)
-        rec_res[k] = residual
+            rec["rod_force"][k] = robot.rod_forces(plant.q, plant.v, tau)
+        rec["q"][k], rec["qd"][k], rec["q_meas"][k], rec["qd_meas"][k] = q_true, qd_true, q_m, qd_m
+        rec["tau"][k] = tau
+        rec["q_tree"][k] = plant.q
+        rec["X"][k] = robot.plate_pose(plant.q).translation
+        rec["residual"][k] = residual
         k_done = k + 1
         if progress is not None:
             progress(k_done, n_samples)
