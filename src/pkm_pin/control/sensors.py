@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -22,6 +23,19 @@ from ..checks import is_real_number
 from ..description.setup import RobotSetup
 from ..exceptions import ParameterError, UnknownNameError
 from ..registry import Registry
+
+
+def quantise_floats(q: list[float], resolution: float) -> list[float]:
+    """``np.round(q / resolution) * resolution`` element by element on Python floats, the same
+    bits for finite q / resolution: Python's ``round`` is numpy's ``rint`` (the nearest
+    integer, ties to even; an integer's product with a float is the float product, exact below
+    2^53 and x / resolution itself above), and a zero keeps x's sign as rint's does
+    (``rint(-0.3)`` is -0.0).
+
+    Raises:
+        OverflowError, ValueError: an infinite or NaN q / resolution (numpy's path keeps them).
+    """
+    return [round(x / resolution) * resolution or math.copysign(0.0, x) for x in q]
 
 
 class VelocityEstimator:
@@ -231,5 +245,37 @@ class Sensors:
     def measure(self, q_true: np.ndarray, qd_true: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray]:
         """(q_meas [rad], q̇_est [rad/s]) from the true angles (and velocity, for the oracle)."""
-        q = self._quantise(np.asarray(q_true, dtype=float))
-        return q, self.estimator.update(q, qd_true)
+        q_true = np.asarray(q_true, dtype=float)
+        est = self.estimator
+        # The built-in difference estimators (not a subclass: it may override update or
+        # _filter) on Python floats: the array path's element operations in its order, so the
+        # same bits (tests/test_sensors_floats.py), and the estimator's state (q_prev, qd) as
+        # the array path leaves it. The array path decides a state of another shape than the
+        # angles, a period that is not > 0, and a non-finite reading (numpy's rint keeps it).
+        kind = type(est)
+        lowpass = kind is LowPassDifference
+        if (lowpass or kind is VelocityEstimator) and q_true.ndim == 1 and est.dt > 0 and (
+                est.q_prev is not None and est.q_prev.shape == q_true.shape) and (
+                not lowpass or (est.qd is not None and est.qd.shape == q_true.shape)):
+            model = self.model
+            if model.noise_std > 0:  # the array path's draws, added as it adds them
+                q_true = q_true + self.rng.normal(0.0, model.noise_std, size=q_true.shape)
+            ql = q_true.tolist()
+            res = model.resolution
+            if res != 0:
+                try:
+                    ql = quantise_floats(ql, res)
+                except (OverflowError, ValueError):  # inf or nan: numpy's rint keeps them
+                    ql = (np.round(q_true / res) * res).tolist()
+            dt = est.dt
+            if lowpass:  # (q - q_prev) / dt, then LowPassDifference._filter: qd + α (raw - qd)
+                alpha = float(est.alpha)
+                qd = [d + alpha * ((a - b) / dt - d)
+                      for a, b, d in zip(ql, est.q_prev.tolist(), est.qd.tolist(), strict=False)]
+            else:
+                qd = [(a - b) / dt for a, b in zip(ql, est.q_prev.tolist(), strict=False)]
+            q = est.q_prev = np.array(ql)
+            est.qd = np.array(qd)
+            return q, est.qd.copy()
+        q = self._quantise(q_true)
+        return q, est.update(q, qd_true)

@@ -3,6 +3,7 @@ integrated inside each period, the sensor model in the feedback path, torque sat
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -139,7 +140,10 @@ def simulate(robot: Robot, controller, traj: Trajectory,
         q_m, qd_m = sens.measure(q_true, qd_true)
         # (n,) real numbers, or one line naming the controller (controller_torque)
         tau = controller_torque(controller, k, q_m, qd_m, traj.t[k])
-        if not np.isfinite(tau).all():
+        # One sum is finite exactly when every element is (an inf or a NaN stays in a sum),
+        # unless finite elements overflow it: then the element test decides.
+        tl = tau.tolist()
+        if not math.isfinite(sum(tl)) and not np.isfinite(tau).all():
             error = (f"controller {name} returned a non-finite torque "
                      f"{np.asarray(tau).tolist()} N m at t = {traj.t[k]:.6f} s")
             break
@@ -151,7 +155,13 @@ def simulate(robot: Robot, controller, traj: Trajectory,
             N = left_null_space(Jinv)
             if project_redundancy:
                 tau = tau - N @ (N.T @ tau)
-        tau = np.minimum(np.maximum(tau, -lim), lim)  # np.clip's values, ~4 us less a period
+                tl = tau.tolist()
+        # np.clip's values where an element is beyond the limit (NaN-free comparisons say so);
+        # else the same values, copied (the controller may reuse its array).
+        if max(tl) > lim or min(tl) < -lim:
+            tau = np.minimum(np.maximum(tau, -lim), lim)
+        else:
+            tau = tau.copy()
         if reading.delay:
             tau, tau_prev = (tau if tau_prev is None else tau_prev), tau
         if redundant:
