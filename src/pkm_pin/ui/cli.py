@@ -1310,6 +1310,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The G-code interpreter's hints name its Python arguments (``load_gcode(..., work_offsets=)``);
+#: on the command line they are options, named as far as the command has them (the attribute
+#: argparse gives each): hint -> ((option's attribute, what the command line says), ...).
+_CLI_HINTS = {
+    "pass tool_lengths": (("tool_table", "--tool-table FILE"), ("tool_length", "--tool-length H=MM")),
+    "pass work_offsets": (("work_offset", "--work-offset G55=X,Y,Z [mm]"),),
+    "pass g28_position": (("g28", "--g28 X Y Z [mm]"),),
+    "pass g30_position": (("g30", "--g30 X Y Z [mm]"),),
+    "machine='fresh'": (("machine", "--machine fresh"),),
+}
+
+
+def _cli_message(exc: BaseException, args: argparse.Namespace) -> str:
+    """An error's one line with the library's argument hints given as this command's options
+    (a hint the command has no option for stays as it is)."""
+    text = str(exc)
+    for hint, options in _CLI_HINTS.items():
+        if hint not in text:
+            continue
+        given = [o for attr, o in options if hasattr(args, attr)]
+        if hint.startswith("machine"):
+            text = text.replace(hint, given[0]) if given else text
+        elif given:
+            text = text.replace(hint, "give " + " or ".join(given))
+        elif hasattr(args, "machine"):  # no option for it here: what this command can do
+            text = text.replace(hint, f"no option of this command gives it: --machine fresh, "
+                                f"or load_gcode's {hint[5:]} in Python")
+    return text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``pkm-pin``; returns the exit status."""
     parser = build_parser()
@@ -1326,7 +1356,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except (PkmError, _UserError, OSError) as exc:
-        print(f"pkm-pin {args.command}: error: {exc}", file=sys.stderr)
+        print(f"pkm-pin {args.command}: error: {_cli_message(exc, args)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # a Ctrl-C the command does not handle (e.g. in its imports)
         print(f"pkm-pin {args.command}: interrupted", file=sys.stderr)
