@@ -18,6 +18,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from helpers import copy_robot
 
@@ -364,3 +365,19 @@ def test_study_dry_run_counts_identical_cases_once(tmp_path, capsys):
                  "--dry-run", "--workers", "0"]) == 0
     out = capsys.readouterr().out
     assert "0 cached, 2 to run (1 more identical to one of them); estimate" in out, out
+
+
+@pytest.mark.parametrize(("value", "shown"), [
+    (list(range(100)), "= [0, 1, 2, 3"),  # a long list: its repr cut at 200 characters
+    (np.zeros(50), "= <array of shape (50,)>"),  # a large array: its shape
+])
+def test_a_long_value_is_shown_cut_and_quoted_not_at_all(value, shown):
+    """A value whose repr is over 200 characters (or an array over 12 elements) is shown as its
+    cut repr, as a short one is shown as its repr: not quoted a second time ('[0, 1, ...' was
+    "'[0, 1, ...'")."""
+    from pkm_pin.checks import real_array
+
+    with pytest.raises(ParameterError) as err:
+        real_array(value, "q", (3,))
+    assert shown in str(err.value), str(err.value)
+    assert str(err.value).count("'") == 2, str(err.value)  # only the name's: 'q'

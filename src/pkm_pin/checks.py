@@ -19,12 +19,21 @@ import numpy as np
 from .exceptions import ParameterError
 
 
+class Shown(str):
+    """A value's repr, already made (e.g. truncated): shown as it is, not quoted a second time
+    by :class:`~pkm_pin.exceptions.ParameterError`'s own ``{value!r}``."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
 def _shown(value: Any) -> Any:
-    """A value as a message shows it: arrays as lists, long ones cut."""
+    """A value as a message shows it: arrays as lists, long ones cut (the cut repr shown as it
+    is, not quoted again)."""
     if isinstance(value, np.ndarray):
-        value = value.tolist() if value.size <= 12 else f"<array of shape {value.shape}>"
+        value = value.tolist() if value.size <= 12 else Shown(f"<array of shape {value.shape}>")
     text = repr(value)
-    return value if len(text) <= 200 else text[:200] + "..."
+    return value if len(text) <= 200 else Shown(text[:200] + "...")
 
 
 #: The float64 dtype (a singleton: an identity test is the cheapest type check).

@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..checks import as_real_array
+from ..checks import Shown, as_real_array
 from ..exceptions import ControllerError, ParameterError, PkmError
 from ..models.simplified import SimplifiedModel
 from .gains import Gains
@@ -219,14 +219,6 @@ def reset_controller(controller: Any, ctx: ControlContext) -> None:
         raise ControllerError(controller_label(controller), "reset(ctx)", exc) from None
 
 
-class _Shown(str):
-    """A value's repr, already made (truncated): shown as it is, not quoted a second time by
-    :class:`~pkm_pin.exceptions.ParameterError`'s own ``{value!r}``."""
-
-    def __repr__(self) -> str:
-        return str(self)
-
-
 def controller_torque(controller: Any, k: int, q, qd, t: float) -> np.ndarray:
     """``controller.torque(k, q, qd)`` at sample k (time t [s]) as a float array of q's shape
     [N m]. An exception of the controller's own code (e.g. a gain list of the wrong length)
@@ -246,7 +238,7 @@ def controller_torque(controller: Any, k: int, q, qd, t: float) -> np.ndarray:
     n = len(q)
     if tau is None or tau.shape != (n,):
         raise ParameterError(f"controller {controller_label(controller)}: torque({k}, q, qd)",
-                             _Shown(repr(out)[:80]) if tau is None else tau.shape,
+                             Shown(repr(out)[:80]) if tau is None else tau.shape,
                              f"must return an array of shape ({n},) of real numbers [N m]")
     return tau
 
