@@ -393,3 +393,69 @@ plan("H3 no length", "G21 G90\nT1 M6\nG43 H3\nG1 X0 Y0 Z-400 F600\nM2\n", tool_l
 PROBES = {"payload limit": _PAYLOAD, "torque refusal message": _TORQUE,
           "sensitivity verdict line": _SENSITIVITY, "study count line": _STUDY_LINE,
           "etd4 refresh": _REFRESH, "simulate --machine": _MACHINE, "G43 loaded tool": _G43}
+
+_NEW = "tests/test_contracts_wave3_s8harden.py"
+_S8 = "tests/test_hardening_s8.py"
+#: For every bug, the one test that catches it: (written after the first measurement?, file, test).
+CATCHERS = {
+    "a payload exactly at payload_max is refused (< instead of <=)":
+        (False, _S8, "test_load_robot_takes_the_limit_from_the_robot_file"),
+    "the grams hint multiplies by 1000 (500 g shown as 500000 kg)":
+        (False, _S8, "test_load_robot_refuses_a_payload_above_the_robots_limit_in_one_line"),
+    "the setup's own sweep payloads are not checked against payload_max":
+        (True, _NEW, "test_the_setup_files_sweep_payloads_are_checked_against_its_limit"),
+    "load_robot's simplified_payload refusal names the key 'payload'":
+        (False, _S8, "test_load_robot_refuses_a_payload_above_the_robots_limit_in_one_line"),
+    "simulate checks --payload against the limit only with --cycle (--gcode --payload 500 runs the program first)":
+        (True, _NEW, "test_simulate_gcode_names_the_payload_option_it_refuses"),
+    "a study's sweep_payloads_kg refusal does not name the study file":
+        (False, _S8, "test_study_sweep_payloads_above_the_limit_are_refused_when_read"),
+    "the torque's repr is quoted a second time ('abc' shown as \"'abc'\")":
+        (False, _S8, "test_a_bad_torques_value_is_quoted_once"),
+    "the refused torque is shown by str, not repr (a string torque loses its quotes)":
+        (False, _S8, "test_a_bad_torques_value_is_quoted_once"),
+    "the refused torque's repr truncated at the wrong end (a long one shown by its last 80 characters)":
+        (True, _NEW, "test_a_long_refused_torque_shows_the_start_of_its_repr"),
+    "exactly 32 points of a constant verdict reported as fewer than 32 (> instead of >=)":
+        (True, _NEW, "test_a_constant_verdict_at_exactly_32_points_is_called_constant"),
+    "a constant verdict of 0 % (a tie) is taken for too few points (truthiness)":
+        (True, _NEW, "test_a_constant_tie_is_called_a_tie"),
+    "the constant verdict printed x100 (already a percentage)":
+        (False, _S8, "test_a_constant_verdict_is_called_constant_not_too_few_samples"),
+    "the too-few line counts the (empty) indices, not the points: '0 points'":
+        (False, _S8, "test_too_few_points_still_ask_for_32_samples"),
+    "a tie (0 %) reported as a win (>= 0 instead of > 0)":
+        (True, _NEW, "test_a_constant_tie_is_called_a_tie"),
+    "the distinct keys counted as a list (identical cases counted as computed)":
+        (False, _S8, "test_study_line_counts_identical_cases_as_shared"),
+    "the identical count leaves out the cached cases (a rerun reports its cached cases as identical)":
+        (False, _S8, "test_study_line_counts_identical_cases_as_shared"),
+    "the usual line gains ', 0 identical to a computed one' (shown when there are none)":
+        (False, _S8, "test_study_line_counts_identical_cases_as_shared"),
+    "--dry-run counts every missing case as to run (identical ones too)":
+        (False, _S8, "test_study_dry_run_counts_identical_cases_once"),
+    "a refresh of 0 s is accepted (the low end closed)":
+        (False, _S8, "test_load_robot_refuses_a_bad_refresh_in_one_line"),
+    "every integrator is taken to keep a linearisation (refresh accepted with rk4)":
+        (False, _S8, "test_load_robot_refuses_a_bad_refresh_in_one_line"),
+    "[plant] refresh without integrator is checked as if etd4 (passes the file, refused later by load_robot without the file)":
+        (False, _S8, "test_a_bad_plant_refresh_names_the_file_the_key_and_what_is_allowed"),
+    "the refresh has no upper bound (1e5 s accepted)":
+        (False, _S8, "test_load_robot_refuses_a_bad_refresh_in_one_line"),
+    "simulate's load_gcode ignores --machine (a program using data not given refused)":
+        (False, _S8, "test_simulate_gcode_takes_machine_fresh_and_records_it"),
+    "simulate prints the assumption warnings only with --quiet":
+        (False, _S8, "test_simulate_gcode_takes_machine_fresh_and_records_it"),
+    "the run file's scenario does not record the machine":
+        (False, _S8, "test_simulate_gcode_takes_machine_fresh_and_records_it"),
+    "--machine without --gcode is accepted (left out of the --gcode-only options)":
+        (False, _S8, "test_simulate_machine_goes_with_gcode"),
+    "G43 without H takes the tool T selected, not the one M6 loaded":
+        (False, _S8, "test_g43_without_h_uses_the_loaded_tool_not_the_selected_one"),
+    "G43 H0 is taken for the empty spindle (length 0 and a warning instead of the tool table's H0 or a refusal)":
+        (True, _NEW, "test_g43_h0_reads_register_0_of_the_tool_lengths"),
+    "T0 M6 (the empty spindle) is not empty for G43: 'no tool length for T0' instead of the warning":
+        (True, _NEW, "test_t0_m6_empties_the_spindle_for_g43_without_h"),
+    "a loaded tool without a length is refused as 'H<n>' (the refusal's branch tests h, not the H word)":
+        (False, _S8, "test_g43_without_h_names_the_loaded_tool_when_its_length_is_missing"),
+}
