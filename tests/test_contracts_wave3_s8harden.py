@@ -196,7 +196,9 @@ def _plan(text: str, **kw):
 def test_g43_h0_reads_register_0_of_the_tool_lengths():
     # docs/gcode.md: "G43 H<n>: tool n's Z from ... tool_lengths ({H: length [m]})". H0 given
     # as 5 mm, T1 (3 mm) loaded: H names its register, 5 mm added to the 0 m target (exact to
-    # round-off), and no empty-spindle warning (an H was given).
+    # round-off), and no empty-spindle warning (an H was given). (As test_mutation_reference's
+    # H0 test. LinuxCNC's own tool table differs: find_tool_pocket gives tool 0 of a non-random
+    # changer the spindle's entry, so there "G43 H0" is "G43"; docs/planted_wave3.md, noticed.)
     from pkm_pin.exceptions import GCodeError
 
     text = "G0 X0 Y0 Z0\nT1 M6\nG43 H0\nG1 X0.01 Z0 F100\n"

@@ -6,8 +6,13 @@ line of a constant verdict or too few points, the study's count line with identi
 written by a reviewer who read only their code and docs (src/pkm_pin, docs/, ``--help``,
 docstrings, the commit messages), never the tests. Loaded by :func:`tools.planted_bugs.wave3`::
 
-    python tools/planted_bugs.py --verify --wave 3 --only "payload limit" ...
-    python tools/planted_bugs.py --review --wave 3 --features "payload limit" ... --timeout 600 --json docs/planted_wave3_s8harden.json
+    F='"payload limit" "torque refusal message" "sensitivity verdict line" "study count line" "etd4 refresh" "simulate --machine" "G43 loaded tool"'
+    python tools/planted_bugs.py --verify --wave 3 --only $F
+    python tools/planted_bugs.py --review --wave 3 --timeout 600 --features $F --json docs/planted_wave3_s8harden.json
+    python tools/planted_bugs.py --review --wave 3 --timeout 600 --features $F --plus tests/test_contracts_wave3_s8harden.py --json docs/planted_wave3_s8harden_after.json
+
+(The before and after figures were each run as two --features halves side by side, their JSON
+rows merged in BUGS order.)
 """
 
 #: (feature, bug, file under src/pkm_pin, the line's text (exactly once there), the planted text).
