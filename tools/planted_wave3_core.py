@@ -30,8 +30,8 @@ BUGS = [
      'except (ValueError, TypeError) as exc:\n        raise ControllerError(controller_label(controller), "reset(ctx)"'),
     ("controller errors", "the CLI exits 1, not 2, on a pkm_pin error",
      "ui/cli.py",
-     'print(f"pkm-pin {args.command}: error: {exc}", file=sys.stderr)\n        return 2',
-     'print(f"pkm-pin {args.command}: error: {exc}", file=sys.stderr)\n        return 1'),
+     'print(f"pkm-pin {args.command}: error: {_cli_message(exc, args)}", file=sys.stderr)\n        return 2',
+     'print(f"pkm-pin {args.command}: error: {_cli_message(exc, args)}", file=sys.stderr)\n        return 1'),
     ("controller errors", "the file-path hint keeps the folder ('give ctls/my_ctl:PD')",
      "control/imported.py",
      # (the line as fixed after the before measurement: a Windows path's folders and drive)
