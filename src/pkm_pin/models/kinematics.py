@@ -513,8 +513,10 @@ class DeltaKinematics:
         return self.jacobian_and_jdot(q, qd, X)[1]
 
     def jdot_qdot(self, q: np.ndarray, qd: np.ndarray, X: np.ndarray | None = None) -> np.ndarray:
-        """J̇ q̇ [m/s²]: the Cartesian acceleration at zero joint acceleration."""
-        return self.jdot(q, qd, X) @ np.asarray(qd, dtype=float)
+        """J̇ q̇ [m/s²]: the Cartesian acceleration at zero joint acceleration (a (3,) vector
+        for every q̇ :meth:`jdot` accepts: q̇ checked once, by :meth:`_check_qd`)."""
+        qd = self._check_qd(qd)
+        return self.jdot(q, qd, X) @ qd
 
     def joint_motion(self, X: np.ndarray, Xd: np.ndarray, Xdd: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
