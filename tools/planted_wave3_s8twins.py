@@ -109,8 +109,8 @@ BUGS = [
      'raise KinematicsError(f"q = {qd!r}: needs'),
     (_KIN, "jacobian_and_jdot converts q̇ with np.asarray again (the _check_qd call dropped)",
      "models/kinematics.py",
-     "qd = self._check_qd(qd)",
-     "qd = np.asarray(qd, dtype=float)"),
+     "qd = self._check_qd(qd)\n        J = Ainv * B[None, :]",
+     "qd = np.asarray(qd, dtype=float)\n        J = Ainv * B[None, :]"),
     # -- the simplified model's gravity and M_C_G ----------------------------------------------
     (_GRAV, "_gravity checks only that q is an ndarray (a float64 column from M_C_G unflattened)",
      "models/simplified.py",
@@ -285,3 +285,66 @@ for name in ("delta", "spider4"):
 '''
 
 PROBES = {_PID: _PID_PROBE, _ST: _ST_PROBE, _KIN: _KIN_PROBE, _GRAV: _GRAV_PROBE}
+
+
+#: The one test that catches each bug: ``True``: a test of tests/test_contracts_wave3_s8twins.py,
+#: written after the before measurement (docs/planted_wave3_s8twins.json) for a missed bug;
+#: ``False``: the existing test that caught it first in that measurement.
+CATCHERS: dict[str, tuple[bool, str, str]] = {
+    'the held integral aliases the live one (before = self.integral: the clamp never holds)':
+        (False, 'tests/test_twins.py', 'test_pidff_is_its_law_on_every_path'),
+    "the clamp's recomputed output advances the integral again (dt = 0 left out)":
+        (False, 'tests/test_twins.py', 'test_pidff_is_its_law_on_every_path'),
+    '_torque_floats takes dt or self.dt (a held dt = 0.0 is falsy: integrates again)':
+        (False, 'tests/test_twins.py', 'test_pidff_is_its_law_on_every_path'),
+    "the clamp tests the sign of Ki times the whole integral, not of this period's increment":
+        (True, 'tests/test_contracts_wave3_s8twins.py', 'test_pidff_clamp_decides_on_this_periods_increment'),
+    "the clamp resets a wound joint's integral to 0 instead of holding it":
+        (False, 'tests/test_twins.py', 'test_pidff_is_its_law_on_every_path'),
+    "_joint_vectors checks q twice (qd's slot reads q: a list qd is replaced by q)":
+        (False, 'tests/test_twins.py', 'test_pidff_is_its_law_on_every_path'),
+    '_joint_vectors lets a scalar or wrong-length q through (shape check left out)':
+        (False, 'tests/test_twins.py', 'test_pidff_refuses_joint_vectors_of_the_wrong_size'),
+    'any call without anti-windup takes the float loop at once (lists, ints unconverted)':
+        (False, 'tests/test_twins.py', 'test_pidff_is_its_law_on_every_path'),
+    'the sliding surface s = ė - Λe (sign of Λe)':
+        (False, 'tests/test_controllers.py', 'test_feedforward_is_precomputed_from_the_reference'),
+    'ẇ = K3 s, not K3 sign(s) (the sign left out of the increment)':
+        (False, 'tests/test_twins.py', 'test_ff_st_smc_is_eq20_on_every_path'),
+    "u uses w after this period's increment (w_{k+1} for w_k)":
+        (False, 'tests/test_controllers.py', 'test_feedforward_is_precomputed_from_the_reference'),
+    'CT-ST-SMC: r̈ = q̈_d, the Λė shift left out':
+        (False, 'tests/test_twins.py', 'test_ct_st_smc_is_eq19_on_every_path'),
+    'CT-ST-SMC: the super-twisting term added as a torque, not through M(q)':
+        (False, 'tests/test_controllers.py', 'test_closed_loop_tracks_with_bounded_error'),
+    "the super-twisting clamp tests the sign of w, not of this period's increment":
+        (False, 'tests/test_twins.py', 'test_ff_st_smc_is_eq20_on_every_path'),
+    "the super-twisting clamp resets a wound joint's w to 0 instead of holding it":
+        (False, 'tests/test_twins.py', 'test_ff_st_smc_is_eq20_on_every_path'),
+    '_float_X converts any X with np.asarray (no _check_X: wrong length, NaN, 1e9 m through)':
+        (False, 'tests/test_twins.py', 'test_inverse_jacobian_and_jacobian_are_the_ik_derivative_on_every_path'),
+    '_float_X takes any float64 array of 3 elements as is (a (3, 1) column unflattened)':
+        (False, 'tests/test_twins.py', 'test_inverse_jacobian_and_jacobian_are_the_ik_derivative_on_every_path'),
+    'inverse_jacobian checks only that X is an ndarray (a column or a 4-vector taken as is)':
+        (False, 'tests/test_twins.py', 'test_inverse_jacobian_and_jacobian_are_the_ik_derivative_on_every_path'),
+    "inverse_jacobian's parallel test inverts the ratio (sigma_max/sigma_min: never singular)":
+        (False, 'tests/test_twins.py', 'test_inverse_jacobian_refuses_exactly_where_the_svd_of_its_rows_is_singular'),
+    '_check_qd accepts more than n velocities (size < n for size != n)':
+        (False, 'tests/test_twins.py', 'test_jacobian_and_jdot_refuses_a_joint_velocity_of_the_wrong_size'),
+    "_check_qd's error names q, not qd (copied from _check_q)":
+        (False, 'tests/test_twins.py', 'test_jacobian_and_jdot_refuses_a_joint_velocity_of_the_wrong_size'),
+    'jacobian_and_jdot converts q̇ with np.asarray again (the _check_qd call dropped)':
+        (False, 'tests/test_twins.py', 'test_jacobian_and_jdot_refuses_a_joint_velocity_of_the_wrong_size'),
+    '_gravity checks only that q is an ndarray (a float64 column from M_C_G unflattened)':
+        (False, 'tests/test_twins.py', 'test_gravity_is_the_gradient_of_the_potential_on_every_path'),
+    "_gravity's arm and elbow terms without the minus of G = -(dx/dq)ᵀ m g":
+        (False, 'tests/test_simplified.py', 'test_gravity_is_the_gradient_of_the_potential'),
+    "_gravity's plate term uses J, not Jᵀ (J g for Jᵀ g)":
+        (False, 'tests/test_simplified.py', 'test_gravity_is_the_gradient_of_the_potential'),
+    "_gravity's arm term in z without arm_com (the arm's mass at the elbow)":
+        (False, 'tests/test_simplified.py', 'test_gravity_is_the_gradient_of_the_potential'),
+    "_gravity's elbow derivative with cos and sin swapped (E' = -(L cos q) u - (L sin q) e_z)":
+        (False, 'tests/test_simplified.py', 'test_gravity_is_the_gradient_of_the_potential'),
+    'M_C_G hands q̇ to the kinematics unchecked (a NaN q̇ list gives a NaN C)':
+        (True, 'tests/test_contracts_wave3_s8twins.py', 'test_m_c_g_refuses_a_joint_velocity_that_is_not_n_finite_numbers'),
+}
