@@ -1900,7 +1900,7 @@ def _wave(wave: int):
 #: (feature, bug, file under src/pkm_pin, the line's text, the planted text), ``TESTS`` (the
 #: test files run on a feature's bugs, chosen by file name only: the reviewer did not read them)
 #: and ``PROBES`` (feature -> a short script printing what a user sees).
-WAVE3_AREAS = ("gcode", "core", "speed", "floats", "lead")
+WAVE3_AREAS = ("gcode", "core", "speed", "floats", "lead", "s8speed")
 
 
 def wave3_catchers() -> tuple[dict, dict]:
