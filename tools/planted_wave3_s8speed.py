@@ -309,3 +309,65 @@ PROBES = {
     "sensors float path": _SENSORS,
     "closed-loop torque path": _LOOP,
 }
+
+#: For every bug, the one test that catches it: (new, test file, test function). New (True): written
+#: after the before measurement for a bug it missed (tests/test_contracts_wave3_s8speed.py); else
+#: the existing test that caught it first there (docs/planted_wave3_s8speed.json's "by").
+CATCHERS = {
+    "the stages write the friction torques at tree indices 0..n-1, not the actuated joints'":
+        (False, "tests/test_plant.py", "test_friction_energy_balance"),
+    "the stages' Coulomb term tanh(v s), not tanh(v / s) (the smoothing as a gain)":
+        (False, "tests/test_plant.py", "test_friction_energy_balance"),
+    "the stages' friction at the step's starting velocity (self.v), not the stage's":
+        (False, "tests/test_plant.py", "test_friction_energy_balance"),
+    "joint_torque's parentheses lost: tau - b v + c tanh(v/s) (the Coulomb term's sign)":
+        (False, "tests/test_plant.py", "test_step_stage_function_is_the_stage_acceleration_to_the_bit"),
+    "the stacked sum reads q's half only (a non-finite v passes the step)":
+        (False, "tests/test_plant.py", "test_step_finds_a_non_finite_substep_in_q_or_v_alone"),
+    "the element fallback passes a state where q or v alone is finite (or for and)":
+        (False, "tests/test_plant.py", "test_step_finds_a_non_finite_substep_in_q_or_v_alone"),
+    "the memo matched on the state alone (a solve at another torque reused)":
+        (True, "tests/test_contracts_wave3_s8speed.py", "test_a_solve_at_another_torque_does_not_change_the_next_step"),
+    "residual_norm keeps the smallest closure gap (x < out)":
+        (False, "tests/test_mutation_dynamics.py", "test_plant_reset_defaults_to_t0_and_checks_the_closure"),
+    "residual_norm keeps the first closure's gap only":
+        (True, "tests/test_contracts_wave3_s8speed.py", "test_residual_norm_is_the_largest_gap_over_every_closure"),
+    "residual_norm measures frame a against itself (always 0)":
+        (False, "tests/test_plant.py", "test_divergence_raises_with_time_and_state"),
+    "the third node at h/2, not 3h/4":
+        (False, "tests/test_plant.py", "test_ralston3_is_third_order"),
+    "the weights of the second and third slopes swapped (4/9, 3/9)":
+        (False, "tests/test_plant.py", "test_ralston3_is_third_order"),
+    "the weights' denominator 6 (rk4's), not 9":
+        (False, "tests/test_plant.py", "test_ralston3_is_third_order"),
+    "ralston3 on a Euclidean tree dispatches to rk4's stacked code (copy-paste)":
+        (False, "tests/test_plant.py", "test_ralston3_is_third_order"),
+    "the third slope's q part is the second stage's velocity (y2, not y3)":
+        (False, "tests/test_plant.py", "test_ralston3_is_third_order"),
+    "the quantiser rounds half up (floor(x + 1/2)), not half to even as np.round":
+        (False, "tests/test_sensors_floats.py", "test_float_quantiser_is_np_round_on_ties_negatives_zeros_and_large_values"),
+    "the quantiser's zero loses the reading's sign (-0.0 becomes 0.0)":
+        (False, "tests/test_sensors_floats.py", "test_float_quantiser_is_np_round_on_ties_negatives_zeros_and_large_values"),
+    "the float low-pass uses 1 - alpha (alpha read as the retention)":
+        (False, "tests/test_sensors_floats.py", "test_measure_on_floats_is_the_array_path_to_the_bit"),
+    "the float low-pass differences the true angles, not the quantised ones":
+        (False, "tests/test_sensors_floats.py", "test_measure_on_floats_is_the_array_path_to_the_bit"),
+    "the float path's noise drawn with the variance noise_std**2 as the std":
+        (False, "tests/test_sensors_floats.py", "test_measure_on_floats_is_the_array_path_to_the_bit"),
+    "the float path taken for every estimator subclass (isinstance: alpha-beta and exact run a difference)":
+        (False, "tests/test_sensors_floats.py", "test_measure_on_floats_is_the_array_path_to_the_bit"),
+    "the float raw difference's sign flipped (q_prev - q)":
+        (False, "tests/test_sensors_floats.py", "test_measure_on_floats_is_the_array_path_to_the_bit"),
+    "a non-finite torque passes the loop's check (the element test's not dropped)":
+        (False, "tests/test_closed_loop_floats.py", "test_the_applied_torque_is_the_clipped_command_to_the_bit"),
+    "finite torques whose sum overflows are refused as non-finite (or for and)":
+        (False, "tests/test_closed_loop_floats.py", "test_the_applied_torque_is_the_clipped_command_to_the_bit"),
+    "simulate saturates only when elements are beyond both limits (and for or)":
+        (False, "tests/test_closed_loop_floats.py", "test_the_applied_torque_is_the_clipped_command_to_the_bit"),
+    "the saturation decided on the command before eq. 52's projection":
+        (False, "tests/test_closed_loop_floats.py", "test_spider4_eq52_and_internal_part_are_the_matrix_forms_to_the_bit"),
+    "simulate keeps the controller's own array (no copy): a delayed torque is overwritten":
+        (False, "tests/test_closed_loop_floats.py", "test_the_applied_torque_is_the_clipped_command_to_the_bit"),
+    "track saturates only the upper side (a torque below -limit passes)":
+        (False, "tests/test_closed_loop_floats.py", "test_the_generic_loop_applies_the_clipped_command_to_the_bit"),
+}
