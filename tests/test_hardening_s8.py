@@ -381,3 +381,26 @@ def test_a_long_value_is_shown_cut_and_quoted_not_at_all(value, shown):
         real_array(value, "q", (3,))
     assert shown in str(err.value), str(err.value)
     assert str(err.value).count("'") == 2, str(err.value)  # only the name's: 'q'
+
+
+@pytest.mark.parametrize("friction", [False, True])
+def test_plant_calls_refuse_torques_of_the_wrong_size_in_one_line(friction):
+    """Plant.acceleration, Plant.closure_forces and Robot.rod_forces (its internal part too)
+    refuse a torque vector that is not one real number per actuator with a ParameterError naming
+    it, as Plant.step does; they raised zip()'s ValueError (with friction) or numpy's shape
+    mismatch (without) (the session-8 speed reviewer's finding)."""
+    from pkm_pin.robot import robot_setup, setup_friction
+
+    robot = pkm_pin.load_robot("delta", friction=setup_friction(robot_setup("delta"))
+                               if friction else None)
+    p = robot.plant
+    calls = [("tau_act", lambda: p.acceleration(p.q, p.v, [1.0, 2.0])),
+             ("tau_act", lambda: p.closure_forces(p.q, p.v, np.zeros(2))),
+             ("tau_act", lambda: robot.rod_forces(p.q, p.v, "abc")),
+             ("dtau_act", lambda: robot.rod_forces(p.q, p.v, np.zeros(3), np.zeros(4)))]
+    for name, call in calls:
+        with pytest.raises(ParameterError, match=f"'{name}' = .*: needs 3 actuator torques"):
+            call()
+    # a list of the right size is taken, as the float64 array of the same numbers
+    a = p.acceleration(p.q, p.v, [1.0, 2.0, 3.0]).copy()
+    assert np.array_equal(a, p.acceleration(p.q, p.v, np.array([1.0, 2.0, 3.0])))

@@ -159,6 +159,9 @@ def test_pidff_refuses_joint_vectors_of_the_wrong_size(robots):
             ctl.torque(0, bad, good)
     with pytest.raises(ParameterError, match="torque: qd'"):
         ctl.torque(0, good, 0.0)
+    # a wrong length is shown by its shape, as it is (not quoted as a string: "'<shape (2,)>'")
+    with pytest.raises(ParameterError, match=r"torque: q' = <shape \(2,\)>: needs 3 real"):
+        ctl.torque(0, np.array(good[:2]), good)
 
 
 def _st_hand(K1, K2, K3, Lam, e, ed, w, limit, ff_k):

@@ -34,7 +34,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..checks import as_real_array
+from ..checks import Shown, as_real_array
 from ..exceptions import ParameterError
 from ..models.kinematics import MEASURED_FK_TOL
 from ..models.simplified import SimplifiedModel
@@ -113,7 +113,7 @@ def _joint_vectors(ctl, q, qd) -> tuple[np.ndarray, np.ndarray]:
     for name, x in (("q", q), ("qd", qd)):
         arr = as_real_array(x)
         if arr is None or arr.shape != (n,):
-            shown = x if arr is None else f"<shape {arr.shape}>"
+            shown = x if arr is None else Shown(f"<shape {arr.shape}>")
             raise ParameterError(f"{type(ctl).__name__}.torque: {name}", shown,
                                  f"needs {n} real numbers (the joints' [rad] or [rad/s])")
         out.append(arr)

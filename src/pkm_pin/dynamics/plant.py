@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from ..checks import as_real_array, is_real_number, real_array, real_number
+from ..checks import Shown, as_real_array, is_float64_array, is_real_number, real_array, real_number
 from ..description.quantities import MAGNITUDE
 from ..exceptions import DivergenceError, KinematicsError, ParameterError
 from .integrators import INTEGRATORS, SpringLinearisation
@@ -431,8 +431,21 @@ class Plant:
             tau[self.springs.idx_v] += self.springs.torque(q, v)
         return tau
 
+    def _actuator_torques(self, tau_act: object, name: str = "tau_act") -> np.ndarray:
+        """τ_act [N m] as a float64 array of one torque per actuator (a float64 array of that
+        shape as it is), or a one-line ParameterError naming it (not numpy's or zip's error)."""
+        n_act = len(self._iv)
+        if is_float64_array(tau_act) and tau_act.shape == (n_act,):
+            return tau_act
+        arr = as_real_array(tau_act)
+        if arr is None or arr.shape != (n_act,):
+            raise ParameterError(name, tau_act if arr is None else Shown(f"<shape {arr.shape}>"),
+                                 f"needs {n_act} actuator torques [N m], real numbers")
+        return arr
+
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
         """Constrained forward dynamics: tree acceleration [rad/s², m/s²] under τ_act [N m]."""
+        tau_act = self._actuator_torques(tau_act)
         return pin.constraintDynamics(self.model, self.data, q, v,
                                       self.joint_torque(v, tau_act, q),
                                       self.cmodels, self.cdatas, self.prox)
@@ -564,6 +577,7 @@ class Plant:
             return comp
         chol = self.data.constraint_chol
         nc, mu = chol.constraintDim(), self._prox_stage.mu
+        dtau_act = self._actuator_torques(dtau_act, "dtau_act")
         rhs = np.zeros(nc + self._nv)
         rhs[nc:][self._iv] = dtau_act
         x = chol.solve(rhs)
@@ -576,6 +590,7 @@ class Plant:
         """The closure forces' solve (in self.data.lambda_c), kept for the next step's first
         stage, which solves the same problem when (q, v) is the plant's state and τ the torque
         it is stepped with (a closed loop records its rod forces there, then steps)."""
+        tau_act = self._actuator_torques(tau_act)
         a = self._stage_acceleration(q, v, tau_act)
         self._memo = [*self._memo[-1:], (_key(q), _key(v), _key(tau_act), a)]
 
