@@ -462,14 +462,16 @@ def test_plant_stage_acceleration_is_constraint_dynamics_with_the_friction_by_ha
         first.append((q.copy(), v.copy(), acc(q, v, tau)))
         return rk4(acc, integ, q, v, tau, h)
     name = "w3core-recording-rk4"
-    if name not in integrators.INTEGRATORS:
-        integrators.INTEGRATORS.register(name)(recording)
-    robot = load_robot("delta", friction=FRICTION, integrator=name)
-    p = robot.plant
-    p.reset_actuated(np.array([0.5, 0.6, 0.7]), np.array([0.3, -0.2, 0.1]))
-    tau = np.array([1.0, -2.0, 0.5])
-    p.step(tau, 2e-3)
-    p.step(tau, 2e-3)
+    integrators.INTEGRATORS.register(name)(recording)
+    try:  # the registry is the process's: undone, or a later test sees a fifth integrator
+        robot = load_robot("delta", friction=FRICTION, integrator=name)
+        p = robot.plant
+        p.reset_actuated(np.array([0.5, 0.6, 0.7]), np.array([0.3, -0.2, 0.1]))
+        tau = np.array([1.0, -2.0, 0.5])
+        p.step(tau, 2e-3)
+        p.step(tau, 2e-3)
+    finally:
+        integrators.INTEGRATORS.unregister(name)
     q, v, a = first[-1]
     tree = np.zeros(p.model.nv)
     iv = p.mech.idx_v_act

@@ -404,3 +404,22 @@ def test_plant_calls_refuse_torques_of_the_wrong_size_in_one_line(friction):
     # a list of the right size is taken, as the float64 array of the same numbers
     a = p.acceleration(p.q, p.v, [1.0, 2.0, 3.0]).copy()
     assert np.array_equal(a, p.acceleration(p.q, p.v, np.array([1.0, 2.0, 3.0])))
+
+
+def test_a_registration_can_be_undone_and_an_unknown_name_is_refused():
+    """Registry.unregister removes a name and returns its entry, so an experiment's integrator
+    (or controller) does not stay in the process's registry for every later run; the wave-3
+    test that registers one leaked it into test_plant's list of integrators under xdist."""
+    from pkm_pin.exceptions import UnknownNameError
+    from pkm_pin.registry import Registry
+
+    reg = Registry("thing", "add one with REG.register(name, entry)")
+    reg.register("a", 1)
+    reg.register("b", 2)
+    assert reg.unregister("a") == 1
+    assert reg.names() == ["b"] and "a" not in reg
+    reg.register("a", 3)  # the name is free again
+    assert reg.names() == ["b", "a"]
+    with pytest.raises(UnknownNameError, match="'c'"):
+        reg.unregister("c")
+    assert reg.names() == ["b", "a"]

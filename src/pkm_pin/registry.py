@@ -35,6 +35,16 @@ class Registry(Generic[T]):
 
         return add if entry is None else add(entry)
 
+    def unregister(self, name: str) -> T:
+        """Remove ``name`` and return its entry (a registration made for one experiment, undone).
+
+        Raises:
+            UnknownNameError: unknown name; lists every known name.
+        """
+        entry = self.get(name)
+        del self._entries[name]
+        return entry
+
     def get(self, name: str) -> T:
         """The entry of ``name``.
 
