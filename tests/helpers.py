@@ -80,3 +80,18 @@ def compliant_robot(E=69e9, loss_factor=AL_TUBE["loss_factor"], *, params=None, 
                       loss_factor)
     return pkm_pin.load_robot(params=p.with_(compliance=c, **(params or {})),
                               setup=robot_setup("delta"), **plant)
+
+
+class Returns:
+    """A controller whose torque is ``value`` at every sample, as it is (a float64 array of one
+    shape or another, float32, integers, a list, a string): for the tests of what the loops do
+    with a controller's output."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def reset(self, ctx):
+        pass
+
+    def torque(self, k, q, qd):
+        return self.value

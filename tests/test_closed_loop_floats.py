@@ -5,6 +5,7 @@ them (controller_torque's conversions and refusals, eq. 52 and the internal part
 
 import numpy as np
 import pytest
+from helpers import Returns
 
 import pkm_pin
 from pkm_pin.models.kinematics import left_null_space
@@ -68,18 +69,6 @@ def test_a_non_finite_torque_still_ends_the_run_with_its_line(delta_ref):
                               "[inf, -1e+308, 0.3] N m at t = 0.005000 s")
 
 
-class Returns:
-    """A controller returning a given value (a float64 array of one shape or another, float32,
-    integers, a list)."""
-
-    def __init__(self, value):
-        self.value = value
-
-    def reset(self, ctx):
-        pass
-
-    def torque(self, k, q, qd):
-        return self.value
 
 
 def test_controller_torque_keeps_its_checks_and_conversions():

@@ -22,7 +22,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from helpers import copy_robot
+from helpers import Returns, copy_robot
 
 import pkm_pin
 from pkm_pin.exceptions import ParameterError
@@ -85,17 +85,6 @@ def test_simulate_gcode_names_the_payload_option_it_refuses(tmp_path, capsys):
 
 # -- controller_torque: the first 80 characters of a refused torque's repr ----------------------
 
-class _Returns:
-    name = "returns"
-
-    def __init__(self, value):
-        self.value = value
-
-    def reset(self, ctx):
-        pass
-
-    def torque(self, k, q, qd):
-        return self.value
 
 
 #: A torque a user's bug really returns: a long string (a formatted message instead of numbers).
@@ -111,7 +100,7 @@ def test_a_long_refused_torque_shows_the_start_of_its_repr():
     from pkm_pin.control.base import controller_torque
 
     with pytest.raises(ParameterError) as err:
-        controller_torque(_Returns(LONG), 0, np.zeros(3), np.zeros(3), 0.0)
+        controller_torque(Returns(LONG), 0, np.zeros(3), np.zeros(3), 0.0)
     msg = str(err.value)
     assert f" = {_shown_prefix()}: must return an array of shape (3,)" in msg, msg
 
@@ -125,7 +114,7 @@ def test_simulate_shows_the_start_of_a_long_refused_torque(delta):
     tr = scenario_plan(delta, setup, setup.scenarios[1]).discretize(
         setup.control_period).head(5).to_joint_space(delta)
     with pytest.raises(ParameterError) as err:
-        pkm_pin.simulate(delta, _Returns(LONG), tr)
+        pkm_pin.simulate(delta, Returns(LONG), tr)
     assert f" = {_shown_prefix()}: must return" in str(err.value), str(err.value)
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import copy_robot
+from helpers import Returns, copy_robot
 
 import pkm_pin
 from pkm_pin.exceptions import ParameterError
@@ -120,16 +120,6 @@ def test_study_sweep_payloads_above_the_limit_are_refused_when_read(tmp_path):
 
 # -- 2. the bad-torque message quotes its value once -----------------------------------------
 
-class _Returns:
-    """A controller whose torque is ``value`` at every sample."""
-
-    name = "returns"
-
-    def __init__(self, value):
-        self.value = value
-
-    def torque(self, k, q, qd):
-        return self.value
 
 
 @pytest.mark.parametrize(("value", "shown"), [
@@ -142,7 +132,7 @@ def test_a_bad_torques_value_is_quoted_once(value, shown):
     from pkm_pin.control.base import controller_torque
 
     with pytest.raises(ParameterError) as err:
-        controller_torque(_Returns(value), 0, np.zeros(3), np.zeros(3), 0.0)
+        controller_torque(Returns(value), 0, np.zeros(3), np.zeros(3), 0.0)
     assert f" = {shown}: must return an array of shape (3,)" in str(err.value), str(err.value)
 
 
