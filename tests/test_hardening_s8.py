@@ -389,7 +389,7 @@ def test_plant_calls_refuse_torques_of_the_wrong_size_in_one_line(friction):
              ("tau_act", lambda: robot.rod_forces(p.q, p.v, "abc")),
              ("dtau_act", lambda: robot.rod_forces(p.q, p.v, np.zeros(3), np.zeros(4)))]
     for name, call in calls:
-        with pytest.raises(ParameterError, match=f"'{name}' = .*: needs 3 actuator torques"):
+        with pytest.raises(ParameterError, match=f"'{name}' = .*: needs 3 torques"):
             call()
     # a list of the right size is taken, as the float64 array of the same numbers
     a = p.acceleration(p.q, p.v, [1.0, 2.0, 3.0]).copy()

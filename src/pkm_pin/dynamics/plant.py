@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from ..checks import Shown, as_real_array, is_float64_array, is_real_number, real_array, real_number
+from ..checks import as_real_array, is_real_number, real_array, real_number
 from ..description.quantities import MAGNITUDE
 from ..exceptions import DivergenceError, KinematicsError, ParameterError
 from .integrators import INTEGRATORS, SpringLinearisation
@@ -432,16 +432,16 @@ class Plant:
         return tau
 
     def _actuator_torques(self, tau_act: object, name: str = "tau_act") -> np.ndarray:
-        """τ_act [N m] as a float64 array of one torque per actuator (a float64 array of that
-        shape as it is), or a one-line ParameterError naming it (not numpy's or zip's error)."""
+        """τ_act [N m] as a float64 array of one torque per actuator (a float64 array as it is;
+        not bool, complex, str), or a one-line ParameterError naming it (not numpy's or zip's
+        error): the one check of :meth:`step`, :meth:`acceleration` and the closure forces."""
         n_act = len(self._iv)
-        if is_float64_array(tau_act) and tau_act.shape == (n_act,):
-            return tau_act
-        arr = as_real_array(tau_act)
-        if arr is None or arr.shape != (n_act,):
-            raise ParameterError(name, tau_act if arr is None else Shown(f"<shape {arr.shape}>"),
-                                 f"needs {n_act} actuator torques [N m], real numbers")
-        return arr
+        tau = as_real_array(tau_act)
+        if tau is None:
+            raise ParameterError(name, tau_act, f"needs {n_act} torques [N m], real numbers")
+        if tau.shape != (n_act,):
+            raise ParameterError(name, tau.tolist(), f"needs {n_act} torques [N m]")
+        return tau
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_act: np.ndarray) -> np.ndarray:
         """Constrained forward dynamics: tree acceleration [rad/s², m/s²] under τ_act [N m]."""
@@ -619,12 +619,7 @@ class Plant:
                 needing more than ``max_substeps`` substeps.
             DivergenceError: non-finite state or closure drift above ``residual_bound``.
         """
-        n_act = len(self._iv)
-        tau = as_real_array(tau_act)  # a float64 array as is; not bool, complex, str
-        if tau is None:
-            raise ParameterError("tau_act", tau_act, f"needs {n_act} torques [N m], real numbers")
-        if tau.shape != (n_act,):
-            raise ParameterError("tau_act", tau.tolist(), f"needs {n_act} torques [N m]")
+        tau = self._actuator_torques(tau_act)
         if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating) or \
                 not (math.isfinite(dt) and dt > 0):
             raise ParameterError("dt", dt, "must be a finite number > 0 [s]")
